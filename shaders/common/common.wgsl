@@ -1,0 +1,240 @@
+// Shared WGSL for every splat compute pass: the uniform parameter block, the status word, the SPH kernels, the
+// spatial hash, and the small dense linear algebra of the correction (4x4 inverse, condition number).
+// The host prepends this file to each pass (src/gpu/passes.rs). Mirrored in Rust: src/gpu/layout.rs (Params, status
+// slots) and src/reference/ (f64 twins).
+
+// Mirrors `GpuParams` in src/gpu/layout.rs (encase::ShaderType; a layout test pins the size).
+struct Params {
+    n: u32,          // particle count
+    n_buckets: u32,  // hash-table size, a power of two
+    max_nbr: u32,    // neighbour-list capacity per particle (self excluded)
+    kernel: u32,     // KERNEL_* below
+    h: f32,          // smoothing length, m
+    inv_cell: f32,   // 1 / cell size; cell size = support radius 2h
+    support2: f32,   // (2h)^2, m^2
+    cond_max: f32,   // condition-number threshold of the h-scaled correction matrix
+    n_blocks: u32,   // number of SCAN_BLOCK blocks of the bucket prefix sum
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+const KERNEL_WENDLAND_C2: u32 = 0u;
+const KERNEL_CUBIC_SPLINE: u32 = 1u;
+const PI: f32 = 3.14159265358979;
+
+// Status word: slots of an atomic<u32> array, read back by the host on every readback (src/gpu/status.rs).
+const ST_FLAGS: u32 = 0u;          // bit set of FLAG_*
+const ST_FALLBACK: u32 = 1u;       // particles on the plain-kernel fallback path in the last correction pass
+const ST_OVERFLOW: u32 = 2u;       // particles whose neighbour list overflowed max_nbr
+const ST_NAN: u32 = 3u;            // non-finite values met (inputs or results)
+const ST_MAX_NBR: u32 = 4u;        // largest neighbour count seen (before truncation)
+const ST_BAD_POS: u32 = 5u;        // particles with a non-finite position
+const ST_SLOTS: u32 = 8u;
+
+const FLAG_NAN: u32 = 1u;
+const FLAG_NBR_OVERFLOW: u32 = 2u;
+const FLAG_FALLBACK: u32 = 4u;
+const FLAG_BAD_POS: u32 = 8u;
+
+const WG: u32 = 256u;              // workgroup size of every 1D pass (must match WORKGROUP_SIZE in src/gpu/passes.rs)
+
+// Linear thread index of a (possibly 2D) dispatch: the host splits dispatches wider than the per-dimension limit.
+fn linear_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return gid.x + gid.y * nwg.x * WG;
+}
+
+fn is_finite_f(x: f32) -> bool {
+    // NaN fails every comparison; +-Inf exceeds the largest finite f32.
+    return abs(x) <= 3.4028234e38;
+}
+
+fn is_finite_v3(v: vec3<f32>) -> bool {
+    return is_finite_f(v.x) && is_finite_f(v.y) && is_finite_f(v.z);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Kernels, support radius 2h. Returns (W, dW/dr / r): the gradient with respect to r = x_j - x_i is
+// (dW/dr / r) * r, finite at r = 0.
+// Wendland C2 in 3D: W = 21 / (16 pi h^3) (1 - q/2)^4 (2q + 1), q = r / h (Wendland 1995; Dehnen & Aly 2012).
+// Cubic B-spline in 3D: W = 1 / (pi h^3) {1 - 3q^2/2 + 3q^3/4 (q < 1); (2 - q)^3 / 4 (1 <= q < 2)} (Monaghan 1992).
+fn kernel_wf(r: f32, h: f32, kind: u32) -> vec2<f32> {
+    let q = r / h;
+    if (q >= 2.0) {
+        return vec2<f32>(0.0, 0.0);
+    }
+    let h3 = h * h * h;
+    if (kind == KERNEL_CUBIC_SPLINE) {
+        let sigma = 1.0 / (PI * h3);
+        if (q < 1.0) {
+            let w = sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
+            let f = sigma * (-3.0 + 2.25 * q) / (h * h);
+            return vec2<f32>(w, f);
+        }
+        let t = 2.0 - q;
+        let w = sigma * 0.25 * t * t * t;
+        let f = sigma * (-0.75 * t * t) / (q * h * h);
+        return vec2<f32>(w, f);
+    }
+    let alpha = 21.0 / (16.0 * PI * h3);
+    let t = 1.0 - 0.5 * q;
+    let t3 = t * t * t;
+    let w = alpha * t3 * t * (2.0 * q + 1.0);
+    let f = -5.0 * alpha * t3 / (h * h);
+    return vec2<f32>(w, f);
+}
+
+// The 4-vector w_ij = (W, grad_r W) at r = x_j - x_i (numerics.md section 1).
+fn kernel_w4(d: vec3<f32>, h: f32, kind: u32) -> vec4<f32> {
+    let r = sqrt(dot(d, d));
+    let wf = kernel_wf(r, h, kind);
+    return vec4<f32>(wf.x, wf.y * d);
+}
+
+// Corrected weight psi_ij = V_j B_i w_ij for a pair, from the matrix of the particle that owns the sum (B_i), the
+// neighbour's volume and d = x_j - x_i. Both threads of a pair call this with identical arguments for the same
+// weight, so the pair terms of the adjoint cancel bit for bit.
+fn pair_psi(b: mat4x4<f32>, vol_j: f32, d: vec3<f32>, h: f32, kind: u32) -> vec4<f32> {
+    return vol_j * (b * kernel_w4(d, h, kind));
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Spatial hash of the cell list. Cells have the support size; cell coordinates are clamped to +-CELL_CLAMP so that a
+// particle flown arbitrarily far still maps to a cell (far particles share edge cells; the distance test keeps the
+// neighbour lists exact). Hash: Teschner et al. 2003, primes 73856093, 19349663, 83492791.
+const CELL_CLAMP: f32 = 1.0e9;
+
+fn cell_of(p: vec3<f32>, inv_cell: f32) -> vec3<i32> {
+    let c = clamp(floor(p * inv_cell), vec3<f32>(-CELL_CLAMP), vec3<f32>(CELL_CLAMP));
+    return vec3<i32>(c);
+}
+
+fn bucket_of(c: vec3<i32>, n_buckets: u32) -> u32 {
+    let u = bitcast<vec3<u32>>(c);
+    let hsh = (u.x * 73856093u) ^ (u.y * 19349663u) ^ (u.z * 83492791u);
+    return hsh & (n_buckets - 1u);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Dense 4x4 algebra of the correction (numerics.md section 1).
+
+// Inverse by Gauss-Jordan elimination with partial pivoting. Returns false when a pivot is zero or non-finite.
+struct Inv4 {
+    m: mat4x4<f32>,
+    ok: bool,
+}
+
+fn invert4(a_in: mat4x4<f32>) -> Inv4 {
+    // Row-major working copy: a[r][c] = a_in[c][r] (WGSL matrices are column-major).
+    var a: array<array<f32, 4>, 4>;
+    var inv: array<array<f32, 4>, 4>;
+    for (var r = 0u; r < 4u; r++) {
+        for (var c = 0u; c < 4u; c++) {
+            a[r][c] = a_in[c][r];
+            inv[r][c] = select(0.0, 1.0, r == c);
+        }
+    }
+    var ok = true;
+    for (var col = 0u; col < 4u; col++) {
+        var piv = col;
+        var best = abs(a[col][col]);
+        for (var r = col + 1u; r < 4u; r++) {
+            if (abs(a[r][col]) > best) {
+                best = abs(a[r][col]);
+                piv = r;
+            }
+        }
+        if (!(best > 0.0) || !is_finite_f(best)) {
+            ok = false;
+            break;
+        }
+        if (piv != col) {
+            for (var c = 0u; c < 4u; c++) {
+                let t = a[col][c];
+                a[col][c] = a[piv][c];
+                a[piv][c] = t;
+                let u = inv[col][c];
+                inv[col][c] = inv[piv][c];
+                inv[piv][c] = u;
+            }
+        }
+        let s = 1.0 / a[col][col];
+        for (var c = 0u; c < 4u; c++) {
+            a[col][c] *= s;
+            inv[col][c] *= s;
+        }
+        for (var r = 0u; r < 4u; r++) {
+            if (r != col) {
+                let f = a[r][col];
+                for (var c = 0u; c < 4u; c++) {
+                    a[r][c] -= f * a[col][c];
+                    inv[r][c] -= f * inv[col][c];
+                }
+            }
+        }
+    }
+    var out: mat4x4<f32>;
+    for (var c = 0u; c < 4u; c++) {
+        out[c] = vec4<f32>(inv[0][c], inv[1][c], inv[2][c], inv[3][c]);
+    }
+    return Inv4(out, ok);
+}
+
+// Eigenvalues of a symmetric 4x4 matrix by cyclic Jacobi rotations (JACOBI_SWEEPS sweeps; 4x4 converges to f32
+// precision in 4-5, the count leaves margin). Returns them unordered.
+const JACOBI_SWEEPS: u32 = 8u;
+
+fn sym_eigenvalues4(m: mat4x4<f32>) -> vec4<f32> {
+    var a: array<array<f32, 4>, 4>;
+    for (var r = 0u; r < 4u; r++) {
+        for (var c = 0u; c < 4u; c++) {
+            a[r][c] = m[c][r];
+        }
+    }
+    for (var sweep = 0u; sweep < JACOBI_SWEEPS; sweep++) {
+        for (var p = 0u; p < 3u; p++) {
+            for (var q = p + 1u; q < 4u; q++) {
+                let apq = a[p][q];
+                if (apq == 0.0) {
+                    continue;
+                }
+                let theta = (a[q][q] - a[p][p]) / (2.0 * apq);
+                let t = sign(theta + select(0.0, 1.0, theta == 0.0)) / (abs(theta) + sqrt(theta * theta + 1.0));
+                let c = 1.0 / sqrt(t * t + 1.0);
+                let s = t * c;
+                for (var k = 0u; k < 4u; k++) {
+                    let akp = a[k][p];
+                    let akq = a[k][q];
+                    a[k][p] = c * akp - s * akq;
+                    a[k][q] = s * akp + c * akq;
+                }
+                for (var k = 0u; k < 4u; k++) {
+                    let apk = a[p][k];
+                    let aqk = a[q][k];
+                    a[p][k] = c * apk - s * aqk;
+                    a[q][k] = s * apk + c * aqk;
+                }
+            }
+        }
+    }
+    return vec4<f32>(a[0][0], a[1][1], a[2][2], a[3][3]);
+}
+
+// 2-norm condition number of the h-scaled matrix M = S T S^-1, S = diag(1, h, h, h):
+// sqrt(lambda_max / lambda_min) of M^T M. Returns +inf-like 3.4e38 when M^T M is numerically singular.
+fn scaled_condition(t: mat4x4<f32>, h: f32) -> f32 {
+    let s = vec4<f32>(1.0, h, h, h);
+    var m: mat4x4<f32>;
+    for (var c = 0u; c < 4u; c++) {
+        for (var r = 0u; r < 4u; r++) {
+            m[c][r] = t[c][r] * s[r] / s[c];
+        }
+    }
+    let ev = sym_eigenvalues4(transpose(m) * m);
+    let lmax = max(max(ev.x, ev.y), max(ev.z, ev.w));
+    let lmin = min(min(ev.x, ev.y), min(ev.z, ev.w));
+    if (!(lmin > 0.0) || !is_finite_f(lmax)) {
+        return 3.4e38;
+    }
+    return sqrt(lmax / lmin);
+}

@@ -1,0 +1,74 @@
+// correction: builds T_i = sum_j V_j w_ij p_ij^T (self term j = i included; paper eq. 6) and B_i = T_i^-1 (eq. 7),
+// with the conditioning check of numerics.md section 1: the 2-norm condition number of the h-scaled matrix
+// S T S^-1, S = diag(1, h, h, h). Above cond_max (or when elimination meets a zero pivot) the particle falls back to
+// the plain kernel: B = diag(1 / sum_j V_j W_ij, -1, -1, -1), i.e. a Shepard-normalised value and the kernel gradient
+// g_ij = V_j grad_i W_ij. Fallbacks are counted in the status word. A singular T gives finite garbage more often than
+// NaN, so the check is on conditioning. Twin: src/reference/correction.rs::correction.
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
+@group(0) @binding(2) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> vol: array<f32>;
+@group(0) @binding(4) var<storage, read> nbr_count: array<u32>;
+@group(0) @binding(5) var<storage, read> nbr_list: array<u32>;
+@group(0) @binding(6) var<storage, read_write> bmat: array<mat4x4<f32>>;
+@group(0) @binding(7) var<storage, read_write> cond: array<f32>;
+
+// T accumulated column by column: column c of w p^T is w * p[c].
+fn add_outer(t: ptr<function, mat4x4<f32>>, w: vec4<f32>, p: vec4<f32>) {
+    (*t)[0] += w * p.x;
+    (*t)[1] += w * p.y;
+    (*t)[2] += w * p.z;
+    (*t)[3] += w * p.w;
+}
+
+@compute @workgroup_size(256)
+fn correction(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    let xi = pos[i].xyz;
+    var t = mat4x4<f32>();
+    // Self term: r = 0, w = (W(0), 0, 0, 0), p = (1, 0, 0, 0).
+    add_outer(&t, vol[i] * kernel_w4(vec3<f32>(0.0), P.h, P.kernel), vec4<f32>(1.0, 0.0, 0.0, 0.0));
+    let cnt = nbr_count[i];
+    let base = i * P.max_nbr;
+    for (var k = 0u; k < cnt; k++) {
+        let j = nbr_list[base + k];
+        let d = pos[j].xyz - xi;
+        add_outer(&t, vol[j] * kernel_w4(d, P.h, P.kernel), vec4<f32>(1.0, d));
+    }
+    var c = scaled_condition(t, P.h);
+    var b = mat4x4<f32>();
+    var corrected = false;
+    if (c <= P.cond_max) {
+        let inv = invert4(t);
+        if (inv.ok) {
+            b = inv.m;
+            corrected = true;
+        } else {
+            c = 3.4e38;
+        }
+    }
+    if (!corrected) {
+        b = mat4x4<f32>(
+            vec4<f32>(1.0 / t[0][0], 0.0, 0.0, 0.0),
+            vec4<f32>(0.0, -1.0, 0.0, 0.0),
+            vec4<f32>(0.0, 0.0, -1.0, 0.0),
+            vec4<f32>(0.0, 0.0, 0.0, -1.0),
+        );
+        atomicOr(&status[ST_FLAGS], FLAG_FALLBACK);
+        atomicAdd(&status[ST_FALLBACK], 1u);
+    }
+    var finite = true;
+    for (var col = 0u; col < 4u; col++) {
+        finite = finite && is_finite_f(b[col].x) && is_finite_f(b[col].y) && is_finite_f(b[col].z)
+            && is_finite_f(b[col].w);
+    }
+    if (!finite) {
+        atomicOr(&status[ST_FLAGS], FLAG_NAN);
+        atomicAdd(&status[ST_NAN], 1u);
+    }
+    bmat[i] = b;
+    cond[i] = c;
+}

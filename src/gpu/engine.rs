@@ -1,0 +1,567 @@
+//! The operator engine: particle buffers on the GPU, the cell-list neighbour search, the correction and the
+//! corrected operators G and A, with readbacks that map results back to the caller's particle order.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use wgpu::util::DeviceExt;
+
+use super::context::{GpuContext, GpuError};
+use super::layout::{status_slot, GpuParams, MAT4_BYTES};
+use super::passes::{groups_for, split_groups, CompiledPass, PASSES, SCAN_BLOCK};
+use super::status::Status;
+use crate::scene::{KernelKind, Scene};
+
+/// Parameters of the operators, resolved from a scene (`[discretisation]`, `[correction]`, `[neighbours]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OperatorConfig {
+    pub kernel: KernelKind,
+    /// Smoothing length h, m (support radius 2h).
+    pub h: f64,
+    /// Condition threshold of the h-scaled correction matrix (`correction.condition_threshold`).
+    pub condition_threshold: f64,
+    /// Neighbour-list capacity (`neighbours.max_neighbours`).
+    pub max_neighbours: u32,
+    /// Hash buckets per particle (`neighbours.hash_load`).
+    pub hash_load: f64,
+}
+
+impl OperatorConfig {
+    pub fn from_scene(scene: &Scene) -> Self {
+        Self {
+            kernel: scene.discretisation.kernel,
+            h: scene.smoothing_length(),
+            condition_threshold: scene.correction.condition_threshold,
+            max_neighbours: scene.neighbours.max_neighbours,
+            hash_load: scene.neighbours.hash_load,
+        }
+    }
+
+    /// Hash-table size for n particles: a power of two >= hash_load * n (at least 64).
+    pub fn n_buckets(&self, n: usize) -> u32 {
+        let want = ((n as f64) * self.hash_load).ceil().max(64.0) as u64;
+        want.next_power_of_two().min(1 << 31) as u32
+    }
+
+    pub fn gpu_params(&self, n: usize) -> GpuParams {
+        let n_buckets = self.n_buckets(n);
+        let support = 2.0 * self.h;
+        GpuParams {
+            n: n as u32,
+            n_buckets,
+            max_nbr: self.max_neighbours,
+            kernel: crate::reference::kernel::gpu_id(self.kernel),
+            h: self.h as f32,
+            inv_cell: (1.0 / support) as f32,
+            support2: (support * support) as f32,
+            cond_max: self.condition_threshold as f32,
+            n_blocks: n_buckets.div_ceil(SCAN_BLOCK),
+            _pad0: 0,
+            _pad1: 0,
+            _pad2: 0,
+        }
+    }
+}
+
+/// GPU memory of every buffer for n particles, (label, bytes). Used by `splat check` without a GPU.
+pub fn buffer_sizes(cfg: &OperatorConfig, n: usize) -> Vec<(&'static str, u64)> {
+    let n = n as u64;
+    let m = cfg.n_buckets(n as usize) as u64;
+    let k = cfg.max_neighbours as u64;
+    let blocks = m.div_ceil(SCAN_BLOCK as u64);
+    vec![
+        ("pos", 16 * n),
+        ("pos_tmp", 16 * n),
+        ("vol", 4 * n),
+        ("vol_tmp", 4 * n),
+        ("ids", 4 * n),
+        ("ids_tmp", 4 * n),
+        ("cell_key", 4 * n),
+        ("cell_rank", 4 * n),
+        ("sorted", 4 * n),
+        ("cell_count", 4 * m),
+        ("cell_start", 4 * m),
+        ("block_sums", 4 * blocks),
+        ("nbr_count", 4 * n),
+        ("nbr_list", 4 * n * k),
+        ("bmat", MAT4_BYTES * n),
+        ("cond", 4 * n),
+        ("in_s", 4 * n),
+        ("out_s", 16 * n),
+        ("in_v", 16 * n),
+        ("out_v", 48 * n),
+        ("in_at", 48 * n),
+        ("out_at", 16 * n),
+        ("in_av", 16 * n),
+        ("out_av", 4 * n),
+    ]
+}
+
+/// Per-pass encoding: which passes run, for the benchmark's per-pass timing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    Search,
+    Correction,
+    GradScalar,
+    GradVector,
+    AdjointVector,
+    AdjointTensor,
+}
+
+pub struct Engine {
+    ctx: Arc<GpuContext>,
+    pub cfg: OperatorConfig,
+    pub params: GpuParams,
+    n: usize,
+    bufs: HashMap<&'static str, wgpu::Buffer>,
+    uniform: wgpu::Buffer,
+    status: wgpu::Buffer,
+    passes: HashMap<&'static str, CompiledPass>,
+    groups: HashMap<&'static str, wgpu::BindGroup>,
+    /// ids[k] = caller's index of the particle in slot k (valid after `read_order`).
+    order: Vec<u32>,
+}
+
+impl Engine {
+    /// Uploads particles (positions in m, volumes in m^3) and compiles every pass.
+    pub fn new(
+        ctx: Arc<GpuContext>,
+        cfg: &OperatorConfig,
+        pos: &[[f32; 3]],
+        vol: &[f32],
+    ) -> Result<Self, GpuError> {
+        assert_eq!(pos.len(), vol.len());
+        let n = pos.len();
+        let params = cfg.gpu_params(n);
+        let device = &ctx.device;
+        let sizes = buffer_sizes(cfg, n);
+        for (name, bytes) in &sizes {
+            ctx.check_buffer(name, *bytes)?;
+        }
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let usage =
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let mut bufs = HashMap::new();
+        for (name, bytes) in &sizes {
+            let b = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(&format!("sph.{name}")),
+                size: (*bytes).max(16),
+                usage,
+                mapped_at_creation: false,
+            });
+            bufs.insert(*name, b);
+        }
+        let uniform = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("sph.params"),
+            contents: &params.to_bytes(),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let status = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sph.status"),
+            size: (status_slot::SLOTS * 4) as u64,
+            usage,
+            mapped_at_creation: false,
+        });
+        let passes: HashMap<&'static str, CompiledPass> = PASSES
+            .iter()
+            .map(|d| (d.name, CompiledPass::new(device, d)))
+            .collect();
+        let mut eng = Self {
+            ctx: ctx.clone(),
+            cfg: *cfg,
+            params,
+            n,
+            bufs,
+            uniform,
+            status,
+            passes,
+            groups: HashMap::new(),
+            order: (0..n as u32).collect(),
+        };
+        eng.build_bind_groups();
+        let pos4: Vec<[f32; 4]> = pos.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
+        eng.ctx
+            .queue
+            .write_buffer(&eng.bufs["pos"], 0, bytemuck::cast_slice(&pos4));
+        eng.ctx
+            .queue
+            .write_buffer(&eng.bufs["vol"], 0, bytemuck::cast_slice(vol));
+        let ids: Vec<u32> = (0..n as u32).collect();
+        eng.ctx
+            .queue
+            .write_buffer(&eng.bufs["ids"], 0, bytemuck::cast_slice(&ids));
+        eng.reset_status();
+        if let Some(err) = pollster::block_on(scope.pop()) {
+            return Err(GpuError::Validation {
+                context: "engine setup".into(),
+                message: err.to_string(),
+            });
+        }
+        Ok(eng)
+    }
+
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    pub fn context(&self) -> &Arc<GpuContext> {
+        &self.ctx
+    }
+
+    /// Total bytes of the engine's GPU buffers.
+    pub fn memory_bytes(&self) -> u64 {
+        buffer_sizes(&self.cfg, self.n).iter().map(|(_, b)| b).sum()
+    }
+
+    fn bind(&self, pass: &str, names: &[&str]) -> wgpu::BindGroup {
+        let mut list: Vec<&wgpu::Buffer> = vec![&self.uniform, &self.status];
+        for n in names {
+            list.push(
+                self.bufs
+                    .get(n)
+                    .unwrap_or_else(|| panic!("no buffer named `{n}`")),
+            );
+        }
+        self.passes[pass].bind(&self.ctx.device, &list)
+    }
+
+    fn build_bind_groups(&mut self) {
+        let specs: &[(&'static str, &str, &[&str])] = &[
+            ("grid_key", "grid_key", &["pos", "cell_key", "cell_rank", "cell_count"]),
+            ("grid_scan", "grid_scan", &["cell_count", "cell_start", "block_sums"]),
+            (
+                "grid_scatter",
+                "grid_scatter",
+                &["cell_key", "cell_rank", "cell_start", "sorted"],
+            ),
+            (
+                "grid_sort_cells",
+                "grid_sort_cells",
+                &["cell_start", "cell_count", "sorted"],
+            ),
+            ("reorder_pos", "reorder", &["sorted", "pos", "pos_tmp"]),
+            ("reorder_vol", "reorder", &["sorted", "vol", "vol_tmp"]),
+            ("reorder_ids", "reorder", &["sorted", "ids", "ids_tmp"]),
+            (
+                "neighbours",
+                "neighbours",
+                &["pos", "cell_start", "cell_count", "nbr_count", "nbr_list"],
+            ),
+            (
+                "correction",
+                "correction",
+                &["pos", "vol", "nbr_count", "nbr_list", "bmat", "cond"],
+            ),
+            (
+                "gradient",
+                "gradient",
+                &[
+                    "pos", "vol", "nbr_count", "nbr_list", "bmat", "in_s", "out_s", "in_v", "out_v",
+                ],
+            ),
+            (
+                "adjoint",
+                "adjoint",
+                &[
+                    "pos", "vol", "nbr_count", "nbr_list", "bmat", "in_av", "out_av", "in_at",
+                    "out_at",
+                ],
+            ),
+        ];
+        for (key, pass, names) in specs {
+            let g = self.bind(pass, names);
+            self.groups.insert(key, g);
+        }
+    }
+
+    fn dispatch(
+        &self,
+        cpass: &mut wgpu::ComputePass<'_>,
+        pass: &str,
+        entry: &str,
+        group: &str,
+        groups: (u32, u32),
+    ) {
+        cpass.set_pipeline(self.passes[pass].pipeline(entry));
+        cpass.set_bind_group(0, &self.groups[group], &[]);
+        cpass.dispatch_workgroups(groups.0, groups.1, 1);
+    }
+
+    fn per_particle(&self) -> (u32, u32) {
+        groups_for(self.n as u32, self.ctx.max_groups_per_dim())
+    }
+
+    /// Encodes one stage into `enc`.
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, stage: Stage) {
+        if self.n == 0 {
+            return;
+        }
+        let pp = self.per_particle();
+        let maxd = self.ctx.max_groups_per_dim();
+        match stage {
+            Stage::Search => {
+                enc.clear_buffer(&self.bufs["cell_count"], 0, None);
+                {
+                    let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some("sph.neighbour_search"),
+                        timestamp_writes: None,
+                    });
+                    self.dispatch(&mut c, "grid_key", "grid_key", "grid_key", pp);
+                    let blocks = split_groups(self.params.n_blocks, maxd);
+                    self.dispatch(&mut c, "grid_scan", "scan_reduce", "grid_scan", blocks);
+                    self.dispatch(&mut c, "grid_scan", "scan_blocks", "grid_scan", (1, 1));
+                    self.dispatch(&mut c, "grid_scan", "scan_apply", "grid_scan", blocks);
+                    self.dispatch(&mut c, "grid_scatter", "grid_scatter", "grid_scatter", pp);
+                    let bg = groups_for(self.params.n_buckets, maxd);
+                    self.dispatch(&mut c, "grid_sort_cells", "grid_sort_cells", "grid_sort_cells", bg);
+                    self.dispatch(&mut c, "reorder", "reorder_x4", "reorder_pos", pp);
+                    self.dispatch(&mut c, "reorder", "reorder_x1", "reorder_vol", pp);
+                    self.dispatch(&mut c, "reorder", "reorder_x1", "reorder_ids", pp);
+                }
+                for (a, b) in [("pos_tmp", "pos"), ("vol_tmp", "vol"), ("ids_tmp", "ids")] {
+                    enc.copy_buffer_to_buffer(&self.bufs[a], 0, &self.bufs[b], 0, None);
+                }
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("sph.neighbours"),
+                    timestamp_writes: None,
+                });
+                self.dispatch(&mut c, "neighbours", "neighbours", "neighbours", pp);
+            }
+            Stage::Correction => {
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("sph.correction"),
+                    timestamp_writes: None,
+                });
+                self.dispatch(&mut c, "correction", "correction", "correction", pp);
+            }
+            Stage::GradScalar | Stage::GradVector => {
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("sph.gradient"),
+                    timestamp_writes: None,
+                });
+                let e = if stage == Stage::GradScalar {
+                    "grad_scalar"
+                } else {
+                    "grad_vector"
+                };
+                self.dispatch(&mut c, "gradient", e, "gradient", pp);
+            }
+            Stage::AdjointVector | Stage::AdjointTensor => {
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("sph.adjoint"),
+                    timestamp_writes: None,
+                });
+                let e = if stage == Stage::AdjointVector {
+                    "adjoint_vector"
+                } else {
+                    "adjoint_tensor"
+                };
+                self.dispatch(&mut c, "adjoint", e, "adjoint", pp);
+            }
+        }
+    }
+
+    /// Encodes and submits stages, waiting for completion.
+    pub fn run(&mut self, stages: &[Stage]) -> Result<(), GpuError> {
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("sph.run"),
+            });
+        for s in stages {
+            self.encode(&mut enc, *s);
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        self.ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        if stages.contains(&Stage::Search) {
+            self.order = self.read_u32("ids", self.n)?;
+        }
+        Ok(())
+    }
+
+    /// Neighbour search (rebuilds the cell list, reorders the particles) and correction.
+    pub fn search_and_correct(&mut self) -> Result<(), GpuError> {
+        self.run(&[Stage::Search, Stage::Correction])
+    }
+
+    pub fn reset_status(&self) {
+        let zeros = [0u32; status_slot::SLOTS];
+        self.ctx
+            .queue
+            .write_buffer(&self.status, 0, bytemuck::cast_slice(&zeros));
+    }
+
+    /// Reads the status word (and leaves it as it is).
+    pub fn read_status(&self) -> Result<Status, GpuError> {
+        let w: Vec<u32> = self.read_raw(&self.status, status_slot::SLOTS * 4)?;
+        Ok(Status::from_words(&w))
+    }
+
+    fn read_raw<T: bytemuck::Pod>(&self, buf: &wgpu::Buffer, bytes: usize) -> Result<Vec<T>, GpuError> {
+        if bytes == 0 {
+            return Ok(Vec::new());
+        }
+        let dev = &self.ctx.device;
+        let staging = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sph.readback"),
+            size: bytes as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("sph.readback"),
+        });
+        enc.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes as u64);
+        self.ctx.queue.submit([enc.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        dev.poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| GpuError::Readback(e.to_string()))?
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let view = staging
+            .get_mapped_range(..)
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let out = bytemuck::cast_slice::<u8, T>(&view).to_vec();
+        drop(view);
+        staging.unmap();
+        Ok(out)
+    }
+
+    /// Reads `count` u32 words of a named buffer.
+    pub fn read_u32(&self, name: &str, count: usize) -> Result<Vec<u32>, GpuError> {
+        self.read_raw(&self.bufs[name], count * 4)
+    }
+
+    /// Reads `count` f32 words of a named buffer.
+    pub fn read_f32(&self, name: &str, count: usize) -> Result<Vec<f32>, GpuError> {
+        self.read_raw(&self.bufs[name], count * 4)
+    }
+
+    /// Slot order: order()[k] is the caller's index of the particle now in slot k.
+    pub fn order(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// Hash-table size.
+    pub fn n_buckets(&self) -> usize {
+        self.params.n_buckets as usize
+    }
+
+    /// Neighbour lists in the caller's indexing: lists[i] = caller indices of i's neighbours (unsorted).
+    pub fn neighbour_lists(&self) -> Result<Vec<Vec<u32>>, GpuError> {
+        let cnt = self.read_u32("nbr_count", self.n)?;
+        let list = self.read_u32("nbr_list", self.n * self.cfg.max_neighbours as usize)?;
+        let k = self.cfg.max_neighbours as usize;
+        let mut out = vec![Vec::new(); self.n];
+        for s in 0..self.n {
+            let i = self.order[s] as usize;
+            out[i] = (0..cnt[s] as usize)
+                .map(|m| self.order[list[s * k + m] as usize])
+                .collect();
+        }
+        Ok(out)
+    }
+
+    /// Per-particle records of `words` f32 in slot order, returned in caller order.
+    fn by_caller<const W: usize>(&self, slot_data: &[f32]) -> Vec<[f32; W]> {
+        let mut out = vec![[0.0f32; W]; self.n];
+        for s in 0..self.n {
+            let i = self.order[s] as usize;
+            out[i].copy_from_slice(&slot_data[s * W..(s + 1) * W]);
+        }
+        out
+    }
+
+    fn upload_by_caller<const W: usize>(&self, name: &str, data: &[[f32; W]]) {
+        assert_eq!(data.len(), self.n, "field length must equal the particle count");
+        let mut slot = vec![0.0f32; self.n * W];
+        for s in 0..self.n {
+            let i = self.order[s] as usize;
+            slot[s * W..(s + 1) * W].copy_from_slice(&data[i]);
+        }
+        self.ctx
+            .queue
+            .write_buffer(&self.bufs[name], 0, bytemuck::cast_slice(&slot));
+    }
+
+    /// Positions (caller order), m.
+    pub fn positions(&self) -> Result<Vec<[f32; 4]>, GpuError> {
+        let raw = self.read_f32("pos", self.n * 4)?;
+        Ok(self.by_caller::<4>(&raw))
+    }
+
+    /// Correction matrices B (column-major 4x4), caller order.
+    pub fn bmat(&self) -> Result<Vec<[f32; 16]>, GpuError> {
+        let raw = self.read_f32("bmat", self.n * 16)?;
+        Ok(self.by_caller::<16>(&raw))
+    }
+
+    /// Scaled condition numbers (3.4e38 where singular), caller order.
+    pub fn condition(&self) -> Result<Vec<f32>, GpuError> {
+        let raw = self.read_f32("cond", self.n)?;
+        Ok(self.by_caller::<1>(&raw).into_iter().map(|c| c[0]).collect())
+    }
+
+    /// (f~_i, (G f)_i) for a scalar field given in caller order.
+    pub fn grad_scalar(&mut self, f: &[f32]) -> Result<Vec<[f32; 4]>, GpuError> {
+        let f1: Vec<[f32; 1]> = f.iter().map(|v| [*v]).collect();
+        self.upload_by_caller::<1>("in_s", &f1);
+        self.run(&[Stage::GradScalar])?;
+        let raw = self.read_f32("out_s", self.n * 4)?;
+        Ok(self.by_caller::<4>(&raw))
+    }
+
+    /// L_i = (G v)_i, row-major 3x3, for a vector field in caller order.
+    pub fn grad_vector(&mut self, v: &[[f32; 3]]) -> Result<Vec<[f32; 9]>, GpuError> {
+        let v4: Vec<[f32; 4]> = v.iter().map(|a| [a[0], a[1], a[2], 0.0]).collect();
+        self.upload_by_caller::<4>("in_v", &v4);
+        self.run(&[Stage::GradVector])?;
+        let raw = self.read_f32("out_v", self.n * 12)?;
+        Ok(self
+            .by_caller::<12>(&raw)
+            .into_iter()
+            .map(|r| [r[0], r[1], r[2], r[4], r[5], r[6], r[8], r[9], r[10]])
+            .collect())
+    }
+
+    /// (A F)_i (scalar) for a vector field F in caller order.
+    pub fn adjoint_vector(&mut self, f: &[[f32; 3]]) -> Result<Vec<f32>, GpuError> {
+        let f4: Vec<[f32; 4]> = f.iter().map(|a| [a[0], a[1], a[2], 0.0]).collect();
+        self.upload_by_caller::<4>("in_av", &f4);
+        self.run(&[Stage::AdjointVector])?;
+        let raw = self.read_f32("out_av", self.n)?;
+        Ok(self.by_caller::<1>(&raw).into_iter().map(|c| c[0]).collect())
+    }
+
+    /// (A sigma)_i (vector) for a tensor field (row-major 3x3) in caller order.
+    pub fn adjoint_tensor(&mut self, s: &[[f32; 9]]) -> Result<Vec<[f32; 3]>, GpuError> {
+        let s12: Vec<[f32; 12]> = s
+            .iter()
+            .map(|a| {
+                [
+                    a[0], a[1], a[2], 0.0, a[3], a[4], a[5], 0.0, a[6], a[7], a[8], 0.0,
+                ]
+            })
+            .collect();
+        self.upload_by_caller::<12>("in_at", &s12);
+        self.run(&[Stage::AdjointTensor])?;
+        let raw = self.read_f32("out_at", self.n * 4)?;
+        Ok(self
+            .by_caller::<4>(&raw)
+            .into_iter()
+            .map(|r| [r[0], r[1], r[2]])
+            .collect())
+    }
+}

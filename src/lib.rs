@@ -1,0 +1,9 @@
+//! splat: a GPU (wgpu/WGSL) SPH simulator of molten metal droplets hitting a substrate, after Cherepanov &
+//! Gerasimov, with the corrected (first-order consistent) operators of `shared/design/numerics.md`.
+//!
+//! Layout: [`scene`] (TOML schema, validation, lattice fill), [`gpu`] (context, pass table, engine),
+//! [`reference`] (f64 CPU twins of every pass, for the tests), [`diagnostics`] (operator diagnostics of a run).
+pub mod diagnostics;
+pub mod gpu;
+pub mod reference;
+pub mod scene;

@@ -1,0 +1,159 @@
+//! Twin of `shaders/correction.wgsl`: T_i, its h-scaled condition number, B_i = T_i^-1 or the plain-kernel
+//! fallback, in f64.
+use super::kernel::kernel_w4;
+use super::{sub3, Mat4};
+use crate::scene::KernelKind;
+
+/// One particle's correction.
+#[derive(Debug, Clone, Copy)]
+pub struct Correction {
+    pub t: Mat4,
+    pub b: Mat4,
+    /// 2-norm condition number of S T S^-1 (f64::INFINITY when singular).
+    pub cond: f64,
+    /// On the plain-kernel fallback path.
+    pub fallback: bool,
+}
+
+/// Gauss-Jordan inverse with partial pivoting (WGSL `invert4`).
+pub fn invert4(a_in: &Mat4) -> Option<Mat4> {
+    let mut a = *a_in;
+    let mut inv = [[0.0; 4]; 4];
+    for (r, row) in inv.iter_mut().enumerate() {
+        row[r] = 1.0;
+    }
+    for col in 0..4 {
+        let mut piv = col;
+        let mut best = a[col][col].abs();
+        for (r, row) in a.iter().enumerate().skip(col + 1) {
+            if row[col].abs() > best {
+                best = row[col].abs();
+                piv = r;
+            }
+        }
+        if !(best > 0.0) || !best.is_finite() {
+            return None;
+        }
+        a.swap(col, piv);
+        inv.swap(col, piv);
+        let s = 1.0 / a[col][col];
+        for c in 0..4 {
+            a[col][c] *= s;
+            inv[col][c] *= s;
+        }
+        for r in 0..4 {
+            if r != col {
+                let f = a[r][col];
+                for c in 0..4 {
+                    a[r][c] -= f * a[col][c];
+                    inv[r][c] -= f * inv[col][c];
+                }
+            }
+        }
+    }
+    Some(inv)
+}
+
+/// Eigenvalues of a symmetric 4x4 matrix by cyclic Jacobi (WGSL `sym_eigenvalues4`).
+pub fn sym_eigenvalues4(m: &Mat4) -> [f64; 4] {
+    let mut a = *m;
+    for _sweep in 0..12 {
+        for p in 0..3 {
+            for q in p + 1..4 {
+                let apq = a[p][q];
+                if apq == 0.0 {
+                    continue;
+                }
+                let theta = (a[q][q] - a[p][p]) / (2.0 * apq);
+                let sgn = if theta >= 0.0 { 1.0 } else { -1.0 };
+                let t = sgn / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for row in a.iter_mut() {
+                    let (akp, akq) = (row[p], row[q]);
+                    row[p] = c * akp - s * akq;
+                    row[q] = s * akp + c * akq;
+                }
+                for k in 0..4 {
+                    let (apk, aqk) = (a[p][k], a[q][k]);
+                    a[p][k] = c * apk - s * aqk;
+                    a[q][k] = s * apk + c * aqk;
+                }
+            }
+        }
+    }
+    [a[0][0], a[1][1], a[2][2], a[3][3]]
+}
+
+/// 2-norm condition number of S T S^-1, S = diag(1, h, h, h) (WGSL `scaled_condition`).
+pub fn scaled_condition(t: &Mat4, h: f64) -> f64 {
+    let s = [1.0, h, h, h];
+    let mut m = [[0.0; 4]; 4];
+    for r in 0..4 {
+        for c in 0..4 {
+            m[r][c] = t[r][c] * s[r] / s[c];
+        }
+    }
+    let mut mtm = [[0.0; 4]; 4];
+    for r in 0..4 {
+        for c in 0..4 {
+            mtm[r][c] = (0..4).map(|k| m[k][r] * m[k][c]).sum();
+        }
+    }
+    let ev = sym_eigenvalues4(&mtm);
+    let lmax = ev.iter().cloned().fold(f64::MIN, f64::max);
+    let lmin = ev.iter().cloned().fold(f64::MAX, f64::min);
+    if !(lmin > 0.0) || !lmax.is_finite() {
+        return f64::INFINITY;
+    }
+    (lmax / lmin).sqrt()
+}
+
+/// correction: per particle T, cond, B (self term included; neighbours exclude self).
+pub fn correction(
+    pos: &[[f64; 3]],
+    vol: &[f64],
+    nbrs: &[Vec<u32>],
+    h: f64,
+    kernel: KernelKind,
+    cond_max: f64,
+) -> Vec<Correction> {
+    (0..pos.len())
+        .map(|i| {
+            let mut t = [[0.0; 4]; 4];
+            let mut add = |w: [f64; 4], p: [f64; 4], v: f64| {
+                for r in 0..4 {
+                    for c in 0..4 {
+                        t[r][c] += v * w[r] * p[c];
+                    }
+                }
+            };
+            add(kernel_w4([0.0; 3], h, kernel), [1.0, 0.0, 0.0, 0.0], vol[i]);
+            for &j in &nbrs[i] {
+                let d = sub3(pos[j as usize], pos[i]);
+                add(kernel_w4(d, h, kernel), [1.0, d[0], d[1], d[2]], vol[j as usize]);
+            }
+            let mut cond = scaled_condition(&t, h);
+            let mut b = None;
+            if cond <= cond_max {
+                b = invert4(&t);
+                if b.is_none() {
+                    cond = f64::INFINITY;
+                }
+            }
+            let fallback = b.is_none();
+            let b = b.unwrap_or([
+                [1.0 / t[0][0], 0.0, 0.0, 0.0],
+                [0.0, -1.0, 0.0, 0.0],
+                [0.0, 0.0, -1.0, 0.0],
+                [0.0, 0.0, 0.0, -1.0],
+            ]);
+            Correction {
+                t,
+                b,
+                cond,
+                fallback,
+            }
+        })
+        .collect()
+}

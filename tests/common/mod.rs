@@ -1,0 +1,80 @@
+//! Shared helpers of the integration tests: one GPU context per test, particle clouds, comparisons.
+#![allow(dead_code)]
+
+use std::sync::Arc;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use splat::gpu::{AdapterRequest, Engine, GpuContext, OperatorConfig};
+use splat::scene::KernelKind;
+
+pub fn gpu() -> Arc<GpuContext> {
+    Arc::new(GpuContext::new(&AdapterRequest::default()).expect("a GPU adapter (lavapipe in CI)"))
+}
+
+pub fn config(h: f64) -> OperatorConfig {
+    OperatorConfig {
+        kernel: KernelKind::WendlandC2,
+        h,
+        condition_threshold: 20.0,
+        max_neighbours: 128,
+        hash_load: 2.0,
+    }
+}
+
+/// Simple cubic lattice of nx*ny*nz points, spacing dx, starting at `origin`.
+pub fn lattice(n: [usize; 3], dx: f64, origin: [f64; 3]) -> Vec<[f64; 3]> {
+    let mut v = Vec::new();
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                v.push([
+                    origin[0] + i as f64 * dx,
+                    origin[1] + j as f64 * dx,
+                    origin[2] + k as f64 * dx,
+                ]);
+            }
+        }
+    }
+    v
+}
+
+pub fn jitter(p: &mut [[f64; 3]], amp: f64, seed: u64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    for x in p.iter_mut() {
+        for c in x.iter_mut() {
+            *c += rng.gen_range(-amp..amp);
+        }
+    }
+}
+
+/// Uniform random cloud in a box [0, l)^3.
+pub fn random_cloud(n: usize, l: f64, seed: u64) -> Vec<[f64; 3]> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| [rng.gen_range(0.0..l), rng.gen_range(0.0..l), rng.gen_range(0.0..l)])
+        .collect()
+}
+
+pub fn to_f32(p: &[[f64; 3]]) -> Vec<[f32; 3]> {
+    p.iter().map(|x| [x[0] as f32, x[1] as f32, x[2] as f32]).collect()
+}
+
+/// The positions the GPU actually holds, in f64 (what the f64 twin must be fed for a per-element comparison).
+pub fn as_f64(p: &[[f32; 3]]) -> Vec<[f64; 3]> {
+    p.iter().map(|x| [x[0] as f64, x[1] as f64, x[2] as f64]).collect()
+}
+
+pub fn engine(ctx: &Arc<GpuContext>, cfg: &OperatorConfig, pos: &[[f32; 3]], vol: &[f32]) -> Engine {
+    let mut e = Engine::new(ctx.clone(), cfg, pos, vol).expect("engine");
+    e.search_and_correct().expect("search + correction");
+    e
+}
+
+/// atol + rtol |ref| comparison with a message naming the field and index.
+pub fn assert_close(field: &str, idx: usize, got: f64, want: f64, atol: f64, rtol: f64) {
+    assert!(
+        (got - want).abs() <= atol + rtol * want.abs() && got.is_finite(),
+        "{field}[{idx}]: GPU {got:e} vs twin {want:e} (atol {atol:e}, rtol {rtol:e})"
+    );
+}
