@@ -12,6 +12,8 @@
 @group(0) @binding(5) var<storage, read> nbr_list: array<u32>;
 @group(0) @binding(6) var<storage, read_write> bmat: array<mat4x4<f32>>;
 @group(0) @binding(7) var<storage, read_write> cond: array<f32>;
+// T itself, kept for diagnostics and the twin comparison.
+@group(0) @binding(8) var<storage, read_write> tmat: array<mat4x4<f32>>;
 
 // T accumulated column by column: column c of w p^T is w * p[c].
 fn add_outer(t: ptr<function, mat4x4<f32>>, w: vec4<f32>, p: vec4<f32>) {
@@ -71,4 +73,5 @@ fn correction(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     }
     bmat[i] = b;
     cond[i] = c;
+    tmat[i] = t;
 }

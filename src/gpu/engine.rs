@@ -86,6 +86,7 @@ pub fn buffer_sizes(cfg: &OperatorConfig, n: usize) -> Vec<(&'static str, u64)> 
         ("nbr_list", 4 * n * k),
         ("bmat", MAT4_BYTES * n),
         ("cond", 4 * n),
+        ("tmat", MAT4_BYTES * n),
         ("in_s", 4 * n),
         ("out_s", 16 * n),
         ("in_v", 16 * n),
@@ -254,7 +255,7 @@ impl Engine {
             (
                 "correction",
                 "correction",
-                &["pos", "vol", "nbr_count", "nbr_list", "bmat", "cond"],
+                &["pos", "vol", "nbr_count", "nbr_list", "bmat", "cond", "tmat"],
             ),
             (
                 "gradient",
@@ -505,6 +506,12 @@ impl Engine {
     /// Correction matrices B (column-major 4x4), caller order.
     pub fn bmat(&self) -> Result<Vec<[f32; 16]>, GpuError> {
         let raw = self.read_f32("bmat", self.n * 16)?;
+        Ok(self.by_caller::<16>(&raw))
+    }
+
+    /// Moment matrices T (column-major 4x4), caller order.
+    pub fn tmat(&self) -> Result<Vec<[f32; 16]>, GpuError> {
+        let raw = self.read_f32("tmat", self.n * 16)?;
         Ok(self.by_caller::<16>(&raw))
     }
 

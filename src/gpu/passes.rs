@@ -72,7 +72,7 @@ pub const PASSES: &[PassDef] = &[
         name: "correction",
         source: include_str!("../../shaders/correction.wgsl"),
         entries: &["correction"],
-        bindings: &[Uniform, ReadWrite, Read, Read, Read, Read, ReadWrite, ReadWrite],
+        bindings: &[Uniform, ReadWrite, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite],
     },
     PassDef {
         name: "gradient",

@@ -1,0 +1,183 @@
+//! Cell-list neighbour search on the GPU against the f64 brute force and the twins of its integer passes.
+mod common;
+use common::*;
+use splat::gpu::{Engine, OperatorConfig};
+use splat::reference::grid;
+
+/// Pairs whose squared distance is this close (relative) to the squared support radius may be decided either way
+/// by f32 rounding; they are reported, and allowed on either side.
+const CUTOFF_AMBIGUITY_REL: f64 = 1e-5;
+
+fn d2(a: [f32; 3], b: [f32; 3]) -> f64 {
+    (0..3).map(|k| (a[k] as f64 - b[k] as f64).powi(2)).sum()
+}
+
+/// Compares GPU lists with the brute force exactly (up to cut-off-ambiguous pairs); returns the ambiguous count.
+fn check_against_brute_force(name: &str, e: &Engine, pos: &[[f32; 3]], support: f64) -> usize {
+    let gpu = e.neighbour_lists().unwrap();
+    let brute = grid::brute_force_neighbours(pos, support);
+    let s2 = support * support;
+    let mut ambiguous = 0;
+    for i in 0..pos.len() {
+        let mut g = gpu[i].clone();
+        g.sort_unstable();
+        let n_before = g.len();
+        g.dedup();
+        assert_eq!(n_before, g.len(), "{name}: particle {i} has a duplicated neighbour");
+        assert!(!g.contains(&(i as u32)), "{name}: particle {i} lists itself");
+        let b = &brute[i];
+        let strict = |j: &u32| (d2(pos[*j as usize], pos[i]) - s2).abs() > CUTOFF_AMBIGUITY_REL * s2;
+        let gs: Vec<u32> = g.iter().cloned().filter(strict).collect();
+        let bs: Vec<u32> = b.iter().cloned().filter(strict).collect();
+        ambiguous += g.len() - gs.len();
+        assert_eq!(gs, bs, "{name}: neighbour list of particle {i} differs from the brute force");
+    }
+    // Symmetry: j in N(i) <=> i in N(j), which the pair form of A relies on.
+    for (i, l) in gpu.iter().enumerate() {
+        for &j in l {
+            assert!(gpu[j as usize].contains(&(i as u32)), "{name}: {i}->{j} not symmetric");
+        }
+    }
+    ambiguous
+}
+
+/// Grid passes vs twins (exact), and the reorder is a permutation that moved the data with it.
+fn check_grid_passes(name: &str, e: &Engine, before: &[[f32; 3]], cfg: &OperatorConfig) {
+    let p = cfg.gpu_params(before.len());
+    let m = e.n_buckets();
+    let (keys, counts) = grid::grid_key(before, p.inv_cell, p.n_buckets);
+    let starts = grid::grid_scan(&counts);
+    let mut sorted = grid::grid_scatter(&keys, &starts);
+    grid::grid_sort_cells(&mut sorted, &starts, &counts);
+    assert_eq!(e.read_u32("cell_key", before.len()).unwrap(), keys, "{name}: cell_key");
+    assert_eq!(e.read_u32("cell_count", m).unwrap(), counts, "{name}: cell_count");
+    assert_eq!(e.read_u32("cell_start", m).unwrap(), starts, "{name}: cell_start");
+    assert_eq!(e.read_u32("sorted", before.len()).unwrap(), sorted, "{name}: sorted");
+    // Permutation: every slot's id appears once, and the data travelled with it.
+    let ids = e.order().to_vec();
+    let mut seen = vec![false; ids.len()];
+    for &id in &ids {
+        assert!(!seen[id as usize], "{name}: id {id} duplicated by the reorder");
+        seen[id as usize] = true;
+    }
+    assert!(seen.iter().all(|s| *s), "{name}: a particle was dropped by the reorder");
+    let raw = e.read_f32("pos", 4 * before.len()).unwrap();
+    let reordered = grid::reorder(&sorted, before);
+    for (k, r) in reordered.iter().enumerate() {
+        assert_eq!(&raw[4 * k..4 * k + 3], r, "{name}: slot {k} position not moved with its particle");
+    }
+}
+
+fn run_case(name: &str, pos: &[[f32; 3]], cfg: &OperatorConfig) {
+    let ctx = gpu();
+    let vol = vec![1.0f32; pos.len()];
+    let mut e = Engine::new(ctx, cfg, pos, &vol).unwrap();
+    e.run(&[splat::gpu::Stage::Search]).unwrap();
+    let st = e.read_status().unwrap();
+    st.check(cfg.max_neighbours).unwrap();
+    check_grid_passes(name, &e, pos, cfg);
+    let amb = check_against_brute_force(name, &e, pos, 2.0 * cfg.h);
+    // A second search starts from the reordered state: still exact, the caller's order still tracked.
+    let now: Vec<[f32; 3]> = {
+        let raw = e.read_f32("pos", 4 * pos.len()).unwrap();
+        raw.chunks(4).map(|c| [c[0], c[1], c[2]]).collect()
+    };
+    e.run(&[splat::gpu::Stage::Search]).unwrap();
+    check_grid_passes(&format!("{name} (2nd search)"), &e, &now, cfg);
+    let amb2 = check_against_brute_force(name, &e, pos, 2.0 * cfg.h);
+    println!("{name}: {} particles, max neighbours {}, cut-off-ambiguous pairs {amb}/{amb2}", pos.len(), st.max_neighbours);
+}
+
+#[test]
+fn random_cloud_matches_brute_force() {
+    let p = to_f32(&random_cloud(2000, 10.0, 7));
+    run_case("random cloud", &p, &config(0.9));
+}
+
+#[test]
+fn lattice_matches_brute_force() {
+    let p = lattice([12, 12, 12], 1.0, [-3.0, -5.0, 2.0]);
+    run_case("lattice", &to_f32(&p), &config(1.2));
+    let mut q = lattice([10, 10, 10], 0.5, [0.0; 3]);
+    jitter(&mut q, 0.2, 3);
+    run_case("jittered lattice", &to_f32(&q), &config(0.6));
+}
+
+#[test]
+fn clustered_matches_brute_force() {
+    let mut p = Vec::new();
+    for (c, seed) in [([0.0, 0.0, 0.0], 1u64), ([5.0, 1.0, 2.0], 2), ([-4.0, 3.0, -1.0], 3)] {
+        for q in random_cloud(400, 1.0, seed) {
+            p.push([c[0] + q[0], c[1] + q[1], c[2] + q[2]]);
+        }
+    }
+    p.extend(random_cloud(300, 20.0, 9));
+    let mut cfg = config(0.3);
+    cfg.max_neighbours = 512;
+    run_case("clustered", &to_f32(&p), &cfg);
+}
+
+#[test]
+fn widely_separated_and_far_flung() {
+    let mut p = lattice([6, 6, 6], 1.0, [0.0; 3]);
+    for (k, off) in [1.0e3, -2.5e4, 1.0e6, -1.0e7].iter().enumerate() {
+        for q in lattice([3, 3, 2], 1.0, [*off, k as f64, -off]) {
+            p.push(q);
+        }
+    }
+    // Beyond the cell clamp (1e9 cells of 2.4 m): these share clamped edge cells; distances still decide.
+    p.push([1.0e12, 0.0, 0.0]);
+    p.push([1.0e12, 0.5, 0.0]);
+    p.push([2.0e12, 0.0, 0.0]);
+    p.push([-3.0e15, 7.0, 1.0e14]);
+    run_case("widely separated", &to_f32(&p), &config(1.2));
+}
+
+#[test]
+fn identical_positions() {
+    let mut p = lattice([5, 5, 5], 1.0, [0.0; 3]);
+    for _ in 0..20 {
+        p.push([2.0, 2.0, 2.0]);
+    }
+    for _ in 0..5 {
+        p.push([10.0, 10.0, 10.0]);
+    }
+    run_case("identical positions", &to_f32(&p), &config(1.2));
+}
+
+#[test]
+fn multi_chunk_prefix_sum() {
+    // 2^21 buckets = 2048 scan blocks: scan_blocks loops over two chunks with a carry.
+    let p = to_f32(&random_cloud(1500, 8.0, 11));
+    let mut cfg = config(0.8);
+    cfg.hash_load = 1024.0;
+    assert!(cfg.gpu_params(p.len()).n_blocks > 1024);
+    run_case("multi-chunk scan", &p, &cfg);
+}
+
+#[test]
+fn overflow_is_reported_not_silent() {
+    let p = to_f32(&lattice([6, 6, 6], 1.0, [0.0; 3]));
+    let mut cfg = config(1.2);
+    cfg.max_neighbours = 8;
+    let ctx = gpu();
+    let vol = vec![1.0f32; p.len()];
+    let mut e = Engine::new(ctx, &cfg, &p, &vol).unwrap();
+    e.run(&[splat::gpu::Stage::Search]).unwrap();
+    let err = e.read_status().unwrap().check(cfg.max_neighbours).unwrap_err();
+    assert!(err.to_string().contains("max_neighbours"), "{err}");
+}
+
+#[test]
+fn non_finite_position_is_reported() {
+    let mut p = to_f32(&lattice([4, 4, 4], 1.0, [0.0; 3]));
+    p[5] = [f32::NAN, 0.0, 0.0];
+    let cfg = config(1.2);
+    let ctx = gpu();
+    let vol = vec![1.0f32; p.len()];
+    let mut e = Engine::new(ctx, &cfg, &p, &vol).unwrap();
+    e.run(&[splat::gpu::Stage::Search]).unwrap();
+    let st = e.read_status().unwrap();
+    assert_eq!(st.bad_positions, 1);
+    assert!(st.check(cfg.max_neighbours).is_err());
+}
