@@ -1,6 +1,6 @@
 // correction: builds T_i = sum_j V_j w_ij p_ij^T (self term j = i included; paper eq. 6) and B_i = T_i^-1 (eq. 7),
 // with the conditioning check of numerics.md section 1: the 2-norm condition number of the h-scaled matrix
-// S T S^-1, S = diag(1, h, h, h). Above cond_max (or when elimination meets a zero pivot) the particle falls back to
+// M = S T S^-1, S = diag(1, h, h, h); B is computed as S^-1 M^-1 S. Above cond_max (or when elimination meets a zero pivot) the particle falls back to
 // the plain kernel: B = diag(1 / sum_j V_j W_ij, -1, -1, -1), i.e. a Shepard-normalised value and the kernel gradient
 // g_ij = V_j grad_i W_ij. Fallbacks are counted in the status word. A singular T gives finite garbage more often than
 // NaN, so the check is on conditioning. Twin: src/reference/correction.rs::correction.
@@ -40,13 +40,14 @@ fn correction(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
         let d = pos[j].xyz - xi;
         add_outer(&t, vol[j] * kernel_w4(d, P.h, P.kernel), vec4<f32>(1.0, d));
     }
-    var c = scaled_condition(t, P.h);
+    let m = scale_h(t, P.h);
+    var c = scaled_condition(m);
     var b = mat4x4<f32>();
     var corrected = false;
     if (c <= P.cond_max) {
-        let inv = invert4(t);
+        let inv = invert4(m);
         if (inv.ok) {
-            b = inv.m;
+            b = unscale_h(inv.m, P.h);
             corrected = true;
         } else {
             c = 3.4e38;

@@ -1,1 +1,211 @@
-fn main(){}
+//! The `splat` command line: run a scene, check a scene, benchmark the passes.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use splat::gpu::engine::buffer_sizes;
+use splat::gpu::schedule::Schedule;
+use splat::gpu::{AdapterRequest, Engine, GpuContext, OperatorConfig};
+use splat::scene::{generate_particles, ParticleSet, Scene};
+
+/// The built-in default scene: the paper's case at a coarse resolution (dx = 6 um).
+const DEFAULT_SCENE: &str = include_str!("../configs/paper_steel_coarse.toml");
+
+#[derive(Parser)]
+#[command(
+    name = "splat",
+    version,
+    about = "GPU SPH simulator of molten metal droplets hitting a substrate (thermal-spray splats)",
+    long_about = "splat simulates a molten droplet hitting a substrate with 3D SPH and corrected (first-order \
+consistent) operators on the GPU (wgpu: Vulkan, Metal, DX12; lavapipe as the software fallback).\n\n\
+Scenes are TOML files (see configs/ and README.md). Without a scene, `splat run` uses the built-in default scene, \
+the paper's 38 um steel droplet at 200 m/s, coarse (dx = 6 um).\n\n\
+Adapter choice: --adapter NAME (substring of the adapter name) or SPLAT_ADAPTER; backend with WGPU_BACKEND \
+(vulkan, metal, dx12, gl). Log detail with RUST_LOG=info."
+)]
+struct Cli {
+    /// Substring of the GPU adapter's name to use (default: best hardware adapter, else the software fallback).
+    #[arg(long, global = true)]
+    adapter: Option<String>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene (default: the built-in coarse paper case). Currently: builds the particles, runs the neighbour
+    /// search and correction on the GPU, evaluates the operators once and writes their diagnostics.
+    Run {
+        /// Scene file (TOML). Omit for the built-in default scene.
+        scene: Option<PathBuf>,
+        /// Output folder (default: runs/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a scene key, e.g. --set discretisation.dx=4e-6 --set bodies.0.velocity=[0,0,-100].
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Validate a scene and print particle counts, memory estimate, pass schedule, adapter and neighbour
+    /// statistics.
+    Check {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Skip the GPU part (adapter and neighbour statistics).
+        #[arg(long)]
+        no_gpu: bool,
+    },
+    /// Benchmark the neighbour search and operator passes: particle-steps per second at a few sizes.
+    Bench {
+        /// Approximate particle counts (cubes), comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![4096usize, 32768, 110592])]
+        sizes: Vec<usize>,
+        /// Timed repetitions per stage.
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+    },
+}
+
+fn load_scene(path: Option<&Path>, set: &[String]) -> Result<Scene> {
+    Ok(match path {
+        Some(p) => Scene::from_file_with_overrides(p, set)?,
+        None => Scene::from_toml_str_with_overrides(DEFAULT_SCENE, set)
+            .context("built-in default scene")?,
+    })
+}
+
+fn gpu(adapter: &Option<String>) -> Result<Arc<GpuContext>> {
+    let ctx = GpuContext::new(&AdapterRequest {
+        name_filter: adapter.clone(),
+    })?;
+    eprintln!("adapter: {}", ctx.summary);
+    Ok(Arc::new(ctx))
+}
+
+fn engine_for(ctx: &Arc<GpuContext>, scene: &Scene, parts: &ParticleSet) -> Result<Engine> {
+    let cfg = OperatorConfig::from_scene(scene);
+    let pos: Vec<[f32; 3]> = parts
+        .pos
+        .iter()
+        .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
+        .collect();
+    let vol: Vec<f32> = parts
+        .mass
+        .iter()
+        .zip(&parts.density)
+        .map(|(m, r)| (m / r) as f32)
+        .collect();
+    Ok(Engine::new(ctx.clone(), &cfg, &pos, &vol)?)
+}
+
+fn print_scene_summary(scene: &Scene, parts: &ParticleSet) {
+    println!("scene `{}`", scene.name);
+    println!(
+        "  dx {:.3e} m, h {:.3e} m (h/dx {:.3}), kernel {:?}",
+        scene.discretisation.dx,
+        scene.smoothing_length(),
+        scene.discretisation.resolved_h_over_dx(),
+        scene.discretisation.kernel
+    );
+    for (b, body) in scene.bodies.iter().enumerate() {
+        let n = parts.body.iter().filter(|x| **x as usize == b).count();
+        let fixed = parts
+            .body
+            .iter()
+            .zip(&parts.fixed)
+            .filter(|(x, f)| **x as usize == b && **f)
+            .count();
+        println!("  body {b} `{}`: {n} particles ({fixed} fixed)", body.name);
+    }
+    println!("  particles {}", parts.len());
+}
+
+fn main() {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let cli = Cli::parse();
+    if let Err(e) = run_cli(cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run_cli(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Run { scene, out, set } => {
+            let t0 = Instant::now();
+            let scene = load_scene(scene.as_deref(), &set)?;
+            let parts = generate_particles(&scene)?;
+            print_scene_summary(&scene, &parts);
+            let ctx = gpu(&cli.adapter)?;
+            let mut eng = engine_for(&ctx, &scene, &parts)?;
+            eng.search_and_correct()?;
+            let diag = splat::diagnostics::evaluate(&mut eng)?;
+            println!("operators (one evaluation at t = 0):\n{diag}");
+            let status = match diag.status.check(scene.neighbours.max_neighbours) {
+                Ok(()) => "completed".to_string(),
+                Err(e) => format!("stopped: {e}"),
+            };
+            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scene.name));
+            let wall = t0.elapsed().as_secs_f64();
+            splat::output::write_atomic(&out.join("scene.toml"), scene.to_toml_string().as_bytes())
+                .with_context(|| format!("writing {}", out.join("scene.toml").display()))?;
+            let run = serde_json::json!({
+                "scene": scene.name,
+                "adapter": { "name": ctx.summary.name, "backend": ctx.summary.backend },
+                "particles": parts.len(),
+                "steps": 0,
+                "t_end_s": 0.0,
+                "wall_s": wall,
+                "particle_steps_per_s": 0.0,
+                "memory_bytes": eng.memory_bytes(),
+                "operators": diag,
+                "status": status,
+            });
+            splat::output::write_json(&out.join("run.json"), &run)
+                .with_context(|| format!("writing {}", out.join("run.json").display()))?;
+            println!("wrote {} ({:.2} s)", out.display(), wall);
+            if status != "completed" {
+                bail!("{status}");
+            }
+        }
+        Command::Check { scene, set, no_gpu } => {
+            let scene = load_scene(Some(&scene), &set)?;
+            let parts = generate_particles(&scene)?;
+            print_scene_summary(&scene, &parts);
+            let cfg = OperatorConfig::from_scene(&scene);
+            let sizes = buffer_sizes(&cfg, parts.len());
+            let total: u64 = sizes.iter().map(|(_, b)| b).sum();
+            let nbr = sizes
+                .iter()
+                .find(|(n, _)| *n == "nbr_list")
+                .map(|(_, b)| *b)
+                .unwrap_or(0);
+            println!(
+                "  GPU memory estimate {:.1} MiB ({:.0} B/particle; neighbour lists {:.1} MiB)",
+                total as f64 / 1048576.0,
+                total as f64 / parts.len().max(1) as f64,
+                nbr as f64 / 1048576.0
+            );
+            println!("pass schedule:\n{}", Schedule::for_scene(&scene));
+            if no_gpu {
+                return Ok(());
+            }
+            let ctx = gpu(&cli.adapter)?;
+            let mut eng = engine_for(&ctx, &scene, &parts)?;
+            eng.search_and_correct()?;
+            let diag = splat::diagnostics::evaluate(&mut eng)?;
+            println!("operators at t = 0:\n{diag}");
+            diag.status.check(scene.neighbours.max_neighbours)?;
+        }
+        Command::Bench { sizes, repeats } => {
+            let ctx = gpu(&cli.adapter)?;
+            let rows = splat::bench::run(&ctx, &sizes, repeats.max(1))?;
+            println!("{}", splat::bench::format_table(&rows));
+        }
+    }
+    Ok(())
+}

@@ -220,9 +220,10 @@ fn sym_eigenvalues4(m: mat4x4<f32>) -> vec4<f32> {
     return vec4<f32>(a[0][0], a[1][1], a[2][2], a[3][3]);
 }
 
-// 2-norm condition number of the h-scaled matrix M = S T S^-1, S = diag(1, h, h, h):
-// sqrt(lambda_max / lambda_min) of M^T M. Returns +inf-like 3.4e38 when M^T M is numerically singular.
-fn scaled_condition(t: mat4x4<f32>, h: f32) -> f32 {
+// The h-scaled matrix M = S T S^-1, S = diag(1, h, h, h): all entries O(1) whatever the unit of length, so both
+// the condition number and the elimination are meaningful (the SI-unit T mixes entries ~1/dx and ~dx, and partial
+// pivoting on it loses digits).
+fn scale_h(t: mat4x4<f32>, h: f32) -> mat4x4<f32> {
     let s = vec4<f32>(1.0, h, h, h);
     var m: mat4x4<f32>;
     for (var c = 0u; c < 4u; c++) {
@@ -230,6 +231,24 @@ fn scaled_condition(t: mat4x4<f32>, h: f32) -> f32 {
             m[c][r] = t[c][r] * s[r] / s[c];
         }
     }
+    return m;
+}
+
+// Inverse of scale_h: T^-1 = S^-1 M^-1 S.
+fn unscale_h(minv: mat4x4<f32>, h: f32) -> mat4x4<f32> {
+    let s = vec4<f32>(1.0, h, h, h);
+    var b: mat4x4<f32>;
+    for (var c = 0u; c < 4u; c++) {
+        for (var r = 0u; r < 4u; r++) {
+            b[c][r] = minv[c][r] * s[c] / s[r];
+        }
+    }
+    return b;
+}
+
+// 2-norm condition number of the scaled matrix M: sqrt(lambda_max / lambda_min) of M^T M. Returns 3.4e38 when
+// M^T M is numerically singular.
+fn scaled_condition(m: mat4x4<f32>) -> f32 {
     let ev = sym_eigenvalues4(transpose(m) * m);
     let lmax = max(max(ev.x, ev.y), max(ev.z, ev.w));
     let lmin = min(min(ev.x, ev.y), min(ev.z, ev.w));

@@ -107,19 +107,24 @@ impl GpuContext {
     }
 
     async fn new_async(req: &AdapterRequest) -> Result<Self, GpuError> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        async fn enumerate(backends: wgpu::Backends) -> Vec<wgpu::Adapter> {
+            let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+            desc.backends = backends;
+            wgpu::Instance::new(desc).enumerate_adapters(backends).await
+        }
         let filter = req
             .name_filter
             .clone()
             .or_else(|| std::env::var("SPLAT_ADAPTER").ok())
             .filter(|s| !s.is_empty());
-        // Native backends first; GL only when nothing else is there (or when WGPU_BACKEND asks for it).
+        // Native backends first; GL only when nothing else is there (or when WGPU_BACKEND asks for it). One
+        // instance per backend set, so a machine with a native driver is not probed for GL.
         let adapters = match wgpu::Backends::from_env() {
-            Some(b) => instance.enumerate_adapters(b).await,
+            Some(b) => enumerate(b).await,
             None => {
-                let native = instance.enumerate_adapters(wgpu::Backends::PRIMARY).await;
+                let native = enumerate(wgpu::Backends::PRIMARY).await;
                 if native.is_empty() {
-                    instance.enumerate_adapters(wgpu::Backends::all()).await
+                    enumerate(wgpu::Backends::all()).await
                 } else {
                     native
                 }

@@ -3,6 +3,7 @@ pub mod context;
 pub mod engine;
 pub mod layout;
 pub mod passes;
+pub mod schedule;
 pub mod status;
 
 pub use context::{AdapterRequest, AdapterSummary, GpuContext, GpuError};

@@ -85,8 +85,8 @@ pub fn sym_eigenvalues4(m: &Mat4) -> [f64; 4] {
     [a[0][0], a[1][1], a[2][2], a[3][3]]
 }
 
-/// 2-norm condition number of S T S^-1, S = diag(1, h, h, h) (WGSL `scaled_condition`).
-pub fn scaled_condition(t: &Mat4, h: f64) -> f64 {
+/// M = S T S^-1, S = diag(1, h, h, h) (WGSL `scale_h`).
+pub fn scale_h(t: &Mat4, h: f64) -> Mat4 {
     let s = [1.0, h, h, h];
     let mut m = [[0.0; 4]; 4];
     for r in 0..4 {
@@ -94,6 +94,23 @@ pub fn scaled_condition(t: &Mat4, h: f64) -> f64 {
             m[r][c] = t[r][c] * s[r] / s[c];
         }
     }
+    m
+}
+
+/// T^-1 = S^-1 M^-1 S (WGSL `unscale_h`).
+pub fn unscale_h(minv: &Mat4, h: f64) -> Mat4 {
+    let s = [1.0, h, h, h];
+    let mut b = [[0.0; 4]; 4];
+    for r in 0..4 {
+        for c in 0..4 {
+            b[r][c] = minv[r][c] * s[c] / s[r];
+        }
+    }
+    b
+}
+
+/// 2-norm condition number of the scaled matrix M (WGSL `scaled_condition`).
+pub fn scaled_condition(m: &Mat4) -> f64 {
     let mut mtm = [[0.0; 4]; 4];
     for r in 0..4 {
         for c in 0..4 {
@@ -133,10 +150,11 @@ pub fn correction(
                 let d = sub3(pos[j as usize], pos[i]);
                 add(kernel_w4(d, h, kernel), [1.0, d[0], d[1], d[2]], vol[j as usize]);
             }
-            let mut cond = scaled_condition(&t, h);
+            let m = scale_h(&t, h);
+            let mut cond = scaled_condition(&m);
             let mut b = None;
             if cond <= cond_max {
-                b = invert4(&t);
+                b = invert4(&m).map(|minv| unscale_h(&minv, h));
                 if b.is_none() {
                     cond = f64::INFINITY;
                 }

@@ -1,8 +1,709 @@
-// TEMPORARY STUB, replaced by the real scene module.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum KernelKind { #[default] WendlandC2, CubicSpline }
-pub struct Discretisation { pub kernel: KernelKind, pub dx: f64 }
-pub struct Correction { pub condition_threshold: f64 }
-pub struct Neighbours { pub max_neighbours: u32, pub hash_load: f64 }
-pub struct Scene { pub discretisation: Discretisation, pub correction: Correction, pub neighbours: Neighbours }
-impl Scene { pub fn smoothing_length(&self) -> f64 { 1.2 * self.discretisation.dx } }
+//! Scene files: TOML schema, validation and particle generation.
+//!
+//! A scene file describes the discretisation, the materials, the bodies (spheres
+//! and boxes filled with a cubic particle lattice) and the run length. Units are
+//! SI throughout (m, s, kg, Pa), temperatures in deg C. Unknown keys are errors,
+//! and every error names the offending key as a dotted path such as
+//! `materials.steel.density` or `bodies[1].radius`.
+//!
+//! ```toml
+//! name = "drop"
+//! [discretisation]
+//! dx = 2e-6            # m
+//! [materials.steel]
+//! density = 7870       # kg/m^3
+//! # ...
+//! [[bodies]]
+//! name = "droplet"
+//! shape = "sphere"
+//! center = [0, 0, 40e-6]
+//! radius = 38e-6
+//! material = "steel"
+//! ```
+
+mod de;
+mod fill;
+mod schema;
+mod validate;
+
+pub use fill::{generate_particles, material_index, ParticleSet, MAX_PARTICLES};
+pub use schema::{
+    Body, Correction, Discretisation, KernelKind, Material, Neighbours, Run, Scene, Shape,
+    DEFAULT_H_OVER_DX,
+};
+
+use schema::RawScene;
+use std::path::{Path, PathBuf};
+use toml::Value;
+
+/// Errors from reading, parsing, overriding or validating a scene.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// The text is not valid TOML, or does not match the schema (missing key,
+    /// unknown key, wrong type).
+    #[error("{}", parse_display(.key.as_deref(), .message, *.location))]
+    Parse {
+        /// Dotted path of the offending key, where known.
+        key: Option<String>,
+        /// What is wrong.
+        message: String,
+        /// 1-based (line, column) in the scene text, where known.
+        location: Option<(usize, usize)>,
+    },
+    /// A value breaks a rule of the schema.
+    #[error("scene key `{key}`: {message}")]
+    Invalid {
+        /// Dotted path of the offending key.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A command-line override is malformed or cannot be applied.
+    #[error("scene override `{text}`: {message}")]
+    Override {
+        /// The override as given.
+        text: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The scene file cannot be read.
+    #[error("cannot read scene file `{}`: {source}", .path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The scene file was read but is not a valid scene.
+    #[error("scene file `{}`: {source}", .path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with its contents.
+        source: Box<SceneError>,
+    },
+}
+
+fn parse_display(key: Option<&str>, message: &str, location: Option<(usize, usize)>) -> String {
+    let mut s = match key {
+        Some(key) => format!("scene key `{key}`: {message}"),
+        None => format!("scene: {message}"),
+    };
+    if let Some((line, column)) = location {
+        s.push_str(&format!(" (line {line}, column {column})"));
+    }
+    s
+}
+
+impl SceneError {
+    pub(crate) fn invalid(key: impl Into<String>, message: impl Into<String>) -> Self {
+        SceneError::Invalid {
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+
+    /// Dotted path of the offending key, where the error has one.
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            SceneError::Parse { key, .. } => key.as_deref(),
+            SceneError::Invalid { key, .. } => Some(key),
+            SceneError::File { source, .. } => source.key(),
+            SceneError::Override { .. } | SceneError::Io { .. } => None,
+        }
+    }
+}
+
+/// 1-based (line, column) of byte `offset` in `text`.
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(text.len());
+    let before = text.get(..offset).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    (line, before[line_start..].chars().count() + 1)
+}
+
+fn one_line(message: &str) -> String {
+    message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// Parses an override value as a TOML value, or takes it as a plain string.
+fn parse_override_value(text: &str) -> Value {
+    toml::from_str::<toml::Table>(&format!("v = {text}"))
+        .ok()
+        .filter(|t| t.len() == 1)
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| Value::String(text.to_owned()))
+}
+
+/// Applies one `dotted.key=value` override to the document `root`.
+fn apply_override(root: &mut Value, spec: &str) -> Result<(), SceneError> {
+    let fail = |message: String| SceneError::Override {
+        text: spec.to_owned(),
+        message,
+    };
+    let (key, value) = spec
+        .split_once('=')
+        .ok_or_else(|| fail("expected `dotted.key=value`".to_owned()))?;
+    let key = key.trim();
+    if key.is_empty() {
+        return Err(fail("empty key".to_owned()));
+    }
+    let segments: Vec<&str> = key.split('.').map(str::trim).collect();
+    if segments.iter().any(|s| s.is_empty()) {
+        return Err(fail(format!("empty path segment in `{key}`")));
+    }
+    let value = parse_override_value(value.trim());
+    let (last, parents) = segments.split_last().expect("at least one segment");
+    let index = |seg: &str, here: &str, len: usize, allow_end: bool| -> Result<usize, SceneError> {
+        let i: usize = seg.parse().map_err(|_| {
+            fail(format!(
+                "`{here}` is an array: expected an index, got `{seg}`"
+            ))
+        })?;
+        if i < len || (allow_end && i == len) {
+            Ok(i)
+        } else {
+            Err(fail(format!(
+                "index {i} out of range: `{here}` has {len} elements"
+            )))
+        }
+    };
+    let mut current = root;
+    for (depth, seg) in parents.iter().enumerate() {
+        let here = if depth == 0 {
+            "the scene".to_owned()
+        } else {
+            segments[..depth].join(".")
+        };
+        current = match current {
+            Value::Table(table) => table
+                .entry(seg.to_string())
+                .or_insert_with(|| Value::Table(toml::Table::new())),
+            Value::Array(items) => {
+                let i = index(seg, &here, items.len(), false)?;
+                &mut items[i]
+            }
+            other => {
+                return Err(fail(format!(
+                    "`{here}` is a {}, not a table",
+                    other.type_str()
+                )));
+            }
+        };
+    }
+    let here = segments[..parents.len()].join(".");
+    match current {
+        Value::Table(table) => {
+            table.insert(last.to_string(), value);
+        }
+        Value::Array(items) => {
+            let i = index(last, &here, items.len(), true)?;
+            if i == items.len() {
+                items.push(value);
+            } else {
+                items[i] = value;
+            }
+        }
+        other => {
+            return Err(fail(format!(
+                "`{here}` is a {}, not a table",
+                other.type_str()
+            )));
+        }
+    }
+    Ok(())
+}
+
+impl Scene {
+    /// Parses and validates a scene from TOML text.
+    pub fn from_toml_str(text: &str) -> Result<Scene, SceneError> {
+        Self::from_toml_str_with_overrides(text, &[])
+    }
+
+    /// Reads, parses and validates a scene file; errors name the file.
+    pub fn from_file(path: &Path) -> Result<Scene, SceneError> {
+        Self::from_file_with_overrides(path, &[])
+    }
+
+    /// [`Scene::from_file`] with overrides as in [`Scene::from_toml_str_with_overrides`].
+    pub fn from_file_with_overrides(
+        path: &Path,
+        overrides: &[String],
+    ) -> Result<Scene, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml_str_with_overrides(&text, overrides).map_err(|e| SceneError::File {
+            path: path.to_path_buf(),
+            source: Box::new(e),
+        })
+    }
+
+    /// Parses TOML text, applies `overrides` in order, then validates.
+    ///
+    /// Each override is `dotted.key=value`; the value is parsed as a TOML value
+    /// (number, boolean, array, quoted string, inline table) and otherwise taken
+    /// as a plain string. Array elements are addressed by index segments, e.g.
+    /// `bodies.0.velocity=[0,0,-100]`. Missing intermediate tables are created.
+    pub fn from_toml_str_with_overrides(
+        text: &str,
+        overrides: &[String],
+    ) -> Result<Scene, SceneError> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| SceneError::Parse {
+            key: None,
+            message: one_line(e.message()),
+            location: e.span().map(|s| line_column(text, s.start)),
+        })?;
+        let mut document = Value::Table(table);
+        for spec in overrides {
+            apply_override(&mut document, spec)?;
+        }
+        let raw: RawScene = de::from_value(&document).map_err(|e| {
+            // Without overrides the text is the document, so toml's own pass
+            // can locate the error; use its position when it reports the same problem.
+            let location = if overrides.is_empty() {
+                match toml::from_str::<RawScene>(text) {
+                    Err(te) if one_line(te.message()) == one_line(&e.message) => {
+                        te.span().map(|s| line_column(text, s.start))
+                    }
+                    _ => None,
+                }
+            } else {
+                None
+            };
+            SceneError::Parse {
+                key: e.key,
+                message: one_line(&e.message),
+                location,
+            }
+        })?;
+        let scene = raw.resolve()?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Checks every rule of the schema; the error names the offending key.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        validate::validate(self)
+    }
+
+    /// Smoothing length h, m.
+    pub fn smoothing_length(&self) -> f64 {
+        self.discretisation.resolved_h_over_dx() * self.discretisation.dx
+    }
+
+    /// Kernel support radius 2h, m.
+    pub fn support_radius(&self) -> f64 {
+        2.0 * self.smoothing_length()
+    }
+
+    /// The resolved scene as TOML; parses back to an equal scene.
+    ///
+    /// # Panics
+    /// If `discretisation.seed` exceeds `i64::MAX` (rejected by validation).
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("a scene serialises to TOML")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = r#"
+name = "minimal"
+
+[discretisation]
+dx = 1e-6
+
+[materials.steel]
+density = 7870
+youngs_modulus = 200e9
+shear_modulus = 70e9
+yield_stress = 1.2e6
+viscosity = 5.4e-3
+conductivity = 28
+heat_capacity = 560
+melting_temperature = 1280
+latent_heat = 84e3
+
+[[bodies]]
+name = "cube"
+shape = "box"
+min = [0, 0, 0]
+max = [4e-6, 4e-6, 4e-6]
+material = "steel"
+"#;
+
+    fn parse_err(text: &str) -> String {
+        Scene::from_toml_str(text).unwrap_err().to_string()
+    }
+
+    fn overrides(list: &[&str]) -> Vec<String> {
+        list.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn minimal_scene_parses_with_defaults() {
+        let s = Scene::from_toml_str(MINIMAL).unwrap();
+        assert_eq!(s.name, "minimal");
+        assert_eq!(s.description, None);
+        let d = &s.discretisation;
+        assert_eq!((d.dx, d.h_over_dx, d.target_neighbours), (1e-6, None, None));
+        assert_eq!(d.kernel, KernelKind::WendlandC2);
+        assert_eq!((d.jitter, d.seed), (0.0, 1));
+        assert!((s.smoothing_length() - 1.2e-6).abs() < 1e-18);
+        assert!((s.support_radius() - 2.4e-6).abs() < 1e-18);
+        assert_eq!(s.correction, Correction::default());
+        assert_eq!(s.correction.condition_threshold, 20.0);
+        assert_eq!(s.neighbours.max_neighbours, 128);
+        assert_eq!(s.neighbours.hash_load, 2.0);
+        assert_eq!(s.run, Run::default());
+        assert_eq!(s.run.readback_interval, 50);
+        let b = &s.bodies[0];
+        assert_eq!(b.velocity, [0.0; 3]);
+        assert_eq!(b.temperature, 20.0);
+        assert_eq!(b.fixed_below, None);
+        assert_eq!(
+            b.shape,
+            Shape::Box {
+                min: [0.0; 3],
+                max: [4e-6; 3]
+            }
+        );
+        let m = &s.materials["steel"];
+        assert_eq!(m.yield_stress, Some(1.2e6));
+        assert!(m.sound_speed() > 8000.0 && m.sound_speed() < 9000.0);
+    }
+
+    #[test]
+    fn kernel_and_run_defaults() {
+        let text = MINIMAL.replace(
+            "dx = 1e-6",
+            "dx = 1e-6\nkernel = \"cubic_spline\"\ntarget_neighbours = 50",
+        ) + "[run]\nt_end = 1e-7\n";
+        let s = Scene::from_toml_str(&text).unwrap();
+        assert_eq!(s.discretisation.kernel, KernelKind::CubicSpline);
+        let n = 4.0 / 3.0 * std::f64::consts::PI * s.support_radius().powi(3) / 1e-18;
+        assert!((n - 50.0).abs() < 1e-9);
+        assert!((s.run.output_interval - 1e-8).abs() < 1e-20);
+        let e = parse_err(&MINIMAL.replace("dx = 1e-6", "dx = 1e-6\nkernel = \"gauss\""));
+        assert!(
+            e.contains("discretisation.kernel") && e.contains("gauss"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn missing_key_is_named() {
+        let e = parse_err(&MINIMAL.replace("density = 7870\n", ""));
+        assert!(e.contains("materials.steel.density"), "{e}");
+        assert!(e.contains("missing field `density`"), "{e}");
+        // toml points at the header of the table that lacks the key.
+        assert!(e.contains("line 7, column 1"), "{e}");
+        let e = parse_err(&MINIMAL.replace("dx = 1e-6\n", ""));
+        assert!(e.contains("discretisation.dx"), "{e}");
+        let e = parse_err(&MINIMAL.replace("max = [4e-6, 4e-6, 4e-6]\n", ""));
+        assert!(e.contains("bodies[0].max"), "{e}");
+        let e = parse_err(&MINIMAL.replace("material = \"steel\"\n", ""));
+        assert!(e.contains("bodies[0].material"), "{e}");
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let e = parse_err(&format!("colour = \"red\"\n{MINIMAL}"));
+        assert!(e.contains("`colour`") && e.contains("unknown field"), "{e}");
+        assert!(e.contains("line 1, column 1"), "{e}");
+        let e =
+            parse_err(&MINIMAL.replace("latent_heat = 84e3", "latent_heat = 84e3\nboiling = 3000"));
+        assert!(e.contains("materials.steel.boiling"), "{e}");
+        assert!(e.contains("line 17"), "{e}");
+        let e = parse_err(&format!("{MINIMAL}spin = [0, 0, 1]\n"));
+        assert!(e.contains("bodies[0].spin"), "{e}");
+        let e = parse_err(&format!("{MINIMAL}radius = 1e-6\n"));
+        assert!(
+            e.contains("bodies[0].radius") && e.contains("not allowed"),
+            "{e}"
+        );
+        let e = parse_err(&format!("{MINIMAL}[run]\nsteps = 5\n"));
+        assert!(e.contains("run.steps"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_named() {
+        let e = parse_err(&MINIMAL.replace("density = 7870", "density = \"heavy\""));
+        assert!(e.contains("materials.steel.density"), "{e}");
+        assert!(e.contains("invalid type"), "{e}");
+        assert!(e.contains("line 8, column 11"), "{e}");
+        let e = parse_err(&MINIMAL.replace("max = [4e-6, 4e-6, 4e-6]", "max = [4e-6, 4e-6]"));
+        assert!(e.contains("bodies[0].max"), "{e}");
+    }
+
+    #[test]
+    fn syntax_error_has_position() {
+        let e = parse_err("name = \"x\"\n[discretisation\n");
+        assert!(e.contains("line 2"), "{e}");
+    }
+
+    #[test]
+    fn invalid_values_are_named() {
+        let e = parse_err(&MINIMAL.replace("density = 7870", "density = -1"));
+        assert_eq!(
+            e,
+            "scene key `materials.steel.density`: must be > 0 (got -1)"
+        );
+        let e = parse_err(&MINIMAL.replace(
+            "dx = 1e-6",
+            "dx = 1e-6\nh_over_dx = 1.3\ntarget_neighbours = 60",
+        ));
+        assert!(
+            e.contains("discretisation.h_over_dx")
+                && e.contains("discretisation.target_neighbours"),
+            "{e}"
+        );
+        let cases = [
+            ("name = \"minimal\"", "name = \"\"", "`name`"),
+            ("dx = 1e-6", "dx = 0", "discretisation.dx"),
+            ("dx = 1e-6", "dx = nan", "discretisation.dx"),
+            (
+                "dx = 1e-6",
+                "dx = 1e-6\nh_over_dx = 5",
+                "discretisation.h_over_dx",
+            ),
+            (
+                "dx = 1e-6",
+                "dx = 1e-6\ntarget_neighbours = 2",
+                "discretisation.target_neighbours",
+            ),
+            (
+                "dx = 1e-6",
+                "dx = 1e-6\njitter = 0.5",
+                "discretisation.jitter",
+            ),
+            (
+                "youngs_modulus = 200e9",
+                "youngs_modulus = 300e9",
+                "materials.steel.youngs_modulus",
+            ),
+            (
+                "youngs_modulus = 200e9",
+                "bulk_modulus = 1e9\nyoungs_modulus = 200e9",
+                "materials.steel.youngs_modulus",
+            ),
+            ("youngs_modulus = 200e9", "", "materials.steel.bulk_modulus"),
+            (
+                "shear_modulus = 70e9",
+                "shear_modulus = -1",
+                "materials.steel.shear_modulus",
+            ),
+            (
+                "heat_capacity = 560",
+                "heat_capacity = 0",
+                "materials.steel.heat_capacity",
+            ),
+            (
+                "viscosity = 5.4e-3",
+                "viscosity = -1",
+                "materials.steel.viscosity",
+            ),
+            (
+                "yield_stress = 1.2e6",
+                "yield_stress = inf",
+                "materials.steel.yield_stress",
+            ),
+            (
+                "material = \"steel\"",
+                "material = \"lead\"",
+                "bodies[0].material",
+            ),
+            (
+                "max = [4e-6, 4e-6, 4e-6]",
+                "max = [4e-6, 1e-6, 4e-6]",
+                "bodies[0].max",
+            ),
+            (
+                "name = \"cube\"",
+                "name = \"cube\"\ntemperature = -300",
+                "bodies[0].temperature",
+            ),
+            (
+                "name = \"cube\"",
+                "name = \"cube\"\nvelocity = [0, inf, 0]",
+                "bodies[0].velocity[1]",
+            ),
+        ];
+        for (from, to, key) in cases {
+            let e = parse_err(&MINIMAL.replace(from, to));
+            assert!(e.contains(key), "{to:?}: {e}");
+        }
+        let e = parse_err(&format!("{MINIMAL}[correction]\ncondition_threshold = 1\n"));
+        assert!(e.contains("correction.condition_threshold"), "{e}");
+        let e = parse_err(&format!("{MINIMAL}[neighbours]\nmax_neighbours = 0\n"));
+        assert!(e.contains("neighbours.max_neighbours"), "{e}");
+        let e = parse_err(&format!("{MINIMAL}[run]\nt_end = -1\n"));
+        assert!(e.contains("run.t_end"), "{e}");
+        let e = parse_err(&format!("{MINIMAL}[run]\nreadback_interval = 0\n"));
+        assert!(e.contains("run.readback_interval"), "{e}");
+        let no_bodies = &MINIMAL[..MINIMAL.find("[[bodies]]").unwrap()];
+        assert!(parse_err(no_bodies).contains("`bodies`"));
+        let sphere = "[[bodies]]\nname = \"s\"\nshape = \"sphere\"\ncenter = [0, 0, 0]\n\
+                      radius = 5e-7\nmaterial = \"steel\"\n";
+        let e = parse_err(&format!("{no_bodies}{sphere}"));
+        assert!(
+            e.contains("bodies[0].radius") && e.contains("smaller than the bodies"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn overlapping_bodies_are_rejected() {
+        let second = |z: f64| {
+            format!(
+                "{MINIMAL}[[bodies]]\nname = \"drop\"\nshape = \"sphere\"\ncenter = [2e-6, 2e-6, {z:e}]\n\
+                 radius = 2e-6\nmaterial = \"steel\"\n"
+            )
+        };
+        // Gap 0.4 dx: too close.
+        let e = parse_err(&second(6.4e-6));
+        assert!(
+            e.contains("bodies[1]") && e.contains("\"drop\"") && e.contains("\"cube\""),
+            "{e}"
+        );
+        // Gap 1 dx: fine.
+        Scene::from_toml_str(&second(7e-6)).unwrap();
+        // Two boxes sharing a face.
+        let twin = format!(
+            "{MINIMAL}[[bodies]]\nname = \"cube2\"\nshape = \"box\"\nmin = [4e-6, 0, 0]\n\
+             max = [8e-6, 4e-6, 4e-6]\nmaterial = \"steel\"\n"
+        );
+        let e = parse_err(&twin);
+        assert!(e.contains("overlaps") && e.contains("\"cube2\""), "{e}");
+    }
+
+    #[test]
+    fn overrides_apply() {
+        let s = Scene::from_toml_str_with_overrides(
+            MINIMAL,
+            &overrides(&[
+                "discretisation.dx=2e-6",
+                "bodies.0.velocity=[0,0,-5]",
+                "name = renamed",
+                "run.t_end=1e-6",
+                "discretisation.kernel=cubic_spline",
+            ]),
+        )
+        .unwrap();
+        assert_eq!(s.discretisation.dx, 2e-6);
+        assert_eq!(s.bodies[0].velocity, [0.0, 0.0, -5.0]);
+        assert_eq!(s.name, "renamed");
+        assert_eq!(s.run.t_end, 1e-6);
+        assert_eq!(s.discretisation.kernel, KernelKind::CubicSpline);
+    }
+
+    #[test]
+    fn bad_overrides_are_named() {
+        for bad in [
+            "discretisation.dx",
+            "=3",
+            "a..b=1",
+            "name.x=1",
+            "bodies.x.name=a",
+            "bodies.5.name=a",
+        ] {
+            let e = Scene::from_toml_str_with_overrides(MINIMAL, &overrides(&[bad]))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(&format!("override `{bad}`")), "{bad}: {e}");
+        }
+        let e = Scene::from_toml_str_with_overrides(
+            MINIMAL,
+            &overrides(&["materials.steel.density=-2"]),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("materials.steel.density"), "{e}");
+        let e = Scene::from_toml_str_with_overrides(MINIMAL, &overrides(&["discretisation.dxx=1"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("discretisation.dxx"), "{e}");
+    }
+
+    #[test]
+    fn toml_round_trip() {
+        let text = MINIMAL.replace("dx = 1e-6", "dx = 1e-6\njitter = 0.1\nseed = 99")
+            + "[[bodies]]\nname = \"drop\"\nshape = \"sphere\"\ncenter = [2e-6, 2e-6, 9e-6]\n\
+               radius = 2e-6\nmaterial = \"steel\"\nvelocity = [0, 0, -200]\ntemperature = 1380\n\
+               fixed_below = -1.0\n[run]\nt_end = 2e-7\n";
+        let s = Scene::from_toml_str(&text).unwrap();
+        let out = s.to_toml_string();
+        let back = Scene::from_toml_str(&out).unwrap_or_else(|e| panic!("{e}\n{out}"));
+        assert_eq!(s, back, "{out}");
+        assert_eq!(back.to_toml_string(), out);
+    }
+
+    #[test]
+    fn file_errors_name_the_file() {
+        let missing = Path::new("/nonexistent/scene.toml");
+        let e = Scene::from_file(missing).unwrap_err().to_string();
+        assert!(e.contains("/nonexistent/scene.toml"), "{e}");
+        let dir = std::env::temp_dir().join(format!("scene_test_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, MINIMAL.replace("density = 7870", "density = -1")).unwrap();
+        let err = Scene::from_file(&path).unwrap_err();
+        assert_eq!(err.key(), Some("materials.steel.density"));
+        let e = err.to_string();
+        assert!(
+            e.contains("bad.toml") && e.contains("materials.steel.density"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn config(name: &str) -> Scene {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("configs")
+            .join(name);
+        Scene::from_file(&path).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn shipped_configs_parse() {
+        let tiny = config("tiny_box.toml");
+        assert_eq!(generate_particles(&tiny).unwrap().len(), 216);
+
+        let coarse = config("paper_steel_coarse.toml");
+        let p = generate_particles(&coarse).unwrap();
+        let per_body = |b: u32| p.body.iter().filter(|&&x| x == b).count();
+        println!(
+            "paper_steel_coarse: {} particles ({} + {}), {} fixed",
+            p.len(),
+            per_body(0),
+            per_body(1),
+            p.fixed.iter().filter(|&&f| f).count()
+        );
+        assert_eq!((per_body(0), per_body(1)), (1064, 40 * 40 * 4));
+
+        let paper = config("paper_steel_200ms.toml");
+        assert_eq!(paper.discretisation.dx, 2e-6);
+        assert_eq!(paper.run.t_end, 200e-9);
+        let p = generate_particles(&paper).unwrap();
+        let per_body = |b: u32| p.body.iter().filter(|&&x| x == b).count();
+        println!(
+            "paper_steel_200ms: {} particles ({} + {}), {} fixed",
+            p.len(),
+            per_body(0),
+            per_body(1),
+            p.fixed.iter().filter(|&&f| f).count()
+        );
+        assert_eq!((per_body(0), per_body(1)), (28_768, 160 * 160 * 20));
+        assert_eq!(p.fixed.iter().filter(|&&f| f).count(), 2 * 160 * 160);
+    }
+}

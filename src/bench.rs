@@ -1,0 +1,95 @@
+//! `splat bench`: particle-steps per second of the neighbour search and each operator pass at a few sizes, on
+//! whatever adapter is found. A benchmark, not a test: compare rows as ratios within one run.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use crate::gpu::{Engine, GpuContext, GpuError, OperatorConfig, Stage};
+use crate::scene::KernelKind;
+
+/// Lattice spacing of the benchmark cube (m; the result does not depend on it).
+const BENCH_DX: f64 = 1.0;
+/// h / dx of the benchmark (the project default, ~57 neighbours in the support).
+const BENCH_H_OVER_DX: f64 = 1.2;
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BenchRow {
+    pub particles: usize,
+    pub bytes_per_particle: f64,
+    /// (stage name, particle-steps per second).
+    pub rates: Vec<(&'static str, f64)>,
+}
+
+const STAGES: &[(&str, Stage)] = &[
+    ("search", Stage::Search),
+    ("correction", Stage::Correction),
+    ("grad_scalar", Stage::GradScalar),
+    ("grad_vector", Stage::GradVector),
+    ("adjoint_vector", Stage::AdjointVector),
+    ("adjoint_tensor", Stage::AdjointTensor),
+];
+
+/// Runs the benchmark on cubes of about `sizes` particles, `repeats` timed runs per stage after one warm-up.
+pub fn run(ctx: &Arc<GpuContext>, sizes: &[usize], repeats: usize) -> Result<Vec<BenchRow>, GpuError> {
+    let mut rows = Vec::new();
+    for &target in sizes {
+        let side = (target as f64).cbrt().round().max(2.0) as usize;
+        let mut pos = Vec::with_capacity(side * side * side);
+        for k in 0..side {
+            for j in 0..side {
+                for i in 0..side {
+                    let d = BENCH_DX as f32;
+                    pos.push([i as f32 * d, j as f32 * d, k as f32 * d]);
+                }
+            }
+        }
+        let n = pos.len();
+        let cfg = OperatorConfig {
+            kernel: KernelKind::WendlandC2,
+            h: BENCH_H_OVER_DX * BENCH_DX,
+            condition_threshold: 20.0,
+            max_neighbours: 64,
+            hash_load: 2.0,
+        };
+        let vol = vec![(BENCH_DX * BENCH_DX * BENCH_DX) as f32; n];
+        let mut eng = Engine::new(ctx.clone(), &cfg, &pos, &vol)?;
+        eng.search_and_correct()?;
+        eng.read_status()?
+            .check(cfg.max_neighbours)
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let mut rates = Vec::new();
+        for (name, stage) in STAGES {
+            eng.run(&[*stage])?;
+            let t0 = Instant::now();
+            for _ in 0..repeats {
+                eng.run(&[*stage])?;
+            }
+            let dt = t0.elapsed().as_secs_f64();
+            rates.push((*name, (n * repeats) as f64 / dt));
+        }
+        rows.push(BenchRow {
+            particles: n,
+            bytes_per_particle: eng.memory_bytes() as f64 / n as f64,
+            rates,
+        });
+    }
+    Ok(rows)
+}
+
+/// The table `splat bench` prints.
+pub fn format_table(rows: &[BenchRow]) -> String {
+    let mut s = String::from("particle-steps per second (each stage timed alone, submit + wait)\n");
+    s.push_str(&format!("{:>10} {:>9}", "particles", "B/part"));
+    for (name, _) in STAGES {
+        s.push_str(&format!(" {name:>15}"));
+    }
+    s.push('\n');
+    for r in rows {
+        s.push_str(&format!("{:>10} {:>9.0}", r.particles, r.bytes_per_particle));
+        for (_, v) in &r.rates {
+            s.push_str(&format!(" {v:>15.3e}"));
+        }
+        s.push('\n');
+    }
+    s
+}

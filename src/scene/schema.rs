@@ -1,0 +1,439 @@
+//! The typed form of a scene file.
+//!
+//! All lengths are in metres, times in seconds, temperatures in degrees
+//! Celsius and everything else in SI units. Every table rejects unknown keys.
+
+use crate::scene::de::join_key;
+use crate::scene::SceneError;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// A complete, resolved simulation scene (defaults applied).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Scene {
+    /// Scene name; also the name of the output folder. Non-empty.
+    pub name: String,
+    /// Free-text description of the scene (optional).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// Particle spacing, smoothing length and kernel (`[discretisation]`).
+    pub discretisation: Discretisation,
+    /// Kernel-gradient correction settings (`[correction]`, optional).
+    pub correction: Correction,
+    /// Neighbour search settings (`[neighbours]`, optional).
+    pub neighbours: Neighbours,
+    /// Materials by name (`[materials.NAME]`); bodies refer to these names.
+    pub materials: BTreeMap<String, Material>,
+    /// The bodies to fill with particles (`[[bodies]]`), at least one.
+    pub bodies: Vec<Body>,
+    /// Run length and output cadence (`[run]`, optional).
+    pub run: Run,
+}
+
+/// Smoothing kernel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KernelKind {
+    /// Wendland C2 kernel, support radius 2h (TOML `"wendland_c2"`).
+    #[default]
+    WendlandC2,
+    /// M4 cubic B-spline kernel, support radius 2h (TOML `"cubic_spline"`).
+    CubicSpline,
+}
+
+/// Spatial discretisation (`[discretisation]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Discretisation {
+    /// Lattice spacing of the initial particle lattice, m. Required, > 0.
+    pub dx: f64,
+    /// Smoothing length in units of dx: h = h_over_dx * dx, dimensionless, in
+    /// [0.5, 4]. If neither this nor `target_neighbours` is given, 1.2.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub h_over_dx: Option<f64>,
+    /// Alternative to `h_over_dx`: expected number of lattice neighbours
+    /// inside the support radius 2h, dimensionless, in [4, 1000]; then
+    /// h/dx = 0.5 (3 N / (4 pi))^(1/3). Giving both is an error.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_neighbours: Option<f64>,
+    /// Smoothing kernel; default `"wendland_c2"`.
+    #[serde(default)]
+    pub kernel: KernelKind,
+    /// Random displacement of each lattice coordinate, as a fraction of dx:
+    /// each coordinate moves by uniform(-jitter, jitter) * dx. In [0, 0.5);
+    /// default 0 (perfect lattice).
+    #[serde(default)]
+    pub jitter: f64,
+    /// Seed of the jitter random number generator; default 1. At most 2^63 - 1.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// Default smoothing length in units of dx.
+pub const DEFAULT_H_OVER_DX: f64 = 1.2;
+
+impl Discretisation {
+    /// The resolved h/dx ratio (dimensionless).
+    pub fn resolved_h_over_dx(&self) -> f64 {
+        match (self.h_over_dx, self.target_neighbours) {
+            (Some(ratio), _) => ratio,
+            (None, Some(n)) => 0.5 * (3.0 * n / (4.0 * std::f64::consts::PI)).cbrt(),
+            (None, None) => DEFAULT_H_OVER_DX,
+        }
+    }
+}
+
+/// Kernel-gradient correction (`[correction]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Correction {
+    /// Scaled 2-norm condition number of the correction matrix above which a
+    /// particle falls back to the plain kernel gradient, dimensionless, > 1;
+    /// default 20.
+    pub condition_threshold: f64,
+}
+
+impl Default for Correction {
+    fn default() -> Self {
+        Correction {
+            condition_threshold: 20.0,
+        }
+    }
+}
+
+/// Neighbour search (`[neighbours]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Neighbours {
+    /// Capacity of each particle's neighbour list (excluding itself), count,
+    /// in [1, 4096]; default 128.
+    pub max_neighbours: u32,
+    /// Hash-table buckets per particle, dimensionless, in [0.5, 64]; default 2.
+    pub hash_load: f64,
+}
+
+impl Default for Neighbours {
+    fn default() -> Self {
+        Neighbours {
+            max_neighbours: 128,
+            hash_load: 2.0,
+        }
+    }
+}
+
+/// A material (`[materials.NAME]`).
+///
+/// Elasticity: give `bulk_modulus` (K), or `youngs_modulus` (E) together with
+/// `shear_modulus` (G) > 0, from which K = E G / (3 (3G - E)); not both K and E.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// Reference density rho0, kg/m^3, > 0.
+    pub density: f64,
+    /// Bulk modulus K, Pa, > 0. Give this or `youngs_modulus`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bulk_modulus: Option<f64>,
+    /// Young's modulus E, Pa, > 0 and < 3 G. Give this or `bulk_modulus`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub youngs_modulus: Option<f64>,
+    /// Shear modulus G, Pa, >= 0 (0: fluid).
+    pub shear_modulus: f64,
+    /// Von Mises yield stress Y, Pa, >= 0. None: purely elastic.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yield_stress: Option<f64>,
+    /// Dynamic viscosity mu of the melt, Pa s, >= 0.
+    pub viscosity: f64,
+    /// Thermal conductivity lambda, W/(m K), >= 0.
+    pub conductivity: f64,
+    /// Specific heat capacity c_p, J/(kg K), > 0.
+    pub heat_capacity: f64,
+    /// Melting temperature T_m, deg C, > -273.15.
+    pub melting_temperature: f64,
+    /// Latent heat of fusion L, J/kg, >= 0.
+    pub latent_heat: f64,
+}
+
+impl Material {
+    /// Bulk modulus K in Pa: `bulk_modulus` if given, else E G / (3 (3G - E)).
+    /// NaN when neither modulus is given (rejected by validation).
+    pub fn bulk_modulus(&self) -> f64 {
+        match (self.bulk_modulus, self.youngs_modulus) {
+            (Some(k), _) => k,
+            (None, Some(e)) => {
+                let g = self.shear_modulus;
+                e * g / (3.0 * (3.0 * g - e))
+            }
+            (None, None) => f64::NAN,
+        }
+    }
+
+    /// Longitudinal elastic sound speed sqrt((K + 4G/3) / rho0), m/s.
+    pub fn sound_speed(&self) -> f64 {
+        ((self.bulk_modulus() + 4.0 * self.shear_modulus / 3.0) / self.density).sqrt()
+    }
+}
+
+/// Geometry of a body. In TOML, selected by `shape = "sphere"` or `shape = "box"`
+/// next to the shape's own keys.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "shape", rename_all = "snake_case")]
+pub enum Shape {
+    /// A ball.
+    Sphere {
+        /// Centre, m.
+        center: [f64; 3],
+        /// Radius, m, >= dx.
+        radius: f64,
+    },
+    /// An axis-aligned box.
+    Box {
+        /// Minimum corner, m.
+        min: [f64; 3],
+        /// Maximum corner, m; max - min >= 2 dx on every axis.
+        max: [f64; 3],
+    },
+}
+
+/// A body filled with particles (`[[bodies]]`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Body {
+    /// Body name, non-empty and unique within the scene.
+    pub name: String,
+    /// Geometry (`shape` plus `center`/`radius` or `min`/`max`).
+    #[serde(flatten)]
+    pub shape: Shape,
+    /// Name of the material, a key of `[materials]`.
+    pub material: String,
+    /// Initial velocity, m/s; default [0, 0, 0].
+    pub velocity: [f64; 3],
+    /// Initial temperature, deg C, > -273.15; default 20.
+    pub temperature: f64,
+    /// Particles of this body whose lattice position has z < fixed_below (m)
+    /// are clamped in place (e.g. the base of a substrate); default none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fixed_below: Option<f64>,
+}
+
+/// Run control (`[run]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Run {
+    /// Simulated end time, s, >= 0; default 0.
+    pub t_end: f64,
+    /// Simulated time between snapshots, s, >= 0; 0 (the default) means t_end / 10.
+    pub output_interval: f64,
+    /// Time steps between conservation read-backs from the GPU, count, >= 1;
+    /// default 50.
+    pub readback_interval: u32,
+}
+
+impl Default for Run {
+    fn default() -> Self {
+        Run {
+            t_end: 0.0,
+            output_interval: 0.0,
+            readback_interval: 50,
+        }
+    }
+}
+
+/// The shape selector of a raw body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum ShapeKind {
+    Sphere,
+    Box,
+}
+
+fn default_temperature() -> f64 {
+    20.0
+}
+
+/// A body as written in the file: the shape keys are all optional here, so
+/// that unknown keys can still be rejected (serde's `flatten` and
+/// `deny_unknown_fields` do not combine); [`RawBody::resolve`] checks that
+/// exactly the keys of the selected shape are present.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawBody {
+    name: String,
+    shape: ShapeKind,
+    #[serde(default)]
+    center: Option<[f64; 3]>,
+    #[serde(default)]
+    radius: Option<f64>,
+    #[serde(default)]
+    min: Option<[f64; 3]>,
+    #[serde(default)]
+    max: Option<[f64; 3]>,
+    material: String,
+    #[serde(default)]
+    velocity: [f64; 3],
+    #[serde(default = "default_temperature")]
+    temperature: f64,
+    #[serde(default)]
+    fixed_below: Option<f64>,
+}
+
+impl RawBody {
+    /// Builds the body; `path` is its key path, e.g. `bodies[0]`.
+    pub(crate) fn resolve(self, path: &str) -> Result<Body, SceneError> {
+        let (shape_name, wanted, unwanted) = match self.shape {
+            ShapeKind::Sphere => (
+                "sphere",
+                [
+                    ("center", self.center.is_some()),
+                    ("radius", self.radius.is_some()),
+                ],
+                [("min", self.min.is_some()), ("max", self.max.is_some())],
+            ),
+            ShapeKind::Box => (
+                "box",
+                [("min", self.min.is_some()), ("max", self.max.is_some())],
+                [
+                    ("center", self.center.is_some()),
+                    ("radius", self.radius.is_some()),
+                ],
+            ),
+        };
+        for (key, present) in wanted {
+            if !present {
+                return Err(SceneError::invalid(
+                    join_key(path, key),
+                    format!("missing field `{key}` (required for shape = \"{shape_name}\")"),
+                ));
+            }
+        }
+        for (key, present) in unwanted {
+            if present {
+                return Err(SceneError::invalid(
+                    join_key(path, key),
+                    format!("not allowed for shape = \"{shape_name}\""),
+                ));
+            }
+        }
+        let shape = match self.shape {
+            ShapeKind::Sphere => Shape::Sphere {
+                center: self.center.unwrap_or_default(),
+                radius: self.radius.unwrap_or_default(),
+            },
+            ShapeKind::Box => Shape::Box {
+                min: self.min.unwrap_or_default(),
+                max: self.max.unwrap_or_default(),
+            },
+        };
+        Ok(Body {
+            name: self.name,
+            shape,
+            material: self.material,
+            velocity: self.velocity,
+            temperature: self.temperature,
+            fixed_below: self.fixed_below,
+        })
+    }
+}
+
+/// A scene as written in the file, before defaults are resolved.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawScene {
+    name: String,
+    #[serde(default)]
+    description: Option<String>,
+    discretisation: Discretisation,
+    #[serde(default)]
+    correction: Correction,
+    #[serde(default)]
+    neighbours: Neighbours,
+    #[serde(default)]
+    materials: BTreeMap<String, Material>,
+    #[serde(default)]
+    bodies: Vec<RawBody>,
+    #[serde(default)]
+    run: Run,
+}
+
+impl RawScene {
+    /// Resolves the shapes of the bodies and the default output interval.
+    pub(crate) fn resolve(self) -> Result<Scene, SceneError> {
+        let bodies = self
+            .bodies
+            .into_iter()
+            .enumerate()
+            .map(|(i, body)| body.resolve(&format!("bodies[{i}]")))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut run = self.run;
+        if run.output_interval == 0.0 {
+            run.output_interval = run.t_end / 10.0;
+        }
+        Ok(Scene {
+            name: self.name,
+            description: self.description,
+            discretisation: self.discretisation,
+            correction: self.correction,
+            neighbours: self.neighbours,
+            materials: self.materials,
+            bodies,
+            run,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn steel() -> Material {
+        Material {
+            density: 7870.0,
+            bulk_modulus: None,
+            youngs_modulus: Some(200e9),
+            shear_modulus: 70e9,
+            yield_stress: Some(1.2e6),
+            viscosity: 5.4e-3,
+            conductivity: 28.0,
+            heat_capacity: 560.0,
+            melting_temperature: 1280.0,
+            latent_heat: 84e3,
+        }
+    }
+
+    #[test]
+    fn bulk_modulus_from_e_and_g() {
+        let m = steel();
+        let k = m.bulk_modulus();
+        // K = E G / (3 (3G - E)) = 200e9 * 70e9 / (3 * 10e9)
+        assert!((k - 200e9 * 70e9 / 30e9).abs() < 1.0);
+        let c = m.sound_speed();
+        assert!((c - ((k + 4.0 * 70e9 / 3.0) / 7870.0).sqrt()).abs() < 1e-9);
+        let given = Material {
+            bulk_modulus: Some(1e9),
+            youngs_modulus: None,
+            ..m
+        };
+        assert_eq!(given.bulk_modulus(), 1e9);
+    }
+
+    #[test]
+    fn h_over_dx_resolution() {
+        let mut d = Discretisation {
+            dx: 1.0,
+            h_over_dx: None,
+            target_neighbours: None,
+            kernel: KernelKind::default(),
+            jitter: 0.0,
+            seed: 1,
+        };
+        assert_eq!(d.resolved_h_over_dx(), DEFAULT_H_OVER_DX);
+        d.target_neighbours = Some(100.0);
+        let ratio = d.resolved_h_over_dx();
+        let n = 4.0 / 3.0 * std::f64::consts::PI * (2.0 * ratio).powi(3);
+        assert!((n - 100.0).abs() < 1e-9);
+        d.h_over_dx = Some(1.5);
+        assert_eq!(d.resolved_h_over_dx(), 1.5);
+    }
+}

@@ -1,0 +1,390 @@
+//! Semantic validation of a resolved [`Scene`]; every error names its key.
+
+use crate::scene::de::join_key;
+use crate::scene::{Body, Material, Scene, SceneError, Shape};
+use std::collections::BTreeMap;
+
+/// Absolute zero, deg C.
+const ABSOLUTE_ZERO_C: f64 = -273.15;
+
+type Check = Result<(), SceneError>;
+
+fn finite(key: &str, v: f64) -> Check {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(SceneError::invalid(
+            key,
+            format!("must be a finite number (got {v})"),
+        ))
+    }
+}
+
+fn positive(key: &str, v: f64) -> Check {
+    finite(key, v)?;
+    if v > 0.0 {
+        Ok(())
+    } else {
+        Err(SceneError::invalid(key, format!("must be > 0 (got {v})")))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Check {
+    finite(key, v)?;
+    if v >= 0.0 {
+        Ok(())
+    } else {
+        Err(SceneError::invalid(key, format!("must be >= 0 (got {v})")))
+    }
+}
+
+fn in_range(key: &str, v: f64, lo: f64, hi: f64) -> Check {
+    finite(key, v)?;
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(SceneError::invalid(
+            key,
+            format!("must be in [{lo}, {hi}] (got {v})"),
+        ))
+    }
+}
+
+fn above_absolute_zero(key: &str, v: f64) -> Check {
+    finite(key, v)?;
+    if v > ABSOLUTE_ZERO_C {
+        Ok(())
+    } else {
+        Err(SceneError::invalid(
+            key,
+            format!("must be above absolute zero, {ABSOLUTE_ZERO_C} deg C (got {v})"),
+        ))
+    }
+}
+
+fn finite3(key: &str, v: [f64; 3]) -> Check {
+    for (i, x) in v.into_iter().enumerate() {
+        finite(&format!("{key}[{i}]"), x)?;
+    }
+    Ok(())
+}
+
+/// Checks every rule of the scene schema; returns the first violation.
+pub(crate) fn validate(scene: &Scene) -> Check {
+    validate_name(&scene.name)?;
+    let dx = validate_discretisation(scene)?;
+    let c = scene.correction.condition_threshold;
+    finite("correction.condition_threshold", c)?;
+    if c <= 1.0 {
+        return Err(SceneError::invalid(
+            "correction.condition_threshold",
+            format!("must be > 1 (got {c})"),
+        ));
+    }
+    let n = &scene.neighbours;
+    if !(1..=4096).contains(&n.max_neighbours) {
+        return Err(SceneError::invalid(
+            "neighbours.max_neighbours",
+            format!("must be in [1, 4096] (got {})", n.max_neighbours),
+        ));
+    }
+    in_range("neighbours.hash_load", n.hash_load, 0.5, 64.0)?;
+    for (name, material) in &scene.materials {
+        validate_material(&join_key("materials", name), material)?;
+    }
+    validate_bodies(&scene.bodies, &scene.materials, dx)?;
+    validate_run(scene)
+}
+
+fn validate_name(name: &str) -> Check {
+    if name.trim().is_empty() {
+        return Err(SceneError::invalid("name", "must not be empty"));
+    }
+    let bad = |c: char| c.is_control() || "/\\:*?\"<>|".contains(c);
+    if name.chars().any(bad) || name == "." || name == ".." {
+        return Err(SceneError::invalid(
+            "name",
+            format!("{name:?} cannot be used as a folder name"),
+        ));
+    }
+    Ok(())
+}
+
+/// Validates `[discretisation]`; returns dx.
+fn validate_discretisation(scene: &Scene) -> Result<f64, SceneError> {
+    let d = &scene.discretisation;
+    positive("discretisation.dx", d.dx)?;
+    if d.h_over_dx.is_some() && d.target_neighbours.is_some() {
+        return Err(SceneError::invalid(
+            "discretisation.h_over_dx",
+            "conflicts with `discretisation.target_neighbours`: give only one of the two",
+        ));
+    }
+    if let Some(ratio) = d.h_over_dx {
+        in_range("discretisation.h_over_dx", ratio, 0.5, 4.0)?;
+    }
+    if let Some(n) = d.target_neighbours {
+        in_range("discretisation.target_neighbours", n, 4.0, 1000.0)?;
+    }
+    finite("discretisation.jitter", d.jitter)?;
+    if !(0.0..0.5).contains(&d.jitter) {
+        return Err(SceneError::invalid(
+            "discretisation.jitter",
+            format!("must be in [0, 0.5) (got {})", d.jitter),
+        ));
+    }
+    if i64::try_from(d.seed).is_err() {
+        return Err(SceneError::invalid(
+            "discretisation.seed",
+            format!("must be at most {} (got {})", i64::MAX, d.seed),
+        ));
+    }
+    Ok(d.dx)
+}
+
+fn validate_material(path: &str, m: &Material) -> Check {
+    let key = |field: &str| join_key(path, field);
+    positive(&key("density"), m.density)?;
+    non_negative(&key("shear_modulus"), m.shear_modulus)?;
+    match (m.bulk_modulus, m.youngs_modulus) {
+        (Some(_), Some(_)) => {
+            return Err(SceneError::invalid(
+                key("youngs_modulus"),
+                format!(
+                    "conflicts with `{}`: give only one of the two",
+                    key("bulk_modulus")
+                ),
+            ));
+        }
+        (Some(k), None) => positive(&key("bulk_modulus"), k)?,
+        (None, Some(e)) => {
+            positive(&key("youngs_modulus"), e)?;
+            let g = m.shear_modulus;
+            if g <= 0.0 {
+                return Err(SceneError::invalid(
+                    key("youngs_modulus"),
+                    format!(
+                        "needs `{}` > 0 to give the bulk modulus; for a fluid give `{}`",
+                        key("shear_modulus"),
+                        key("bulk_modulus")
+                    ),
+                ));
+            }
+            let k = m.bulk_modulus();
+            if !(k.is_finite() && k > 0.0) {
+                return Err(SceneError::invalid(
+                    key("youngs_modulus"),
+                    format!(
+                        "must be < 3 * shear_modulus = {} (got {e}): the bulk modulus \
+                         K = E G / (3 (3G - E)) would be {k}",
+                        3.0 * g
+                    ),
+                ));
+            }
+        }
+        (None, None) => {
+            return Err(SceneError::invalid(
+                key("bulk_modulus"),
+                format!(
+                    "missing: give `{}` or `{}`",
+                    key("bulk_modulus"),
+                    key("youngs_modulus")
+                ),
+            ));
+        }
+    }
+    if let Some(y) = m.yield_stress {
+        non_negative(&key("yield_stress"), y)?;
+    }
+    non_negative(&key("viscosity"), m.viscosity)?;
+    non_negative(&key("conductivity"), m.conductivity)?;
+    positive(&key("heat_capacity"), m.heat_capacity)?;
+    above_absolute_zero(&key("melting_temperature"), m.melting_temperature)?;
+    non_negative(&key("latent_heat"), m.latent_heat)
+}
+
+fn validate_bodies(bodies: &[Body], materials: &BTreeMap<String, Material>, dx: f64) -> Check {
+    if bodies.is_empty() {
+        return Err(SceneError::invalid(
+            "bodies",
+            "at least one body (`[[bodies]]`) is required",
+        ));
+    }
+    for (i, body) in bodies.iter().enumerate() {
+        let key = |field: &str| format!("bodies[{i}].{field}");
+        if body.name.trim().is_empty() {
+            return Err(SceneError::invalid(key("name"), "must not be empty"));
+        }
+        if let Some(j) = bodies[..i].iter().position(|b| b.name == body.name) {
+            return Err(SceneError::invalid(
+                key("name"),
+                format!("duplicate body name {:?} (also bodies[{j}])", body.name),
+            ));
+        }
+        if !materials.contains_key(&body.material) {
+            let known: Vec<&str> = materials.keys().map(String::as_str).collect();
+            return Err(SceneError::invalid(
+                key("material"),
+                format!(
+                    "unknown material {:?} (known: {})",
+                    body.material,
+                    if known.is_empty() {
+                        "none".to_owned()
+                    } else {
+                        known.join(", ")
+                    }
+                ),
+            ));
+        }
+        match body.shape {
+            Shape::Sphere { center, radius } => {
+                finite3(&key("center"), center)?;
+                positive(&key("radius"), radius)?;
+                if radius < dx {
+                    return Err(SceneError::invalid(
+                        key("radius"),
+                        format!(
+                            "must be at least dx = {dx} m (got {radius} m): \
+                             the particle spacing must be smaller than the bodies"
+                        ),
+                    ));
+                }
+            }
+            Shape::Box { min, max } => {
+                finite3(&key("min"), min)?;
+                finite3(&key("max"), max)?;
+                for axis in 0..3 {
+                    let extent = max[axis] - min[axis];
+                    if extent < 2.0 * dx {
+                        return Err(SceneError::invalid(
+                            key("max"),
+                            format!(
+                                "box extent along {} is {extent} m, must be at least 2 dx = {} m: \
+                                 the particle spacing must be smaller than the bodies",
+                                ["x", "y", "z"][axis],
+                                2.0 * dx
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+        finite3(&key("velocity"), body.velocity)?;
+        above_absolute_zero(&key("temperature"), body.temperature)?;
+        if let Some(z) = body.fixed_below {
+            finite(&key("fixed_below"), z)?;
+        }
+    }
+    for (j, b) in bodies.iter().enumerate() {
+        for (i, a) in bodies[..j].iter().enumerate() {
+            let g = gap(&a.shape, &b.shape);
+            if g < 0.5 * dx {
+                return Err(SceneError::invalid(
+                    format!("bodies[{j}]"),
+                    format!(
+                        "body {:?} overlaps body {:?} (bodies[{i}]): the gap between them is \
+                         {g} m, must be at least dx/2 = {} m",
+                        b.name,
+                        a.name,
+                        0.5 * dx
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn validate_run(scene: &Scene) -> Check {
+    let run = &scene.run;
+    non_negative("run.t_end", run.t_end)?;
+    non_negative("run.output_interval", run.output_interval)?;
+    if run.t_end > 0.0 && run.output_interval <= 0.0 {
+        return Err(SceneError::invalid(
+            "run.output_interval",
+            format!(
+                "must be > 0 when run.t_end > 0 (got {})",
+                run.output_interval
+            ),
+        ));
+    }
+    if run.readback_interval < 1 {
+        return Err(SceneError::invalid(
+            "run.readback_interval",
+            "must be >= 1 (got 0)",
+        ));
+    }
+    Ok(())
+}
+
+/// Distance from point `p` to the box [min, max] (0 inside), m.
+fn point_box_distance(p: [f64; 3], min: [f64; 3], max: [f64; 3]) -> f64 {
+    (0..3)
+        .map(|k| (min[k] - p[k]).max(p[k] - max[k]).max(0.0).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Surface-to-surface gap between two shapes, m; negative (or 0) when they intersect.
+pub(crate) fn gap(a: &Shape, b: &Shape) -> f64 {
+    match (a, b) {
+        (
+            Shape::Sphere {
+                center: c1,
+                radius: r1,
+            },
+            Shape::Sphere {
+                center: c2,
+                radius: r2,
+            },
+        ) => {
+            let d = (0..3).map(|k| (c1[k] - c2[k]).powi(2)).sum::<f64>().sqrt();
+            d - r1 - r2
+        }
+        (Shape::Sphere { center, radius }, Shape::Box { min, max })
+        | (Shape::Box { min, max }, Shape::Sphere { center, radius }) => {
+            point_box_distance(*center, *min, *max) - radius
+        }
+        (Shape::Box { min: a0, max: a1 }, Shape::Box { min: b0, max: b1 }) => {
+            let sep: Vec<f64> = (0..3).map(|k| (b0[k] - a1[k]).max(a0[k] - b1[k])).collect();
+            if sep.iter().all(|&s| s < 0.0) {
+                // Interpenetrating: report the (negative) smallest penetration depth.
+                sep.into_iter().fold(f64::NEG_INFINITY, f64::max)
+            } else {
+                sep.iter().map(|s| s.max(0.0).powi(2)).sum::<f64>().sqrt()
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sphere(c: [f64; 3], r: f64) -> Shape {
+        Shape::Sphere {
+            center: c,
+            radius: r,
+        }
+    }
+
+    fn cube(min: [f64; 3], max: [f64; 3]) -> Shape {
+        Shape::Box { min, max }
+    }
+
+    #[test]
+    fn gaps() {
+        let eps = 1e-12;
+        assert!((gap(&sphere([0.0; 3], 1.0), &sphere([3.0, 0.0, 0.0], 1.0)) - 1.0).abs() < eps);
+        assert!(gap(&sphere([0.0; 3], 1.0), &sphere([1.0, 0.0, 0.0], 1.0)) < 0.0);
+        let slab = cube([-5.0, -5.0, -1.0], [5.0, 5.0, 0.0]);
+        assert!((gap(&sphere([0.0, 0.0, 2.0], 1.0), &slab) - 1.0).abs() < eps);
+        assert!((gap(&slab, &sphere([0.0, 0.0, 2.0], 1.0)) - 1.0).abs() < eps);
+        assert!(gap(&sphere([0.0, 0.0, 0.5], 1.0), &slab) < 0.0);
+        let other = cube([6.0, -5.0, -1.0], [7.0, 5.0, 0.0]);
+        assert!((gap(&slab, &other) - 1.0).abs() < eps);
+        let corner = cube([8.0, 8.0, 3.0], [9.0, 9.0, 4.0]);
+        assert!((gap(&slab, &corner) - (9.0f64 + 9.0 + 9.0).sqrt()).abs() < eps);
+        assert!(gap(&slab, &cube([0.0, 0.0, -0.5], [1.0, 1.0, 1.0])) < 0.0);
+    }
+}
