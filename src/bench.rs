@@ -30,7 +30,11 @@ const STAGES: &[(&str, Stage)] = &[
 ];
 
 /// Runs the benchmark on cubes of about `sizes` particles, `repeats` timed runs per stage after one warm-up.
-pub fn run(ctx: &Arc<GpuContext>, sizes: &[usize], repeats: usize) -> Result<Vec<BenchRow>, GpuError> {
+pub fn run(
+    ctx: &Arc<GpuContext>,
+    sizes: &[usize],
+    repeats: usize,
+) -> Result<Vec<BenchRow>, GpuError> {
     let mut rows = Vec::new();
     for &target in sizes {
         let side = (target as f64).cbrt().round().max(2.0) as usize;
@@ -85,7 +89,10 @@ pub fn format_table(rows: &[BenchRow]) -> String {
     }
     s.push('\n');
     for r in rows {
-        s.push_str(&format!("{:>10} {:>9.0}", r.particles, r.bytes_per_particle));
+        s.push_str(&format!(
+            "{:>10} {:>9.0}",
+            r.particles, r.bytes_per_particle
+        ));
         for (_, v) in &r.rates {
             s.push_str(&format!(" {v:>15.3e}"));
         }

@@ -62,7 +62,10 @@ pub fn evaluate(engine: &mut Engine) -> Result<OperatorDiagnostics, GpuError> {
         .iter()
         .map(|p| ((p[0] as f64 + p[1] as f64 + p[2] as f64 - c) / l) as f32)
         .collect();
-    let fmax = f.iter().fold(0.0f64, |m, v| m.max(v.abs() as f64)).max(f64::MIN_POSITIVE);
+    let fmax = f
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs() as f64))
+        .max(f64::MIN_POSITIVE);
     let g = engine.grad_scalar(&f)?;
     let grad_norm = 3.0f64.sqrt() / l;
     let (mut ev, mut eg) = (0.0f64, 0.0f64);

@@ -6,6 +6,6 @@
 pub mod bench;
 pub mod diagnostics;
 pub mod gpu;
-pub mod reference;
 pub mod output;
+pub mod reference;
 pub mod scene;

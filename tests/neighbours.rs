@@ -1,8 +1,11 @@
 //! Cell-list neighbour search on the GPU against the f64 brute force and the twins of its integer passes.
+// Index loops mirror the twins; `!(a <= b)` is deliberate: NaN must count as "not below".
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 mod common;
 use common::*;
 use splat::gpu::{Engine, OperatorConfig};
 use splat::reference::grid;
+
 
 /// Pairs whose squared distance is this close (relative) to the squared support radius may be decided either way
 /// by f32 rounding; they are reported, and allowed on either side.
@@ -23,19 +26,33 @@ fn check_against_brute_force(name: &str, e: &Engine, pos: &[[f32; 3]], support: 
         g.sort_unstable();
         let n_before = g.len();
         g.dedup();
-        assert_eq!(n_before, g.len(), "{name}: particle {i} has a duplicated neighbour");
-        assert!(!g.contains(&(i as u32)), "{name}: particle {i} lists itself");
+        assert_eq!(
+            n_before,
+            g.len(),
+            "{name}: particle {i} has a duplicated neighbour"
+        );
+        assert!(
+            !g.contains(&(i as u32)),
+            "{name}: particle {i} lists itself"
+        );
         let b = &brute[i];
-        let strict = |j: &u32| (d2(pos[*j as usize], pos[i]) - s2).abs() > CUTOFF_AMBIGUITY_REL * s2;
+        let strict =
+            |j: &u32| (d2(pos[*j as usize], pos[i]) - s2).abs() > CUTOFF_AMBIGUITY_REL * s2;
         let gs: Vec<u32> = g.iter().cloned().filter(strict).collect();
         let bs: Vec<u32> = b.iter().cloned().filter(strict).collect();
         ambiguous += g.len() - gs.len();
-        assert_eq!(gs, bs, "{name}: neighbour list of particle {i} differs from the brute force");
+        assert_eq!(
+            gs, bs,
+            "{name}: neighbour list of particle {i} differs from the brute force"
+        );
     }
     // Symmetry: j in N(i) <=> i in N(j), which the pair form of A relies on.
     for (i, l) in gpu.iter().enumerate() {
         for &j in l {
-            assert!(gpu[j as usize].contains(&(i as u32)), "{name}: {i}->{j} not symmetric");
+            assert!(
+                gpu[j as usize].contains(&(i as u32)),
+                "{name}: {i}->{j} not symmetric"
+            );
         }
     }
     ambiguous
@@ -49,22 +66,48 @@ fn check_grid_passes(name: &str, e: &Engine, before: &[[f32; 3]], cfg: &Operator
     let starts = grid::grid_scan(&counts);
     let mut sorted = grid::grid_scatter(&keys, &starts);
     grid::grid_sort_cells(&mut sorted, &starts, &counts);
-    assert_eq!(e.read_u32("cell_key", before.len()).unwrap(), keys, "{name}: cell_key");
-    assert_eq!(e.read_u32("cell_count", m).unwrap(), counts, "{name}: cell_count");
-    assert_eq!(e.read_u32("cell_start", m).unwrap(), starts, "{name}: cell_start");
-    assert_eq!(e.read_u32("sorted", before.len()).unwrap(), sorted, "{name}: sorted");
+    assert_eq!(
+        e.read_u32("cell_key", before.len()).unwrap(),
+        keys,
+        "{name}: cell_key"
+    );
+    assert_eq!(
+        e.read_u32("cell_count", m).unwrap(),
+        counts,
+        "{name}: cell_count"
+    );
+    assert_eq!(
+        e.read_u32("cell_start", m).unwrap(),
+        starts,
+        "{name}: cell_start"
+    );
+    assert_eq!(
+        e.read_u32("sorted", before.len()).unwrap(),
+        sorted,
+        "{name}: sorted"
+    );
     // Permutation: every slot's id appears once, and the data travelled with it.
     let ids = e.order().to_vec();
     let mut seen = vec![false; ids.len()];
     for &id in &ids {
-        assert!(!seen[id as usize], "{name}: id {id} duplicated by the reorder");
+        assert!(
+            !seen[id as usize],
+            "{name}: id {id} duplicated by the reorder"
+        );
         seen[id as usize] = true;
     }
-    assert!(seen.iter().all(|s| *s), "{name}: a particle was dropped by the reorder");
+    assert!(
+        seen.iter().all(|s| *s),
+        "{name}: a particle was dropped by the reorder"
+    );
     let raw = e.read_f32("pos", 4 * before.len()).unwrap();
     let reordered = grid::reorder(&sorted, before);
     for (k, r) in reordered.iter().enumerate() {
-        assert_eq!(&raw[4 * k..4 * k + 3], r, "{name}: slot {k} position not moved with its particle");
+        assert_eq!(
+            &raw[4 * k..4 * k + 3],
+            r,
+            "{name}: slot {k} position not moved with its particle"
+        );
     }
 }
 
@@ -85,7 +128,11 @@ fn run_case(name: &str, pos: &[[f32; 3]], cfg: &OperatorConfig) {
     e.run(&[splat::gpu::Stage::Search]).unwrap();
     check_grid_passes(&format!("{name} (2nd search)"), &e, &now, cfg);
     let amb2 = check_against_brute_force(name, &e, pos, 2.0 * cfg.h);
-    println!("{name}: {} particles, max neighbours {}, cut-off-ambiguous pairs {amb}/{amb2}", pos.len(), st.max_neighbours);
+    println!(
+        "{name}: {} particles, max neighbours {}, cut-off-ambiguous pairs {amb}/{amb2}",
+        pos.len(),
+        st.max_neighbours
+    );
 }
 
 #[test]
@@ -106,7 +153,11 @@ fn lattice_matches_brute_force() {
 #[test]
 fn clustered_matches_brute_force() {
     let mut p = Vec::new();
-    for (c, seed) in [([0.0, 0.0, 0.0], 1u64), ([5.0, 1.0, 2.0], 2), ([-4.0, 3.0, -1.0], 3)] {
+    for (c, seed) in [
+        ([0.0, 0.0, 0.0], 1u64),
+        ([5.0, 1.0, 2.0], 2),
+        ([-4.0, 3.0, -1.0], 3),
+    ] {
         for q in random_cloud(400, 1.0, seed) {
             p.push([c[0] + q[0], c[1] + q[1], c[2] + q[2]]);
         }
@@ -164,7 +215,11 @@ fn overflow_is_reported_not_silent() {
     let vol = vec![1.0f32; p.len()];
     let mut e = Engine::new(ctx, &cfg, &p, &vol).unwrap();
     e.run(&[splat::gpu::Stage::Search]).unwrap();
-    let err = e.read_status().unwrap().check(cfg.max_neighbours).unwrap_err();
+    let err = e
+        .read_status()
+        .unwrap()
+        .check(cfg.max_neighbours)
+        .unwrap_err();
     assert!(err.to_string().contains("max_neighbours"), "{err}");
 }
 

@@ -1,13 +1,17 @@
 //! Analytic tests of the corrected operators on the GPU (numerics.md section 1, validation.md "Operators").
+// Index loops mirror the twins; `!(a <= b)` is deliberate: NaN must count as "not below".
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 mod common;
 use common::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use splat::reference::{kernel::kernel_w4, mat4_from_gpu, mat4_mul_vec};
 
-/// Relative error allowed for quantities that are exact in exact arithmetic, evaluated in f32: a few hundred ulps
-/// of f32 (1.19e-7), to cover sums of ~60 terms and condition numbers up to the threshold (validation.md: ~1e-5).
-const F32_EXACT_REL: f64 = 2e-5;
+
+/// Relative error allowed for quantities that are exact in exact arithmetic, evaluated in f32: ~40 ulps of f32
+/// (1.19e-7), to cover sums of ~60 terms at condition numbers up to 8 (validation.md: "~1e-5"; measured worst
+/// ~1.1e-6 since the elimination works on the h-scaled matrix; the unscaled elimination gave 1.2e-5 at um scale).
+const F32_EXACT_REL: f64 = 5e-6;
 
 /// Particle class on a lattice box of n^3 points: number of coordinates on the outer layer (0 interior, 1 face,
 /// 2 edge, 3 corner).
@@ -51,11 +55,18 @@ fn linear_field_errors(pos: &[[f64; 3]], classes: &[usize], h: f64, dx: f64) -> 
         }
         let c = classes[i];
         let ev = (g[i][0] as f64 - f[i] as f64).abs() / fmax;
-        let eg = ((0..3).map(|k| (g[i][k + 1] as f64 - b[k]).powi(2)).sum::<f64>()).sqrt() / bn;
+        let eg = ((0..3)
+            .map(|k| (g[i][k + 1] as f64 - b[k]).powi(2))
+            .sum::<f64>())
+        .sqrt()
+            / bn;
         rep.worst_value[c] = rep.worst_value[c].max(ev);
         rep.worst_grad[c] = rep.worst_grad[c].max(eg);
     }
-    assert_eq!(rep.fallback as u32, st.fallback, "fallback count in the status word");
+    assert_eq!(
+        rep.fallback as u32, st.fallback,
+        "fallback count in the status word"
+    );
     rep
 }
 
@@ -72,10 +83,21 @@ fn lattice_case(dx: f64) {
         rep.worst_value[0], rep.worst_grad[0], rep.worst_value[1], rep.worst_grad[1], rep.worst_value[2],
         rep.worst_grad[2], rep.worst_value[3], rep.worst_grad[3], rep.fallback
     );
-    assert_eq!(rep.fallback, 0, "a plain lattice's corners (cond 7-8) are below the threshold 20");
+    assert_eq!(
+        rep.fallback, 0,
+        "a plain lattice's corners (cond 7-8) are below the threshold 20"
+    );
     for c in 0..4 {
-        assert!(rep.worst_value[c] <= F32_EXACT_REL, "class {c} value {:e}", rep.worst_value[c]);
-        assert!(rep.worst_grad[c] <= F32_EXACT_REL, "class {c} gradient {:e}", rep.worst_grad[c]);
+        assert!(
+            rep.worst_value[c] <= F32_EXACT_REL,
+            "class {c} value {:e}",
+            rep.worst_value[c]
+        );
+        assert!(
+            rep.worst_grad[c] <= F32_EXACT_REL,
+            "class {c} gradient {:e}",
+            rep.worst_grad[c]
+        );
     }
 }
 
@@ -99,7 +121,10 @@ fn linear_field_exact_on_random_clouds() {
             rep.worst_value[0], rep.worst_grad[0], rep.fallback
         );
         assert!(rep.worst_value[0] <= F32_EXACT_REL && rep.worst_grad[0] <= F32_EXACT_REL);
-        assert!(rep.fallback < n / 4, "most of a random cloud is well conditioned");
+        assert!(
+            rep.fallback < n / 4,
+            "most of a random cloud is well conditioned"
+        );
     }
 }
 
@@ -131,7 +156,11 @@ fn weight_identities() {
         let mut sg = [0.0; 3];
         let mut sgx = [[0.0; 3]; 3];
         let mut add = |j: usize| {
-            let d = [p64[j][0] - p64[i][0], p64[j][1] - p64[i][1], p64[j][2] - p64[i][2]];
+            let d = [
+                p64[j][0] - p64[i][0],
+                p64[j][1] - p64[i][1],
+                p64[j][2] - p64[i][2],
+            ];
             let psi = mat4_mul_vec(&bi, kernel_w4(d, cfg.h, cfg.kernel));
             let v = vol[j] as f64;
             s0 += v * psi[0];
@@ -161,7 +190,11 @@ fn weight_identities() {
 }
 
 fn random_vec(rng: &mut ChaCha8Rng) -> [f32; 3] {
-    [rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)]
+    [
+        rng.gen_range(-1.0..1.0),
+        rng.gen_range(-1.0..1.0),
+        rng.gen_range(-1.0..1.0),
+    ]
 }
 
 /// sum_i phi_i . (A F)_i = - sum_i V_i F_i : (G phi)_i (numerics.md section 1), for vector and tensor F, and the
@@ -179,7 +212,9 @@ fn integration_by_parts_and_pair_antisymmetry() {
     let n = pos.len();
 
     // Tensor F (stress) against vector phi (velocity).
-    let sigma: Vec<[f32; 9]> = (0..n).map(|_| std::array::from_fn(|_| rng.gen_range(-1.0..1.0))).collect();
+    let sigma: Vec<[f32; 9]> = (0..n)
+        .map(|_| std::array::from_fn(|_| rng.gen_range(-1.0..1.0)))
+        .collect();
     let phi: Vec<[f32; 3]> = (0..n).map(|_| random_vec(&mut rng)).collect();
     let a_sigma = e.adjoint_tensor(&sigma).unwrap();
     let l = e.grad_vector(&phi).unwrap();
@@ -206,7 +241,8 @@ fn integration_by_parts_and_pair_antisymmetry() {
     let t: Vec<f32> = (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect();
     let a_q = e.adjoint_vector(&q).unwrap();
     let gt = e.grad_scalar(&t).unwrap();
-    let (mut lhs, mut rhs, mut scale, mut tot, mut tot_abs) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let (mut lhs, mut rhs, mut scale, mut tot, mut tot_abs) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for i in 0..n {
         let term = t[i] as f64 * a_q[i] as f64;
         lhs += term;

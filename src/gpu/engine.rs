@@ -140,8 +140,9 @@ impl Engine {
             ctx.check_buffer(name, *bytes)?;
         }
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let usage =
-            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let usage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
         let mut bufs = HashMap::new();
         for (name, bytes) in &sizes {
             let b = device.create_buffer(&wgpu::BufferDescriptor {
@@ -232,8 +233,16 @@ impl Engine {
 
     fn build_bind_groups(&mut self) {
         let specs: &[(&'static str, &str, &[&str])] = &[
-            ("grid_key", "grid_key", &["pos", "cell_key", "cell_rank", "cell_count"]),
-            ("grid_scan", "grid_scan", &["cell_count", "cell_start", "block_sums"]),
+            (
+                "grid_key",
+                "grid_key",
+                &["pos", "cell_key", "cell_rank", "cell_count"],
+            ),
+            (
+                "grid_scan",
+                "grid_scan",
+                &["cell_count", "cell_start", "block_sums"],
+            ),
             (
                 "grid_scatter",
                 "grid_scatter",
@@ -255,20 +264,43 @@ impl Engine {
             (
                 "correction",
                 "correction",
-                &["pos", "vol", "nbr_count", "nbr_list", "bmat", "cond", "tmat"],
+                &[
+                    "pos",
+                    "vol",
+                    "nbr_count",
+                    "nbr_list",
+                    "bmat",
+                    "cond",
+                    "tmat",
+                ],
             ),
             (
                 "gradient",
                 "gradient",
                 &[
-                    "pos", "vol", "nbr_count", "nbr_list", "bmat", "in_s", "out_s", "in_v", "out_v",
+                    "pos",
+                    "vol",
+                    "nbr_count",
+                    "nbr_list",
+                    "bmat",
+                    "in_s",
+                    "out_s",
+                    "in_v",
+                    "out_v",
                 ],
             ),
             (
                 "adjoint",
                 "adjoint",
                 &[
-                    "pos", "vol", "nbr_count", "nbr_list", "bmat", "in_av", "out_av", "in_at",
+                    "pos",
+                    "vol",
+                    "nbr_count",
+                    "nbr_list",
+                    "bmat",
+                    "in_av",
+                    "out_av",
+                    "in_at",
                     "out_at",
                 ],
             ),
@@ -318,7 +350,13 @@ impl Engine {
                     self.dispatch(&mut c, "grid_scan", "scan_apply", "grid_scan", blocks);
                     self.dispatch(&mut c, "grid_scatter", "grid_scatter", "grid_scatter", pp);
                     let bg = groups_for(self.params.n_buckets, maxd);
-                    self.dispatch(&mut c, "grid_sort_cells", "grid_sort_cells", "grid_sort_cells", bg);
+                    self.dispatch(
+                        &mut c,
+                        "grid_sort_cells",
+                        "grid_sort_cells",
+                        "grid_sort_cells",
+                        bg,
+                    );
                     self.dispatch(&mut c, "reorder", "reorder_x4", "reorder_pos", pp);
                     self.dispatch(&mut c, "reorder", "reorder_x1", "reorder_vol", pp);
                     self.dispatch(&mut c, "reorder", "reorder_x1", "reorder_ids", pp);
@@ -406,7 +444,11 @@ impl Engine {
         Ok(Status::from_words(&w))
     }
 
-    fn read_raw<T: bytemuck::Pod>(&self, buf: &wgpu::Buffer, bytes: usize) -> Result<Vec<T>, GpuError> {
+    fn read_raw<T: bytemuck::Pod>(
+        &self,
+        buf: &wgpu::Buffer,
+        bytes: usize,
+    ) -> Result<Vec<T>, GpuError> {
         if bytes == 0 {
             return Ok(Vec::new());
         }
@@ -486,7 +528,11 @@ impl Engine {
     }
 
     fn upload_by_caller<const W: usize>(&self, name: &str, data: &[[f32; W]]) {
-        assert_eq!(data.len(), self.n, "field length must equal the particle count");
+        assert_eq!(
+            data.len(),
+            self.n,
+            "field length must equal the particle count"
+        );
         let mut slot = vec![0.0f32; self.n * W];
         for s in 0..self.n {
             let i = self.order[s] as usize;
@@ -518,7 +564,11 @@ impl Engine {
     /// Scaled condition numbers (3.4e38 where singular), caller order.
     pub fn condition(&self) -> Result<Vec<f32>, GpuError> {
         let raw = self.read_f32("cond", self.n)?;
-        Ok(self.by_caller::<1>(&raw).into_iter().map(|c| c[0]).collect())
+        Ok(self
+            .by_caller::<1>(&raw)
+            .into_iter()
+            .map(|c| c[0])
+            .collect())
     }
 
     /// (f~_i, (G f)_i) for a scalar field given in caller order.
@@ -549,7 +599,11 @@ impl Engine {
         self.upload_by_caller::<4>("in_av", &f4);
         self.run(&[Stage::AdjointVector])?;
         let raw = self.read_f32("out_av", self.n)?;
-        Ok(self.by_caller::<1>(&raw).into_iter().map(|c| c[0]).collect())
+        Ok(self
+            .by_caller::<1>(&raw)
+            .into_iter()
+            .map(|c| c[0])
+            .collect())
     }
 
     /// (A sigma)_i (vector) for a tensor field (row-major 3x3) in caller order.

@@ -33,7 +33,8 @@ impl GpuParams {
     /// The bytes of the uniform buffer, laid out by encase.
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut buf = encase::UniformBuffer::new(Vec::<u8>::new());
-        buf.write(self).expect("GpuParams is a fixed-size uniform struct");
+        buf.write(self)
+            .expect("GpuParams is a fixed-size uniform struct");
         buf.into_inner()
     }
 }

@@ -72,7 +72,9 @@ pub const PASSES: &[PassDef] = &[
         name: "correction",
         source: include_str!("../../shaders/correction.wgsl"),
         entries: &["correction"],
-        bindings: &[Uniform, ReadWrite, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite],
+        bindings: &[
+            Uniform, ReadWrite, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite,
+        ],
     },
     PassDef {
         name: "gradient",
@@ -102,7 +104,10 @@ pub fn pass(name: &str) -> &'static PassDef {
 
 /// The full WGSL of a pass: common code, then the pass file.
 pub fn full_source(def: &PassDef) -> String {
-    format!("{COMMON_WGSL}\n// ---- {}.wgsl ----\n{}", def.name, def.source)
+    format!(
+        "{COMMON_WGSL}\n// ---- {}.wgsl ----\n{}",
+        def.name, def.source
+    )
 }
 
 /// A compiled pass: its layout and one pipeline per entry point.

@@ -29,19 +29,47 @@ impl Schedule {
         };
         Self {
             passes: vec![
-                p("grid_key", &["grid_key"], "cell list: bucket and rank per particle"),
+                p(
+                    "grid_key",
+                    &["grid_key"],
+                    "cell list: bucket and rank per particle",
+                ),
                 p(
                     "grid_scan",
                     &["scan_reduce", "scan_blocks", "scan_apply"],
                     "cell list: prefix sum of bucket counts",
                 ),
-                p("grid_scatter", &["grid_scatter"], "cell list: counting-sort scatter"),
-                p("grid_sort_cells", &["grid_sort_cells"], "cell list: deterministic order in buckets"),
-                p("reorder", &["reorder_x4", "reorder_x1"], "particle data into cell order"),
+                p(
+                    "grid_scatter",
+                    &["grid_scatter"],
+                    "cell list: counting-sort scatter",
+                ),
+                p(
+                    "grid_sort_cells",
+                    &["grid_sort_cells"],
+                    "cell list: deterministic order in buckets",
+                ),
+                p(
+                    "reorder",
+                    &["reorder_x4", "reorder_x1"],
+                    "particle data into cell order",
+                ),
                 p("neighbours", &["neighbours"], "27-cell neighbour lists"),
-                p("correction", &["correction"], "T_i, B_i = T_i^-1, condition check and fallback"),
-                p("gradient", &["grad_scalar", "grad_vector"], "operator diagnostics: G on linear fields"),
-                p("adjoint", &["adjoint_vector", "adjoint_tensor"], "operator diagnostics: pair sums of A"),
+                p(
+                    "correction",
+                    &["correction"],
+                    "T_i, B_i = T_i^-1, condition check and fallback",
+                ),
+                p(
+                    "gradient",
+                    &["grad_scalar", "grad_vector"],
+                    "operator diagnostics: G on linear fields",
+                ),
+                p(
+                    "adjoint",
+                    &["adjoint_vector", "adjoint_tensor"],
+                    "operator diagnostics: pair sums of A",
+                ),
             ],
         }
     }
@@ -50,7 +78,14 @@ impl Schedule {
 impl std::fmt::Display for Schedule {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         for (k, p) in self.passes.iter().enumerate() {
-            writeln!(f, "  {:>2}. {:<16} [{}]  {}", k + 1, p.pass, p.entries.join(", "), p.reason)?;
+            writeln!(
+                f,
+                "  {:>2}. {:<16} [{}]  {}",
+                k + 1,
+                p.pass,
+                p.entries.join(", "),
+                p.reason
+            )?;
         }
         Ok(())
     }

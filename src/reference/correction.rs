@@ -31,7 +31,7 @@ pub fn invert4(a_in: &Mat4) -> Option<Mat4> {
                 piv = r;
             }
         }
-        if !(best > 0.0) || !best.is_finite() {
+        if best.is_nan() || best <= 0.0 || !best.is_finite() {
             return None;
         }
         a.swap(col, piv);
@@ -120,7 +120,7 @@ pub fn scaled_condition(m: &Mat4) -> f64 {
     let ev = sym_eigenvalues4(&mtm);
     let lmax = ev.iter().cloned().fold(f64::MIN, f64::max);
     let lmin = ev.iter().cloned().fold(f64::MAX, f64::min);
-    if !(lmin > 0.0) || !lmax.is_finite() {
+    if lmin.is_nan() || lmin <= 0.0 || !lmax.is_finite() {
         return f64::INFINITY;
     }
     (lmax / lmin).sqrt()
@@ -148,7 +148,11 @@ pub fn correction(
             add(kernel_w4([0.0; 3], h, kernel), [1.0, 0.0, 0.0, 0.0], vol[i]);
             for &j in &nbrs[i] {
                 let d = sub3(pos[j as usize], pos[i]);
-                add(kernel_w4(d, h, kernel), [1.0, d[0], d[1], d[2]], vol[j as usize]);
+                add(
+                    kernel_w4(d, h, kernel),
+                    [1.0, d[0], d[1], d[2]],
+                    vol[j as usize],
+                );
             }
             let m = scale_h(&t, h);
             let mut cond = scaled_condition(&m);
@@ -174,4 +178,76 @@ pub fn correction(
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rot(a: f64, p: usize, q: usize) -> Mat4 {
+        let mut r = [[0.0; 4]; 4];
+        for (k, row) in r.iter_mut().enumerate() {
+            row[k] = 1.0;
+        }
+        r[p][p] = a.cos();
+        r[q][q] = a.cos();
+        r[p][q] = -a.sin();
+        r[q][p] = a.sin();
+        r
+    }
+
+    fn mul(a: &Mat4, b: &Mat4) -> Mat4 {
+        let mut c = [[0.0; 4]; 4];
+        for i in 0..4 {
+            for j in 0..4 {
+                c[i][j] = (0..4).map(|k| a[i][k] * b[k][j]).sum();
+            }
+        }
+        c
+    }
+
+    #[test]
+    fn condition_of_a_rotated_diagonal_matrix() {
+        // M = Q diag(1, 2, 3, 8) with Q orthogonal: singular values 1..8, 2-norm condition 8.
+        let q = mul(&mul(&rot(0.3, 0, 1), &rot(1.1, 1, 3)), &rot(-0.7, 2, 0));
+        let mut d = [[0.0; 4]; 4];
+        for (k, v) in [1.0, 2.0, 3.0, 8.0].iter().enumerate() {
+            d[k][k] = *v;
+        }
+        let m = mul(&q, &d);
+        let c = scaled_condition(&m);
+        assert!((c - 8.0).abs() < 1e-9, "condition {c}");
+        let inv = invert4(&m).unwrap();
+        let id = mul(&m, &inv);
+        for (i, row) in id.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                assert!((v - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12);
+            }
+        }
+        let mut sing = m;
+        sing[3] = sing[2];
+        assert!(scaled_condition(&sing) > 1e6);
+    }
+
+    #[test]
+    fn scaling_round_trips() {
+        let mut t = [[0.0; 4]; 4];
+        for (r, row) in t.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = (r * 4 + c) as f64 + if r == c { 10.0 } else { 0.0 };
+            }
+        }
+        let h = 3.0e-6;
+        let m = scale_h(&t, h);
+        let b = unscale_h(&invert4(&m).unwrap(), h);
+        let id = mul(&t, &b);
+        for (i, row) in id.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                assert!(
+                    (v - if i == j { 1.0 } else { 0.0 }).abs() < 1e-9,
+                    "T B [{i}][{j}] = {v}"
+                );
+            }
+        }
+    }
 }

@@ -76,12 +76,7 @@ pub fn reorder<T: Copy>(sorted: &[u32], src: &[T]) -> Vec<T> {
 }
 
 /// neighbours: the 27-cell search over the cell list, distances in f64, self excluded.
-pub fn neighbours(
-    pos: &[[f32; 3]],
-    inv_cell: f32,
-    n_buckets: u32,
-    support: f64,
-) -> Vec<Vec<u32>> {
+pub fn neighbours(pos: &[[f32; 3]], inv_cell: f32, n_buckets: u32, support: f64) -> Vec<Vec<u32>> {
     let (keys, counts) = grid_key(pos, inv_cell, n_buckets);
     let starts = grid_scan(&counts);
     let sorted = grid_scatter(&keys, &starts);

@@ -26,14 +26,20 @@ pub fn kernel_wf(r: f64, h: f64, kind: KernelKind) -> (f64, f64) {
                 )
             } else {
                 let t = 2.0 - q;
-                (sigma * 0.25 * t * t * t, sigma * (-0.75 * t * t) / (q * h * h))
+                (
+                    sigma * 0.25 * t * t * t,
+                    sigma * (-0.75 * t * t) / (q * h * h),
+                )
             }
         }
         KernelKind::WendlandC2 => {
             let alpha = 21.0 / (16.0 * std::f64::consts::PI * h3);
             let t = 1.0 - 0.5 * q;
             let t3 = t * t * t;
-            (alpha * t3 * t * (2.0 * q + 1.0), -5.0 * alpha * t3 / (h * h))
+            (
+                alpha * t3 * t * (2.0 * q + 1.0),
+                -5.0 * alpha * t3 / (h * h),
+            )
         }
     }
 }

@@ -1,5 +1,7 @@
 //! f64 CPU twins of the WGSL passes, same names, written loop for loop like the shaders. Used by the tests to
 //! check the GPU per element (integer passes exactly, float passes with atol + rtol |ref|). Not used by the solver.
+// The twins index arrays the way the shaders do, loop for loop, so that the two read alike.
+#![allow(clippy::needless_range_loop)]
 pub mod correction;
 pub mod grid;
 pub mod kernel;

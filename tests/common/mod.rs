@@ -52,20 +52,35 @@ pub fn jitter(p: &mut [[f64; 3]], amp: f64, seed: u64) {
 pub fn random_cloud(n: usize, l: f64, seed: u64) -> Vec<[f64; 3]> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
-        .map(|_| [rng.gen_range(0.0..l), rng.gen_range(0.0..l), rng.gen_range(0.0..l)])
+        .map(|_| {
+            [
+                rng.gen_range(0.0..l),
+                rng.gen_range(0.0..l),
+                rng.gen_range(0.0..l),
+            ]
+        })
         .collect()
 }
 
 pub fn to_f32(p: &[[f64; 3]]) -> Vec<[f32; 3]> {
-    p.iter().map(|x| [x[0] as f32, x[1] as f32, x[2] as f32]).collect()
+    p.iter()
+        .map(|x| [x[0] as f32, x[1] as f32, x[2] as f32])
+        .collect()
 }
 
 /// The positions the GPU actually holds, in f64 (what the f64 twin must be fed for a per-element comparison).
 pub fn as_f64(p: &[[f32; 3]]) -> Vec<[f64; 3]> {
-    p.iter().map(|x| [x[0] as f64, x[1] as f64, x[2] as f64]).collect()
+    p.iter()
+        .map(|x| [x[0] as f64, x[1] as f64, x[2] as f64])
+        .collect()
 }
 
-pub fn engine(ctx: &Arc<GpuContext>, cfg: &OperatorConfig, pos: &[[f32; 3]], vol: &[f32]) -> Engine {
+pub fn engine(
+    ctx: &Arc<GpuContext>,
+    cfg: &OperatorConfig,
+    pos: &[[f32; 3]],
+    vol: &[f32],
+) -> Engine {
     let mut e = Engine::new(ctx.clone(), cfg, pos, vol).expect("engine");
     e.search_and_correct().expect("search + correction");
     e

@@ -1,0 +1,152 @@
+//! The Rust mirrors of WGSL structs and the pass table agree with the shaders (parsed and validated with naga, no
+//! GPU needed).
+// Index loops mirror the twins; `!(a <= b)` is deliberate: NaN must count as "not below".
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+use encase::ShaderType;
+use splat::gpu::layout::{status_slot, GpuParams};
+use splat::gpu::passes::{full_source, Access, COMMON_WGSL, PASSES, SCAN_BLOCK, WORKGROUP_SIZE};
+
+
+fn parse(src: &str, what: &str) -> naga::Module {
+    naga::front::wgsl::parse_str(src)
+        .unwrap_or_else(|e| panic!("{what}: {}", e.emit_to_string(src)))
+}
+
+#[test]
+fn params_struct_matches_wgsl() {
+    let module = parse(COMMON_WGSL, "common.wgsl");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let (handle, ty) = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some("Params"))
+        .expect("struct Params in common.wgsl");
+    let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+        panic!("Params is a struct")
+    };
+    assert_eq!(
+        layouter[handle].size as u64,
+        GpuParams::min_size().get(),
+        "size of Params vs GpuParams"
+    );
+    let names: Vec<&str> = members.iter().map(|m| m.name.as_deref().unwrap()).collect();
+    assert_eq!(
+        names,
+        [
+            "n",
+            "n_buckets",
+            "max_nbr",
+            "kernel",
+            "h",
+            "inv_cell",
+            "support2",
+            "cond_max",
+            "n_blocks",
+            "_pad0",
+            "_pad1",
+            "_pad2"
+        ],
+        "member order of Params (mirrored by GpuParams)"
+    );
+}
+
+fn const_u32(module: &naga::Module, name: &str) -> u32 {
+    let (_, c) = module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("const {name}"));
+    match module.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::U32(v)) => v,
+        ref e => panic!("const {name} is {e:?}"),
+    }
+}
+
+#[test]
+fn shared_constants_match() {
+    let module = parse(COMMON_WGSL, "common.wgsl");
+    assert_eq!(const_u32(&module, "WG"), WORKGROUP_SIZE);
+    assert_eq!(const_u32(&module, "ST_SLOTS") as usize, status_slot::SLOTS);
+    assert_eq!(
+        const_u32(&module, "ST_FALLBACK") as usize,
+        status_slot::FALLBACK
+    );
+    assert_eq!(
+        const_u32(&module, "ST_OVERFLOW") as usize,
+        status_slot::OVERFLOW
+    );
+    assert_eq!(const_u32(&module, "ST_NAN") as usize, status_slot::NAN);
+    assert_eq!(
+        const_u32(&module, "ST_MAX_NBR") as usize,
+        status_slot::MAX_NBR
+    );
+    assert_eq!(
+        const_u32(&module, "ST_BAD_POS") as usize,
+        status_slot::BAD_POS
+    );
+    let scan = PASSES.iter().find(|p| p.name == "grid_scan").unwrap();
+    let m = parse(&full_source(scan), "grid_scan");
+    assert_eq!(const_u32(&m, "SCAN_BLOCK"), SCAN_BLOCK);
+}
+
+#[test]
+fn every_pass_validates_and_matches_its_binding_table() {
+    for def in PASSES {
+        let src = full_source(def);
+        let module = parse(&src, def.name);
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{}: {}", def.name, e.emit_to_string(&src)));
+        let mut bound: Vec<(u32, Access)> = module
+            .global_variables
+            .iter()
+            .filter_map(|(_, g)| {
+                let b = g.binding.as_ref()?;
+                assert_eq!(b.group, 0, "{}: all bindings in group 0", def.name);
+                let a = match g.space {
+                    naga::AddressSpace::Uniform => Access::Uniform,
+                    naga::AddressSpace::Storage { access }
+                        if access.contains(naga::StorageAccess::STORE) =>
+                    {
+                        Access::ReadWrite
+                    }
+                    naga::AddressSpace::Storage { .. } => Access::Read,
+                    s => panic!("{}: unexpected space {s:?}", def.name),
+                };
+                Some((b.binding, a))
+            })
+            .collect();
+        bound.sort_by_key(|(b, _)| *b);
+        let table: Vec<(u32, Access)> = def
+            .bindings
+            .iter()
+            .enumerate()
+            .map(|(i, a)| (i as u32, *a))
+            .collect();
+        assert_eq!(
+            bound, table,
+            "bindings of shaders/{}.wgsl vs the pass table",
+            def.name
+        );
+        for e in def.entries {
+            assert!(
+                module.entry_points.iter().any(|ep| ep.name == *e),
+                "{}: no entry point {e}",
+                def.name
+            );
+        }
+        let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("shaders")
+            .join(format!("{}.wgsl", def.name));
+        assert!(
+            file.exists(),
+            "pass `{}` has no file {}",
+            def.name,
+            file.display()
+        );
+    }
+}

@@ -1,0 +1,110 @@
+//! Every shipped scene parses, validates and evaluates its operators on the GPU (small ones), and malformed scenes
+//! give errors that name the key.
+// Index loops mirror the twins; `!(a <= b)` is deliberate: NaN must count as "not below".
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+mod common;
+use common::*;
+use splat::gpu::Engine;
+use splat::gpu::OperatorConfig;
+use splat::scene::{generate_particles, Scene};
+
+
+/// Scenes small enough to evaluate on the fallback adapter in the test suite (particles).
+const GPU_EVAL_MAX_PARTICLES: usize = 20_000;
+
+#[test]
+fn every_config_parses_validates_and_evaluates() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let ctx = gpu();
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        seen += 1;
+        let scene = Scene::from_file(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let parts = generate_particles(&scene).unwrap();
+        assert!(!parts.is_empty());
+        if parts.len() > GPU_EVAL_MAX_PARTICLES {
+            println!(
+                "{}: {} particles (GPU evaluation skipped here)",
+                path.display(),
+                parts.len()
+            );
+            continue;
+        }
+        let cfg = OperatorConfig::from_scene(&scene);
+        let pos = to_f32(&parts.pos);
+        let vol: Vec<f32> = parts
+            .mass
+            .iter()
+            .zip(&parts.density)
+            .map(|(m, r)| (m / r) as f32)
+            .collect();
+        let mut e = Engine::new(ctx.clone(), &cfg, &pos, &vol).unwrap();
+        e.search_and_correct().unwrap();
+        let d = splat::diagnostics::evaluate(&mut e).unwrap();
+        d.status.check(cfg.max_neighbours).unwrap();
+        println!("{}:\n{d}", path.display());
+        assert!(
+            d.linear_gradient_error_rel < 1e-5,
+            "{}: linear gradient {:e}",
+            path.display(),
+            d.linear_gradient_error_rel
+        );
+    }
+    assert!(seen >= 3);
+}
+
+const GOOD: &str = r#"
+name = "t"
+[discretisation]
+dx = 1e-6
+[materials.steel]
+density = 7870
+youngs_modulus = 200e9
+shear_modulus = 70e9
+viscosity = 5.4e-3
+conductivity = 28
+heat_capacity = 560
+melting_temperature = 1280
+latent_heat = 84e3
+[[bodies]]
+name = "cube"
+shape = "box"
+min = [0, 0, 0]
+max = [6e-6, 6e-6, 6e-6]
+material = "steel"
+"#;
+
+fn err_of(text: &str) -> String {
+    Scene::from_toml_str(text)
+        .expect_err("must be rejected")
+        .to_string()
+}
+
+#[test]
+fn malformed_scenes_name_the_key() {
+    assert!(Scene::from_toml_str(GOOD).is_ok());
+    let missing = GOOD.replace("density = 7870\n", "");
+    assert!(err_of(&missing).contains("density"), "{}", err_of(&missing));
+    let unknown = GOOD.replace("[discretisation]\n", "[discretisation]\nspacing = 2\n");
+    assert!(err_of(&unknown).contains("spacing"), "{}", err_of(&unknown));
+    let negative = GOOD.replace("density = 7870", "density = -7870");
+    assert!(
+        err_of(&negative).contains("materials.steel.density"),
+        "{}",
+        err_of(&negative)
+    );
+    let wrong = GOOD.replace("density = 7870", "density = \"heavy\"");
+    assert!(err_of(&wrong).contains("density"), "{}", err_of(&wrong));
+    let small = GOOD.replace("max = [6e-6, 6e-6, 6e-6]", "max = [6e-6, 6e-6, 1e-6]");
+    assert!(err_of(&small).contains("bodies[0]"), "{}", err_of(&small));
+    let bad_mat = GOOD.replace("material = \"steel\"", "material = \"tin\"");
+    assert!(
+        err_of(&bad_mat).contains("bodies[0].material"),
+        "{}",
+        err_of(&bad_mat)
+    );
+}
