@@ -1,5 +1,5 @@
-// reorder: gathers per-particle data into cell order, dst[k] = src[sorted[k]], for records of 1, 4, 12 or 16 words
-// (scalars, vec4, 3x vec4 tensors, mat4x4). Twin: src/reference/grid.rs::reorder.
+// reorder: gathers per-particle data into cell order, dst[k] = src[sorted[k]], for records of 1, 4, 8, 12 or 16
+// words (scalars, vec4, 2x vec4 deviators, 3x vec4 tensors, mat4x4). Twin: src/reference/grid.rs::reorder.
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> sorted: array<u32>;
@@ -27,6 +27,14 @@ fn reorder_x4(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     let k = linear_index(gid, nwg);
     if (k < P.n) {
         gather(k, 4u);
+    }
+}
+
+@compute @workgroup_size(256)
+fn reorder_x8(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = linear_index(gid, nwg);
+    if (k < P.n) {
+        gather(k, 8u);
     }
 }
 

@@ -8,4 +8,7 @@ pub mod diagnostics;
 pub mod gpu;
 pub mod output;
 pub mod reference;
+pub mod render;
 pub mod scene;
+pub mod sim;
+pub mod snapshot;

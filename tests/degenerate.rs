@@ -8,7 +8,6 @@ use common::*;
 use splat::reference::kernel::{kernel_w4, kernel_wf};
 use splat::reference::{mat4_from_gpu, mat4_mul_vec};
 
-
 /// "A few times the kernel's": the bound on |g_ij| / (V_j max|grad W|), and on |psi0_ij| (a kernel-normalised,
 /// Shepard, interpolation weight is at most 1).
 const WEIGHT_BOUND: f64 = 4.0;

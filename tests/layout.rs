@@ -6,7 +6,6 @@ use encase::ShaderType;
 use splat::gpu::layout::{status_slot, GpuParams};
 use splat::gpu::passes::{full_source, Access, COMMON_WGSL, PASSES, SCAN_BLOCK, WORKGROUP_SIZE};
 
-
 fn parse(src: &str, what: &str) -> naga::Module {
     naga::front::wgsl::parse_str(src)
         .unwrap_or_else(|e| panic!("{what}: {}", e.emit_to_string(src)))
@@ -43,11 +42,47 @@ fn params_struct_matches_wgsl() {
             "support2",
             "cond_max",
             "n_blocks",
+            "n_materials",
+            "flags",
             "_pad0",
+            "gravity_x",
+            "gravity_y",
+            "gravity_z",
+            "av_alpha",
+            "av_beta",
+            "av_eta2",
+            "cfl_acoustic",
+            "cfl_force",
+            "cfl_viscous",
+            "dt_growth",
+            "dt_fixed",
             "_pad1",
-            "_pad2"
         ],
         "member order of Params (mirrored by GpuParams)"
+    );
+}
+
+/// Storage structs mirrored with bytemuck: sizes equal the WGSL layout.
+#[test]
+fn storage_structs_match_wgsl() {
+    let module = parse(COMMON_WGSL, "common.wgsl");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let size_of = |name: &str| {
+        let (h, _) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("struct {name}"));
+        layouter[h].size as usize
+    };
+    assert_eq!(
+        size_of("Material"),
+        std::mem::size_of::<splat::gpu::layout::GpuMaterial>()
+    );
+    assert_eq!(
+        size_of("Step"),
+        std::mem::size_of::<splat::gpu::layout::GpuStep>()
     );
 }
 

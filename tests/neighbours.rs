@@ -6,7 +6,6 @@ use common::*;
 use splat::gpu::{Engine, OperatorConfig};
 use splat::reference::grid;
 
-
 /// Pairs whose squared distance is this close (relative) to the squared support radius may be decided either way
 /// by f32 rounding; they are reported, and allowed on either side.
 const CUTOFF_AMBIGUITY_REL: f64 = 1e-5;

@@ -7,7 +7,6 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use splat::reference::{kernel::kernel_w4, mat4_from_gpu, mat4_mul_vec};
 
-
 /// Relative error allowed for quantities that are exact in exact arithmetic, evaluated in f32: ~40 ulps of f32
 /// (1.19e-7), to cover sums of ~60 terms at condition numbers up to 8 (validation.md: "~1e-5"; measured worst
 /// ~1.1e-6 since the elimination works on the h-scaled matrix; the unscaled elimination gave 1.2e-5 at um scale).

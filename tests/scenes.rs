@@ -8,7 +8,6 @@ use splat::gpu::Engine;
 use splat::gpu::OperatorConfig;
 use splat::scene::{generate_particles, Scene};
 
-
 /// Scenes small enough to evaluate on the fallback adapter in the test suite (particles).
 const GPU_EVAL_MAX_PARTICLES: usize = 20_000;
 

@@ -11,7 +11,6 @@ use splat::reference::operators::{
 };
 use splat::reference::{mat4_from_gpu, Mat4};
 
-
 /// Relative tolerance on T (a sum of ~60 f32 products): 1e-5.
 const T_RTOL: f64 = 1e-5;
 /// B, G and A inherit the f32 rounding of T amplified by the condition number (<= 20): 1e-4 of the particle's

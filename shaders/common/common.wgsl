@@ -14,9 +14,82 @@ struct Params {
     support2: f32,   // (2h)^2, m^2
     cond_max: f32,   // condition-number threshold of the h-scaled correction matrix
     n_blocks: u32,   // number of SCAN_BLOCK blocks of the bucket prefix sum
+    n_materials: u32,
+    flags: u32,      // PARAM_* bits
     _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
+    gravity_x: f32,  // body force per unit mass b, m/s^2
+    gravity_y: f32,
+    gravity_z: f32,
+    av_alpha: f32,   // Monaghan artificial viscosity, linear coefficient
+    av_beta: f32,    // quadratic coefficient
+    av_eta2: f32,    // singularity guard eta^2 of mu_ij
+    cfl_acoustic: f32,
+    cfl_force: f32,
+    cfl_viscous: f32,
+    dt_growth: f32,
+    dt_fixed: f32,   // > 0: fixed time step, s
+    _pad1: f32,
+}
+
+const PARAM_AV_COMPRESSION_ONLY: u32 = 1u;
+
+// Mirrors `GpuMaterial` in src/gpu/layout.rs.
+struct Material {
+    rho0: f32,       // reference density, kg/m^3
+    bulk: f32,       // bulk modulus K, Pa
+    shear: f32,      // shear modulus G, Pa
+    yield_stress: f32, // von Mises yield Y, Pa (3.4e38: elastic)
+    hardening: f32,  // linear isotropic hardening modulus H, Pa
+    viscosity: f32,  // dynamic viscosity mu, Pa s
+    eos: u32,        // EOS_*
+    gamma: f32,      // Tait exponent
+    p_floor: f32,    // pressure floor (tension cutoff), Pa (-3.4e38: none)
+    sound_speed: f32, // sqrt((K + 4G/3) / rho0), m/s
+    _pad0: f32,
+    _pad1: f32,
+}
+
+const EOS_LINEAR: u32 = 0u;
+const EOS_TAIT: u32 = 1u;
+
+// Mirrors `GpuStep` in src/gpu/layout.rs: the time step lives on the GPU, so steps run without host round trips.
+struct Step {
+    dt: f32,         // step in progress, s (0: paused at t_stop, or the initial force evaluation)
+    t_hi: f32,       // time, s, as a Kahan pair t_hi + t_lo
+    t_lo: f32,
+    t_stop: f32,     // the host's next stop (output or end time), s
+    steps: u32,      // steps taken with dt > 0
+    dt_cfl: f32,     // last unclamped stable step, s
+    dt_first: f32,   // first stable step, s (runaway guard reference)
+    _pad: u32,
+}
+
+// Particle word: material id, flags and body id packed in a u32.
+const PW_MATERIAL_MASK: u32 = 0xffu;
+const PW_FIXED: u32 = 0x100u;
+const PW_LIQUID: u32 = 0x200u;
+const PW_BODY_SHIFT: u32 = 16u;
+
+fn pw_material(w: u32) -> u32 {
+    return w & PW_MATERIAL_MASK;
+}
+
+fn pw_fixed(w: u32) -> bool {
+    return (w & PW_FIXED) != 0u;
+}
+
+fn pw_liquid(w: u32) -> bool {
+    return (w & PW_LIQUID) != 0u;
+}
+
+// Pressure from the equation of state, with the tension cutoff (numerics.md section 2).
+fn eos_pressure(m: Material, rho: f32) -> f32 {
+    let ratio = rho / m.rho0;
+    var p = m.bulk * (ratio - 1.0);
+    if (m.eos == EOS_TAIT) {
+        p = m.bulk / m.gamma * (pow(ratio, m.gamma) - 1.0);
+    }
+    return max(p, m.p_floor);
 }
 
 const KERNEL_WENDLAND_C2: u32 = 0u;
@@ -30,7 +103,18 @@ const ST_OVERFLOW: u32 = 2u;       // particles whose neighbour list overflowed 
 const ST_NAN: u32 = 3u;            // non-finite values met (inputs or results)
 const ST_MAX_NBR: u32 = 4u;        // largest neighbour count seen (before truncation)
 const ST_BAD_POS: u32 = 5u;        // particles with a non-finite position
-const ST_SLOTS: u32 = 8u;
+const ST_BAD_ID: u32 = 6u;         // smallest id of a particle with a non-finite state (reset to 0xffffffff)
+const ST_BAD_FIELD: u32 = 7u;      // BAD_* bits: which fields were non-finite
+const ST_DT_CAND: u32 = 8u;        // f32 bits of the smallest stable dt candidate (reset to FLT_MAX bits)
+const ST_SLOTS: u32 = 16u;
+
+const BAD_POSITION: u32 = 1u;
+const BAD_VELOCITY: u32 = 2u;
+const BAD_ACCELERATION: u32 = 4u;
+const BAD_DENSITY: u32 = 8u;
+const BAD_STRESS: u32 = 16u;
+const BAD_ENERGY: u32 = 32u;
+const FLT_MAX_BITS: u32 = 0x7f7fffffu;
 
 const FLAG_NAN: u32 = 1u;
 const FLAG_NBR_OVERFLOW: u32 = 2u;

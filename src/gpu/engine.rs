@@ -7,10 +7,12 @@ use std::sync::Arc;
 use wgpu::util::DeviceExt;
 
 use super::context::{GpuContext, GpuError};
-use super::layout::{status_slot, GpuParams, MAT4_BYTES};
+use super::layout::{
+    status_slot, GpuMaterial, GpuParams, GpuStep, MAT4_BYTES, PARAM_AV_COMPRESSION_ONLY,
+};
 use super::passes::{groups_for, split_groups, CompiledPass, PASSES, SCAN_BLOCK};
 use super::status::Status;
-use crate::scene::{KernelKind, Scene};
+use crate::scene::{KernelKind, Mechanics, Scene, TimeStepping};
 
 /// Parameters of the operators, resolved from a scene (`[discretisation]`, `[correction]`, `[neighbours]`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,6 +46,10 @@ impl OperatorConfig {
     }
 
     pub fn gpu_params(&self, n: usize) -> GpuParams {
+        self.gpu_params_with(n, &PhysicsConfig::default(), 1)
+    }
+
+    pub fn gpu_params_with(&self, n: usize, ph: &PhysicsConfig, n_materials: u32) -> GpuParams {
         let n_buckets = self.n_buckets(n);
         let support = 2.0 * self.h;
         GpuParams {
@@ -56,11 +62,100 @@ impl OperatorConfig {
             support2: (support * support) as f32,
             cond_max: self.condition_threshold as f32,
             n_blocks: n_buckets.div_ceil(SCAN_BLOCK),
+            n_materials,
+            flags: if ph.av_compression_only {
+                PARAM_AV_COMPRESSION_ONLY
+            } else {
+                0
+            },
             _pad0: 0,
-            _pad1: 0,
-            _pad2: 0,
+            gravity_x: ph.gravity[0] as f32,
+            gravity_y: ph.gravity[1] as f32,
+            gravity_z: ph.gravity[2] as f32,
+            av_alpha: ph.av_alpha as f32,
+            av_beta: ph.av_beta as f32,
+            av_eta2: ph.av_eta2 as f32,
+            cfl_acoustic: ph.cfl_acoustic as f32,
+            cfl_force: ph.cfl_force as f32,
+            cfl_viscous: ph.cfl_viscous as f32,
+            dt_growth: ph.dt_growth as f32,
+            dt_fixed: ph.dt_fixed.unwrap_or(0.0) as f32,
+            _pad1: 0.0,
         }
     }
+}
+
+/// Physics parameters of the uniform block (from `[mechanics]` and `[time]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PhysicsConfig {
+    pub gravity: [f64; 3],
+    pub av_alpha: f64,
+    pub av_beta: f64,
+    pub av_eta2: f64,
+    pub av_compression_only: bool,
+    pub cfl_acoustic: f64,
+    pub cfl_force: f64,
+    pub cfl_viscous: f64,
+    pub dt_growth: f64,
+    pub dt_fixed: Option<f64>,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        Self::from_sections(&Mechanics::default(), &TimeStepping::default())
+    }
+}
+
+impl PhysicsConfig {
+    pub fn from_sections(m: &Mechanics, t: &TimeStepping) -> Self {
+        Self {
+            gravity: m.gravity,
+            av_alpha: m.av_alpha,
+            av_beta: m.av_beta,
+            av_eta2: m.av_eta2,
+            av_compression_only: m.av_compression_only,
+            cfl_acoustic: t.cfl_acoustic,
+            cfl_force: t.cfl_force,
+            cfl_viscous: t.cfl_viscous,
+            dt_growth: t.dt_growth,
+            dt_fixed: t.dt_fixed,
+        }
+    }
+}
+
+/// Which optional physics the shaders are compiled with (WGSL `override` constants); the schedule prints them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct Features {
+    pub elasticity: bool,
+    pub plasticity: bool,
+    pub viscosity: bool,
+    pub artificial_viscosity: bool,
+}
+
+impl Default for Features {
+    fn default() -> Self {
+        Self {
+            elasticity: true,
+            plasticity: true,
+            viscosity: true,
+            artificial_viscosity: false,
+        }
+    }
+}
+
+/// Initial particle state uploaded to the GPU (caller order).
+#[derive(Debug, Clone, Default)]
+pub struct ParticleState {
+    /// Positions, m.
+    pub pos: Vec<[f32; 3]>,
+    /// Velocities, m/s.
+    pub vel: Vec<[f32; 3]>,
+    /// Masses, kg.
+    pub mass: Vec<f32>,
+    /// Densities, kg/m^3.
+    pub rho: Vec<f32>,
+    /// Packed particle words ([`super::layout::pword`]).
+    pub pword: Vec<u32>,
 }
 
 /// GPU memory of every buffer for n particles, (label, bytes). Used by `splat check` without a GPU.
@@ -95,8 +190,37 @@ pub fn buffer_sizes(cfg: &OperatorConfig, n: usize) -> Vec<(&'static str, u64)> 
         ("out_at", 16 * n),
         ("in_av", 16 * n),
         ("out_av", 4 * n),
+        ("vel", 16 * n),
+        ("vel_tmp", 16 * n),
+        ("acc", 16 * n),
+        ("f_av", 16 * n),
+        ("mass", 4 * n),
+        ("mass_tmp", 4 * n),
+        ("rho", 4 * n),
+        ("rho_tmp", 4 * n),
+        ("pword", 4 * n),
+        ("pword_tmp", 4 * n),
+        ("velgrad", 48 * n),
+        ("stress", 48 * n),
+        ("dev", 32 * n),
+        ("dev_tmp", 32 * n),
+        ("energy", 16 * n),
+        ("energy_tmp", 16 * n),
     ]
 }
+
+/// Particle fields carried through the reorder: (field, scratch, words per particle).
+const REORDERED: &[(&str, &str, u32)] = &[
+    ("pos", "pos_tmp", 4),
+    ("vol", "vol_tmp", 1),
+    ("ids", "ids_tmp", 1),
+    ("vel", "vel_tmp", 4),
+    ("mass", "mass_tmp", 1),
+    ("rho", "rho_tmp", 1),
+    ("pword", "pword_tmp", 1),
+    ("dev", "dev_tmp", 8),
+    ("energy", "energy_tmp", 4),
+];
 
 /// Per-pass encoding: which passes run, for the benchmark's per-pass timing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -107,7 +231,45 @@ pub enum Stage {
     GradVector,
     AdjointVector,
     AdjointTensor,
+    /// v_h = v + dt/2 a.
+    Kick1,
+    /// L = G v_h into `velgrad`.
+    VelocityGradient,
+    MaterialHalf1,
+    /// x += dt v_h.
+    Drift,
+    MaterialHalf2,
+    Force,
+    /// v = v_h + dt/2 a, dt candidate.
+    Kick2,
+    StepAdvance,
 }
+
+/// One time step (numerics.md section 5).
+pub const STEP: &[Stage] = &[
+    Stage::Kick1,
+    Stage::VelocityGradient,
+    Stage::MaterialHalf1,
+    Stage::Drift,
+    Stage::Search,
+    Stage::Correction,
+    Stage::VelocityGradient,
+    Stage::MaterialHalf2,
+    Stage::Force,
+    Stage::Kick2,
+    Stage::StepAdvance,
+];
+
+/// The initial force evaluation: the second half of a step with dt = 0.
+pub const INITIAL: &[Stage] = &[
+    Stage::Search,
+    Stage::Correction,
+    Stage::VelocityGradient,
+    Stage::MaterialHalf2,
+    Stage::Force,
+    Stage::Kick2,
+    Stage::StepAdvance,
+];
 
 pub struct Engine {
     ctx: Arc<GpuContext>,
@@ -117,6 +279,9 @@ pub struct Engine {
     bufs: HashMap<&'static str, wgpu::Buffer>,
     uniform: wgpu::Buffer,
     status: wgpu::Buffer,
+    materials: wgpu::Buffer,
+    step: wgpu::Buffer,
+    pub features: Features,
     passes: HashMap<&'static str, CompiledPass>,
     groups: HashMap<&'static str, wgpu::BindGroup>,
     /// ids[k] = caller's index of the particle in slot k (valid after `read_order`).
@@ -124,7 +289,8 @@ pub struct Engine {
 }
 
 impl Engine {
-    /// Uploads particles (positions in m, volumes in m^3) and compiles every pass.
+    /// Uploads particles (positions in m, volumes in m^3) for the operators alone (unit density, mass = volume,
+    /// one default material) and compiles every pass.
     pub fn new(
         ctx: Arc<GpuContext>,
         cfg: &OperatorConfig,
@@ -132,8 +298,54 @@ impl Engine {
         vol: &[f32],
     ) -> Result<Self, GpuError> {
         assert_eq!(pos.len(), vol.len());
-        let n = pos.len();
-        let params = cfg.gpu_params(n);
+        let state = ParticleState {
+            pos: pos.to_vec(),
+            vel: vec![[0.0; 3]; pos.len()],
+            mass: vol.to_vec(),
+            rho: vec![1.0; pos.len()],
+            pword: vec![0; pos.len()],
+        };
+        let material = GpuMaterial {
+            rho0: 1.0,
+            bulk: 1.0,
+            shear: 0.0,
+            yield_stress: f32::MAX,
+            hardening: 0.0,
+            viscosity: 0.0,
+            eos: 0,
+            gamma: 7.0,
+            p_floor: -f32::MAX,
+            sound_speed: 1.0,
+            _pad: [0.0; 2],
+        };
+        Self::with_state(
+            ctx,
+            cfg,
+            &PhysicsConfig::default(),
+            Features::default(),
+            &state,
+            &[material],
+        )
+    }
+
+    /// Uploads a full particle state and the materials, and compiles every pass with `features`.
+    pub fn with_state(
+        ctx: Arc<GpuContext>,
+        cfg: &OperatorConfig,
+        physics: &PhysicsConfig,
+        features: Features,
+        state: &ParticleState,
+        materials: &[GpuMaterial],
+    ) -> Result<Self, GpuError> {
+        let n = state.pos.len();
+        assert!(
+            state.vel.len() == n
+                && state.mass.len() == n
+                && state.rho.len() == n
+                && state.pword.len() == n,
+            "particle state arrays must have equal lengths"
+        );
+        let params = cfg.gpu_params_with(n, physics, materials.len() as u32);
         let device = &ctx.device;
         let sizes = buffer_sizes(cfg, n);
         for (name, bytes) in &sizes {
@@ -164,10 +376,35 @@ impl Engine {
             usage,
             mapped_at_creation: false,
         });
+        let b = |v: bool| if v { 1.0 } else { 0.0 };
         let passes: HashMap<&'static str, CompiledPass> = PASSES
             .iter()
-            .map(|d| (d.name, CompiledPass::new(device, d)))
+            .map(|d| {
+                let constants: Vec<(&str, f64)> = match d.name {
+                    "material" => vec![
+                        ("HAS_ELASTICITY", b(features.elasticity)),
+                        ("HAS_PLASTICITY", b(features.plasticity)),
+                        ("HAS_VISCOSITY", b(features.viscosity)),
+                    ],
+                    "force" => vec![
+                        ("HAS_AV", b(features.artificial_viscosity)),
+                        ("HAS_VISCOSITY", b(features.viscosity)),
+                    ],
+                    _ => vec![],
+                };
+                (d.name, CompiledPass::new(device, d, &constants))
+            })
             .collect();
+        let materials_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("sph.materials"),
+            contents: bytemuck::cast_slice(materials),
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        });
+        let step = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("sph.step"),
+            contents: bytemuck::bytes_of(&GpuStep::default()),
+            usage,
+        });
         let mut eng = Self {
             ctx: ctx.clone(),
             cfg: *cfg,
@@ -176,18 +413,29 @@ impl Engine {
             bufs,
             uniform,
             status,
+            materials: materials_buf,
+            step,
+            features,
             passes,
             groups: HashMap::new(),
             order: (0..n as u32).collect(),
         };
         eng.build_bind_groups();
-        let pos4: Vec<[f32; 4]> = pos.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
-        eng.ctx
-            .queue
-            .write_buffer(&eng.bufs["pos"], 0, bytemuck::cast_slice(&pos4));
-        eng.ctx
-            .queue
-            .write_buffer(&eng.bufs["vol"], 0, bytemuck::cast_slice(vol));
+        let pos4: Vec<[f32; 4]> = state.pos.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
+        let vel4: Vec<[f32; 4]> = state.vel.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
+        let vol: Vec<f32> = state
+            .mass
+            .iter()
+            .zip(&state.rho)
+            .map(|(m, r)| m / r)
+            .collect();
+        let q = &eng.ctx.queue;
+        q.write_buffer(&eng.bufs["pos"], 0, bytemuck::cast_slice(&pos4));
+        q.write_buffer(&eng.bufs["vel"], 0, bytemuck::cast_slice(&vel4));
+        q.write_buffer(&eng.bufs["vol"], 0, bytemuck::cast_slice(&vol));
+        q.write_buffer(&eng.bufs["mass"], 0, bytemuck::cast_slice(&state.mass));
+        q.write_buffer(&eng.bufs["rho"], 0, bytemuck::cast_slice(&state.rho));
+        q.write_buffer(&eng.bufs["pword"], 0, bytemuck::cast_slice(&state.pword));
         let ids: Vec<u32> = (0..n as u32).collect();
         eng.ctx
             .queue
@@ -256,6 +504,35 @@ impl Engine {
             ("reorder_pos", "reorder", &["sorted", "pos", "pos_tmp"]),
             ("reorder_vol", "reorder", &["sorted", "vol", "vol_tmp"]),
             ("reorder_ids", "reorder", &["sorted", "ids", "ids_tmp"]),
+            ("reorder_vel", "reorder", &["sorted", "vel", "vel_tmp"]),
+            ("reorder_mass", "reorder", &["sorted", "mass", "mass_tmp"]),
+            ("reorder_rho", "reorder", &["sorted", "rho", "rho_tmp"]),
+            (
+                "reorder_pword",
+                "reorder",
+                &["sorted", "pword", "pword_tmp"],
+            ),
+            ("reorder_dev", "reorder", &["sorted", "dev", "dev_tmp"]),
+            (
+                "reorder_energy",
+                "reorder",
+                &["sorted", "energy", "energy_tmp"],
+            ),
+            (
+                "grad_vel",
+                "gradient",
+                &[
+                    "pos",
+                    "vol",
+                    "nbr_count",
+                    "nbr_list",
+                    "bmat",
+                    "in_s",
+                    "out_s",
+                    "vel",
+                    "velgrad",
+                ],
+            ),
             (
                 "neighbours",
                 "neighbours",
@@ -309,6 +586,52 @@ impl Engine {
             let g = self.bind(pass, names);
             self.groups.insert(key, g);
         }
+        // Passes that bind the materials and step buffers (bindings 2 and 3).
+        let physics: &[(&'static str, &str, &[&str])] = &[
+            (
+                "material",
+                "material",
+                &[
+                    "pword", "mass", "velgrad", "rho", "vol", "dev", "stress", "energy",
+                ],
+            ),
+            (
+                "force",
+                "force",
+                &[
+                    "pos",
+                    "vol",
+                    "nbr_count",
+                    "nbr_list",
+                    "bmat",
+                    "stress",
+                    "vel",
+                    "mass",
+                    "rho",
+                    "pword",
+                    "dev",
+                    "acc",
+                    "f_av",
+                    "energy",
+                ],
+            ),
+            (
+                "integrate",
+                "integrate",
+                &[
+                    "pos", "vel", "acc", "f_av", "mass", "rho", "pword", "ids", "energy",
+                ],
+            ),
+        ];
+        for (key, pass, names) in physics {
+            let mut list: Vec<&wgpu::Buffer> =
+                vec![&self.uniform, &self.status, &self.materials, &self.step];
+            for n in names.iter() {
+                list.push(&self.bufs[n]);
+            }
+            let g = self.passes[*pass].bind(&self.ctx.device, &list);
+            self.groups.insert(key, g);
+        }
     }
 
     fn dispatch(
@@ -319,9 +642,11 @@ impl Engine {
         group: &str,
         groups: (u32, u32),
     ) {
+        cpass.push_debug_group(&format!("{pass}.{entry}"));
         cpass.set_pipeline(self.passes[pass].pipeline(entry));
         cpass.set_bind_group(0, &self.groups[group], &[]);
         cpass.dispatch_workgroups(groups.0, groups.1, 1);
+        cpass.pop_debug_group();
     }
 
     fn per_particle(&self) -> (u32, u32) {
@@ -357,12 +682,19 @@ impl Engine {
                         "grid_sort_cells",
                         bg,
                     );
-                    self.dispatch(&mut c, "reorder", "reorder_x4", "reorder_pos", pp);
-                    self.dispatch(&mut c, "reorder", "reorder_x1", "reorder_vol", pp);
-                    self.dispatch(&mut c, "reorder", "reorder_x1", "reorder_ids", pp);
+                    for (field, _, words) in REORDERED {
+                        let entry = match words {
+                            1 => "reorder_x1",
+                            4 => "reorder_x4",
+                            8 => "reorder_x8",
+                            _ => unreachable!("no reorder entry for {words} words"),
+                        };
+                        let group = format!("reorder_{field}");
+                        self.dispatch(&mut c, "reorder", entry, &group, pp);
+                    }
                 }
-                for (a, b) in [("pos_tmp", "pos"), ("vol_tmp", "vol"), ("ids_tmp", "ids")] {
-                    enc.copy_buffer_to_buffer(&self.bufs[a], 0, &self.bufs[b], 0, None);
+                for (field, tmp, _) in REORDERED {
+                    enc.copy_buffer_to_buffer(&self.bufs[tmp], 0, &self.bufs[field], 0, None);
                 }
                 let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("sph.neighbours"),
@@ -401,6 +733,45 @@ impl Engine {
                 };
                 self.dispatch(&mut c, "adjoint", e, "adjoint", pp);
             }
+            Stage::VelocityGradient => {
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("sph.velocity_gradient"),
+                    timestamp_writes: None,
+                });
+                self.dispatch(&mut c, "gradient", "grad_vector", "grad_vel", pp);
+            }
+            Stage::MaterialHalf1 | Stage::MaterialHalf2 => {
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("sph.material"),
+                    timestamp_writes: None,
+                });
+                let e = if stage == Stage::MaterialHalf1 {
+                    "material_half1"
+                } else {
+                    "material_half2"
+                };
+                self.dispatch(&mut c, "material", e, "material", pp);
+            }
+            Stage::Force => {
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("sph.force"),
+                    timestamp_writes: None,
+                });
+                self.dispatch(&mut c, "force", "force", "force", pp);
+            }
+            Stage::Kick1 | Stage::Drift | Stage::Kick2 | Stage::StepAdvance => {
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("sph.integrate"),
+                    timestamp_writes: None,
+                });
+                let (e, g) = match stage {
+                    Stage::Kick1 => ("kick1", pp),
+                    Stage::Drift => ("drift", pp),
+                    Stage::Kick2 => ("kick2", pp),
+                    _ => ("step_advance", (1, 1)),
+                };
+                self.dispatch(&mut c, "integrate", e, "integrate", g);
+            }
         }
     }
 
@@ -432,7 +803,9 @@ impl Engine {
     }
 
     pub fn reset_status(&self) {
-        let zeros = [0u32; status_slot::SLOTS];
+        let mut zeros = [0u32; status_slot::SLOTS];
+        zeros[status_slot::BAD_ID] = u32::MAX;
+        zeros[status_slot::DT_CAND] = f32::MAX.to_bits();
         self.ctx
             .queue
             .write_buffer(&self.status, 0, bytemuck::cast_slice(&zeros));
@@ -480,6 +853,54 @@ impl Engine {
         drop(view);
         staging.unmap();
         Ok(out)
+    }
+
+    /// Reads the time-step record.
+    pub fn read_step(&self) -> Result<GpuStep, GpuError> {
+        let v: Vec<GpuStep> = self.read_raw(&self.step, std::mem::size_of::<GpuStep>())?;
+        Ok(v[0])
+    }
+
+    /// Sets the host's next stop time (an output or the end), s.
+    pub fn set_stop_time(&self, t_stop: f64) -> Result<(), GpuError> {
+        let mut st = self.read_step()?;
+        st.t_stop = t_stop as f32;
+        let remaining = (st.t_stop as f64 - st.time()).max(0.0);
+        st.dt = (st.dt_cfl as f64).min(remaining) as f32;
+        self.ctx
+            .queue
+            .write_buffer(&self.step, 0, bytemuck::bytes_of(&st));
+        Ok(())
+    }
+
+    /// Encodes `count` copies of `stages` into one submission (no host round trip), then waits.
+    pub fn run_repeated(&mut self, stages: &[Stage], count: usize) -> Result<(), GpuError> {
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("sph.steps"),
+            });
+        for _ in 0..count {
+            for s in stages {
+                self.encode(&mut enc, *s);
+            }
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        self.ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        if stages.contains(&Stage::Search) {
+            self.order = self.read_u32("ids", self.n)?;
+        }
+        Ok(())
+    }
+
+    /// A per-particle field of `W` f32 words, in caller order.
+    pub fn field<const W: usize>(&self, name: &str) -> Result<Vec<[f32; W]>, GpuError> {
+        let raw = self.read_f32(name, self.n * W)?;
+        Ok(self.by_caller::<W>(&raw))
     }
 
     /// Reads `count` u32 words of a named buffer.

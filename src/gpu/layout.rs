@@ -24,9 +24,91 @@ pub struct GpuParams {
     pub cond_max: f32,
     /// Blocks of the bucket prefix sum (`SCAN_BLOCK` buckets each).
     pub n_blocks: u32,
+    /// Entries of the materials buffer.
+    pub n_materials: u32,
+    /// `PARAM_*` bits (WGSL): bit 0 = artificial viscosity on approaching pairs only.
+    pub flags: u32,
     pub _pad0: u32,
-    pub _pad1: u32,
-    pub _pad2: u32,
+    /// Body force per unit mass, m/s^2 (x, y, z).
+    pub gravity_x: f32,
+    pub gravity_y: f32,
+    pub gravity_z: f32,
+    /// Monaghan artificial viscosity alpha.
+    pub av_alpha: f32,
+    /// Monaghan artificial viscosity beta.
+    pub av_beta: f32,
+    /// Singularity guard eta^2.
+    pub av_eta2: f32,
+    /// Acoustic CFL constant.
+    pub cfl_acoustic: f32,
+    /// Force time-step constant.
+    pub cfl_force: f32,
+    /// Viscous time-step constant.
+    pub cfl_viscous: f32,
+    /// Largest dt growth factor per step.
+    pub dt_growth: f32,
+    /// Fixed dt (s) when > 0.
+    pub dt_fixed: f32,
+    pub _pad1: f32,
+}
+
+/// WGSL `PARAM_AV_COMPRESSION_ONLY`.
+pub const PARAM_AV_COMPRESSION_ONLY: u32 = 1;
+
+/// Mirrors WGSL `Material` (storage array element, 48 bytes).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable, PartialEq)]
+pub struct GpuMaterial {
+    pub rho0: f32,
+    pub bulk: f32,
+    pub shear: f32,
+    /// Yield stress, Pa; `f32::MAX` for a purely elastic material.
+    pub yield_stress: f32,
+    pub hardening: f32,
+    pub viscosity: f32,
+    /// 0 linear, 1 Tait (WGSL `EOS_*`).
+    pub eos: u32,
+    pub gamma: f32,
+    /// Pressure floor, Pa (`-f32::MAX`: no tension cutoff).
+    pub p_floor: f32,
+    pub sound_speed: f32,
+    pub _pad: [f32; 2],
+}
+
+/// Mirrors WGSL `Step` (32 bytes).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable, PartialEq, Default)]
+pub struct GpuStep {
+    pub dt: f32,
+    pub t_hi: f32,
+    pub t_lo: f32,
+    pub t_stop: f32,
+    pub steps: u32,
+    pub dt_cfl: f32,
+    pub dt_first: f32,
+    pub _pad: u32,
+}
+
+impl GpuStep {
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.t_hi as f64 + self.t_lo as f64
+    }
+}
+
+/// Particle word bits (WGSL `PW_*`).
+pub mod pword {
+    pub const MATERIAL_MASK: u32 = 0xff;
+    pub const FIXED: u32 = 0x100;
+    pub const LIQUID: u32 = 0x200;
+    pub const BODY_SHIFT: u32 = 16;
+
+    pub fn pack(material: u32, fixed: bool, liquid: bool, body: u32) -> u32 {
+        (material & MATERIAL_MASK)
+            | if fixed { FIXED } else { 0 }
+            | if liquid { LIQUID } else { 0 }
+            | (body << BODY_SHIFT)
+    }
 }
 
 impl GpuParams {
@@ -47,9 +129,22 @@ pub mod status_slot {
     pub const NAN: usize = 3;
     pub const MAX_NBR: usize = 4;
     pub const BAD_POS: usize = 5;
+    pub const BAD_ID: usize = 6;
+    pub const BAD_FIELD: usize = 7;
+    pub const DT_CAND: usize = 8;
     /// Length of the status array (WGSL `ST_SLOTS`).
-    pub const SLOTS: usize = 8;
+    pub const SLOTS: usize = 16;
 }
+
+/// Bits of the `BAD_FIELD` slot (WGSL `BAD_*`), with their names.
+pub const BAD_FIELDS: &[(u32, &str)] = &[
+    (1, "position"),
+    (2, "velocity"),
+    (4, "acceleration"),
+    (8, "density"),
+    (16, "stress"),
+    (32, "energy"),
+];
 
 /// Bits of the `FLAGS` slot (WGSL `FLAG_*`).
 pub mod status_flag {

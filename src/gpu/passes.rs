@@ -59,7 +59,13 @@ pub const PASSES: &[PassDef] = &[
     PassDef {
         name: "reorder",
         source: include_str!("../../shaders/reorder.wgsl"),
-        entries: &["reorder_x1", "reorder_x4", "reorder_x12", "reorder_x16"],
+        entries: &[
+            "reorder_x1",
+            "reorder_x4",
+            "reorder_x8",
+            "reorder_x12",
+            "reorder_x16",
+        ],
         bindings: &[Uniform, ReadWrite, Read, Read, ReadWrite],
     },
     PassDef {
@@ -92,6 +98,33 @@ pub const PASSES: &[PassDef] = &[
             Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, ReadWrite, Read, ReadWrite,
         ],
     },
+    PassDef {
+        name: "material",
+        source: include_str!("../../shaders/material.wgsl"),
+        entries: &["material_half1", "material_half2"],
+        bindings: &[
+            Uniform, ReadWrite, Read, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite,
+            ReadWrite, ReadWrite,
+        ],
+    },
+    PassDef {
+        name: "force",
+        source: include_str!("../../shaders/force.wgsl"),
+        entries: &["force"],
+        bindings: &[
+            Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, Read, Read, Read, Read, Read,
+            Read, Read, ReadWrite, ReadWrite, ReadWrite,
+        ],
+    },
+    PassDef {
+        name: "integrate",
+        source: include_str!("../../shaders/integrate.wgsl"),
+        entries: &["kick1", "drift", "kick2", "step_advance"],
+        bindings: &[
+            Uniform, ReadWrite, Read, ReadWrite, ReadWrite, ReadWrite, Read, Read, Read, Read,
+            Read, Read, ReadWrite,
+        ],
+    },
 ];
 
 /// Looks a pass up by name.
@@ -118,7 +151,8 @@ pub struct CompiledPass {
 }
 
 impl CompiledPass {
-    pub fn new(device: &wgpu::Device, def: &'static PassDef) -> Self {
+    /// Compiles a pass; `constants` set WGSL `override` declarations (feature switches of the schedule).
+    pub fn new(device: &wgpu::Device, def: &'static PassDef, constants: &[(&str, f64)]) -> Self {
         let label = format!("sph.{}", def.name);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(&label),
@@ -166,7 +200,10 @@ impl CompiledPass {
                     layout: Some(&pl),
                     module: &module,
                     entry_point: Some(e),
-                    compilation_options: Default::default(),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants,
+                        zero_initialize_workgroup_memory: true,
+                    },
                     cache: None,
                 });
                 (*e, p)

@@ -1,7 +1,7 @@
 //! The status word every pass may write (atomic bits and counters), turned into typed errors or counted warnings
 //! on each readback.
 
-use super::layout::{status_flag, status_slot};
+use super::layout::{status_flag, status_slot, BAD_FIELDS};
 
 /// A decoded status word.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
@@ -17,6 +17,10 @@ pub struct Status {
     pub max_neighbours: u32,
     /// Particles with non-finite positions.
     pub bad_positions: u32,
+    /// Smallest id of a particle with a non-finite state (u32::MAX: none).
+    pub bad_id: u32,
+    /// Which fields were non-finite (`BAD_FIELDS` bits).
+    pub bad_fields: u32,
 }
 
 /// Conditions that stop a computation: its numbers would be wrong.
@@ -31,8 +35,8 @@ pub enum StatusError {
         capacity: u32,
         max_seen: u32,
     },
-    #[error("non-finite values (NaN/Inf) produced in {count} evaluations")]
-    NonFinite { count: u32 },
+    #[error("non-finite values (NaN/Inf) produced in {count} evaluations{detail}")]
+    NonFinite { count: u32, detail: String },
     #[error("{count} particles have non-finite positions")]
     BadPositions { count: u32 },
 }
@@ -46,6 +50,8 @@ impl Status {
             nan: w[status_slot::NAN],
             max_neighbours: w[status_slot::MAX_NBR],
             bad_positions: w[status_slot::BAD_POS],
+            bad_id: w[status_slot::BAD_ID],
+            bad_fields: w[status_slot::BAD_FIELD],
         }
     }
 
@@ -64,7 +70,22 @@ impl Status {
             });
         }
         if self.flags & status_flag::NAN != 0 {
-            return Err(StatusError::NonFinite { count: self.nan });
+            let names: Vec<&str> = BAD_FIELDS
+                .iter()
+                .filter(|(b, _)| self.bad_fields & b != 0)
+                .map(|(_, n)| *n)
+                .collect();
+            let mut detail = String::new();
+            if !names.is_empty() {
+                detail.push_str(&format!(", field(s) {}", names.join(", ")));
+            }
+            if self.bad_id != u32::MAX {
+                detail.push_str(&format!(", first particle id {}", self.bad_id));
+            }
+            return Err(StatusError::NonFinite {
+                count: self.nan,
+                detail,
+            });
         }
         Ok(())
     }

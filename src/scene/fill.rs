@@ -199,7 +199,15 @@ pub fn generate_particles(scene: &Scene) -> Result<ParticleSet, SceneError> {
                 p
             };
             set.pos.push(pos);
-            set.vel.push(body.velocity);
+            // Rigid-body initial velocity: v + omega x (x - centre).
+            let c = body.shape.centre();
+            let w = body.angular_velocity;
+            let r = [pos[0] - c[0], pos[1] - c[1], pos[2] - c[2]];
+            set.vel.push([
+                body.velocity[0] + w[1] * r[2] - w[2] * r[1],
+                body.velocity[1] + w[2] * r[0] - w[0] * r[2],
+                body.velocity[2] + w[0] * r[1] - w[1] * r[0],
+            ]);
             set.mass.push(rho0 * volume);
             set.density.push(rho0);
             set.temperature.push(body.temperature);

@@ -28,8 +28,8 @@ mod validate;
 
 pub use fill::{generate_particles, material_index, ParticleSet, MAX_PARTICLES};
 pub use schema::{
-    Body, Correction, Discretisation, KernelKind, Material, Neighbours, Run, Scene, Shape,
-    DEFAULT_H_OVER_DX,
+    Body, Conservation, Correction, Discretisation, EosKind, KernelKind, Material, Mechanics,
+    Neighbours, Run, Scene, Shape, TimeStepping, DEFAULT_H_OVER_DX,
 };
 
 use schema::RawScene;

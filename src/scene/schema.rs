@@ -28,6 +28,12 @@ pub struct Scene {
     pub bodies: Vec<Body>,
     /// Run length and output cadence (`[run]`, optional).
     pub run: Run,
+    /// Forces and stabilisation (`[mechanics]`, optional).
+    pub mechanics: Mechanics,
+    /// Time-step control (`[time]`, optional).
+    pub time: TimeStepping,
+    /// Conservation tolerances (`[conservation]`, optional).
+    pub conservation: Conservation,
 }
 
 /// Smoothing kernel.
@@ -155,6 +161,127 @@ pub struct Material {
     pub melting_temperature: f64,
     /// Latent heat of fusion L, J/kg, >= 0.
     pub latent_heat: f64,
+    /// Equation of state p(rho); default `"linear"`: p = K (rho/rho0 - 1). `"tait"`: p = (K/gamma)
+    /// ((rho/rho0)^gamma - 1) with gamma = `tait_exponent`.
+    #[serde(default)]
+    pub eos: EosKind,
+    /// Exponent gamma of the Tait equation of state, dimensionless, in [1, 15]; default 7.
+    #[serde(default = "default_tait_exponent")]
+    pub tait_exponent: f64,
+    /// Tension cutoff, Pa, > 0: the pressure never falls below -tension_cutoff (a liquid cannot hold large
+    /// tension; this lets a droplet fragment). Default none (no cutoff).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tension_cutoff: Option<f64>,
+    /// Linear isotropic hardening modulus H, Pa, >= 0: yield stress Y + H eps_p. Default 0 (perfect plasticity,
+    /// as in the paper).
+    #[serde(default)]
+    pub hardening_modulus: f64,
+}
+
+/// Equation of state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EosKind {
+    /// p = K (rho / rho0 - 1).
+    #[default]
+    Linear,
+    /// p = (K / gamma) ((rho / rho0)^gamma - 1).
+    Tait,
+}
+
+fn default_tait_exponent() -> f64 {
+    7.0
+}
+
+/// Mechanics (`[mechanics]`, optional): which forces act, and the stabilisation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Mechanics {
+    /// Evolve the particles in time (stress, forces, motion); default true. false: heat-only or static scenes.
+    pub enabled: bool,
+    /// Body force per unit mass b, m/s^2; default [0, 0, 0] (gravity off: negligible at these scales).
+    pub gravity: [f64; 3],
+    /// Monaghan artificial viscosity coefficient alpha (linear term), dimensionless, >= 0; default 0 (off).
+    pub av_alpha: f64,
+    /// Monaghan artificial viscosity coefficient beta (quadratic term), dimensionless, >= 0; default 0.
+    pub av_beta: f64,
+    /// Apply the artificial viscosity only to approaching pairs (v_ij . x_ij < 0); default true.
+    pub av_compression_only: bool,
+    /// Singularity guard eta^2 of mu_ij = h v_ij.x_ij / (r^2 + eta^2 h^2), dimensionless, > 0; default 0.01
+    /// (Monaghan 1992).
+    pub av_eta2: f64,
+}
+
+impl Default for Mechanics {
+    fn default() -> Self {
+        Mechanics {
+            enabled: true,
+            gravity: [0.0; 3],
+            av_alpha: 0.0,
+            av_beta: 0.0,
+            av_compression_only: true,
+            av_eta2: 0.01,
+        }
+    }
+}
+
+/// Time stepping (`[time]`, optional). dt = min of the acoustic limit C_a h / (c + |v|), the force limit
+/// C_f sqrt(h / |a|) and the viscous limit C_v rho h^2 / mu (numerics.md section 5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimeStepping {
+    /// Acoustic CFL constant C_a, dimensionless, > 0; default 0.3.
+    pub cfl_acoustic: f64,
+    /// Force constant C_f, dimensionless, > 0; default 0.25.
+    pub cfl_force: f64,
+    /// Viscous constant C_v, dimensionless, > 0; default 0.125.
+    pub cfl_viscous: f64,
+    /// Largest factor by which dt may grow from one step to the next, > 1; default 1.1.
+    pub dt_growth: f64,
+    /// Fixed time step, s, > 0: overrides the limits (for convergence tests). Default none (adaptive).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt_fixed: Option<f64>,
+    /// Runaway guard: the run stops when dt falls below this fraction of the first step's dt, in (0, 1);
+    /// default 1e-3.
+    pub dt_collapse_ratio: f64,
+    /// Upper bound on the number of steps of a run, >= 1; default 10 000 000.
+    pub max_steps: u64,
+}
+
+impl Default for TimeStepping {
+    fn default() -> Self {
+        TimeStepping {
+            cfl_acoustic: 0.3,
+            cfl_force: 0.25,
+            cfl_viscous: 0.125,
+            dt_growth: 1.1,
+            dt_fixed: None,
+            dt_collapse_ratio: 1e-3,
+            max_steps: 10_000_000,
+        }
+    }
+}
+
+/// Conservation checks on readback (`[conservation]`, optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Conservation {
+    /// Linear momentum drift |P - P0| / max(|P0|, sum m |v0|) that triggers a warning; default 1e-5.
+    pub momentum_tolerance: f64,
+    /// Total energy error |E - E0| / KE0 that triggers a warning; default 1e-2.
+    pub energy_tolerance: f64,
+    /// Stop the run (status "stopped: ...") instead of warning when a tolerance is exceeded; default false.
+    pub stop_on_violation: bool,
+}
+
+impl Default for Conservation {
+    fn default() -> Self {
+        Conservation {
+            momentum_tolerance: 1e-5,
+            energy_tolerance: 1e-2,
+            stop_on_violation: false,
+        }
+    }
 }
 
 impl Material {
@@ -198,6 +325,20 @@ pub enum Shape {
     },
 }
 
+impl Shape {
+    /// Centre of the shape, m.
+    pub fn centre(&self) -> [f64; 3] {
+        match self {
+            Shape::Sphere { center, .. } => *center,
+            Shape::Box { min, max } => [
+                0.5 * (min[0] + max[0]),
+                0.5 * (min[1] + max[1]),
+                0.5 * (min[2] + max[2]),
+            ],
+        }
+    }
+}
+
 /// A body filled with particles (`[[bodies]]`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Body {
@@ -210,6 +351,8 @@ pub struct Body {
     pub material: String,
     /// Initial velocity, m/s; default [0, 0, 0].
     pub velocity: [f64; 3],
+    /// Initial angular velocity about the body's centre, rad/s; default [0, 0, 0].
+    pub angular_velocity: [f64; 3],
     /// Initial temperature, deg C, > -273.15; default 20.
     pub temperature: f64,
     /// Particles of this body whose lattice position has z < fixed_below (m)
@@ -273,6 +416,8 @@ pub(crate) struct RawBody {
     material: String,
     #[serde(default)]
     velocity: [f64; 3],
+    #[serde(default)]
+    angular_velocity: [f64; 3],
     #[serde(default = "default_temperature")]
     temperature: f64,
     #[serde(default)]
@@ -331,6 +476,7 @@ impl RawBody {
             shape,
             material: self.material,
             velocity: self.velocity,
+            angular_velocity: self.angular_velocity,
             temperature: self.temperature,
             fixed_below: self.fixed_below,
         })
@@ -355,6 +501,12 @@ pub(crate) struct RawScene {
     bodies: Vec<RawBody>,
     #[serde(default)]
     run: Run,
+    #[serde(default)]
+    mechanics: Mechanics,
+    #[serde(default)]
+    time: TimeStepping,
+    #[serde(default)]
+    conservation: Conservation,
 }
 
 impl RawScene {
@@ -379,6 +531,9 @@ impl RawScene {
             materials: self.materials,
             bodies,
             run,
+            mechanics: self.mechanics,
+            time: self.time,
+            conservation: self.conservation,
         })
     }
 }
@@ -399,6 +554,10 @@ mod tests {
             heat_capacity: 560.0,
             melting_temperature: 1280.0,
             latent_heat: 84e3,
+            eos: EosKind::Linear,
+            tait_exponent: 7.0,
+            tension_cutoff: None,
+            hardening_modulus: 0.0,
         }
     }
 

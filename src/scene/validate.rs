@@ -93,7 +93,41 @@ pub(crate) fn validate(scene: &Scene) -> Check {
         validate_material(&join_key("materials", name), material)?;
     }
     validate_bodies(&scene.bodies, &scene.materials, dx)?;
-    validate_run(scene)
+    validate_run(scene)?;
+    validate_mechanics(scene)
+}
+
+fn validate_mechanics(scene: &Scene) -> Check {
+    let m = &scene.mechanics;
+    finite3("mechanics.gravity", m.gravity)?;
+    non_negative("mechanics.av_alpha", m.av_alpha)?;
+    non_negative("mechanics.av_beta", m.av_beta)?;
+    positive("mechanics.av_eta2", m.av_eta2)?;
+    let t = &scene.time;
+    positive("time.cfl_acoustic", t.cfl_acoustic)?;
+    positive("time.cfl_force", t.cfl_force)?;
+    positive("time.cfl_viscous", t.cfl_viscous)?;
+    finite("time.dt_growth", t.dt_growth)?;
+    if t.dt_growth <= 1.0 {
+        return Err(SceneError::invalid(
+            "time.dt_growth",
+            format!("must be > 1 (got {})", t.dt_growth),
+        ));
+    }
+    if let Some(dt) = t.dt_fixed {
+        positive("time.dt_fixed", dt)?;
+    }
+    in_range("time.dt_collapse_ratio", t.dt_collapse_ratio, 1e-12, 1.0)?;
+    if t.max_steps < 1 {
+        return Err(SceneError::invalid(
+            "time.max_steps",
+            "must be >= 1 (got 0)",
+        ));
+    }
+    let c = &scene.conservation;
+    positive("conservation.momentum_tolerance", c.momentum_tolerance)?;
+    positive("conservation.energy_tolerance", c.energy_tolerance)?;
+    Ok(())
 }
 
 fn validate_name(name: &str) -> Check {
@@ -145,6 +179,11 @@ fn validate_discretisation(scene: &Scene) -> Result<f64, SceneError> {
 fn validate_material(path: &str, m: &Material) -> Check {
     let key = |field: &str| join_key(path, field);
     positive(&key("density"), m.density)?;
+    in_range(&key("tait_exponent"), m.tait_exponent, 1.0, 15.0)?;
+    if let Some(p) = m.tension_cutoff {
+        positive(&key("tension_cutoff"), p)?;
+    }
+    non_negative(&key("hardening_modulus"), m.hardening_modulus)?;
     non_negative(&key("shear_modulus"), m.shear_modulus)?;
     match (m.bulk_modulus, m.youngs_modulus) {
         (Some(_), Some(_)) => {
@@ -270,6 +309,7 @@ fn validate_bodies(bodies: &[Body], materials: &BTreeMap<String, Material>, dx: 
             }
         }
         finite3(&key("velocity"), body.velocity)?;
+        finite3(&key("angular_velocity"), body.angular_velocity)?;
         above_absolute_zero(&key("temperature"), body.temperature)?;
         if let Some(z) = body.fixed_below {
             finite(&key("fixed_below"), z)?;

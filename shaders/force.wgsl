@@ -1,0 +1,108 @@
+// force: m_i dv_i/dt = (A sigma)_i + F_av,i + m_i b (paper eqs. 11, 13; numerics.md section 1), with the pair form
+//   (A sigma)_i = sum_j V_i sigma_i g_ij - V_j sigma_j g_ji,
+// and, in the same neighbour loop and with the same weights, L_i = (G v_h)_i for the booking of the second kick:
+// e_i += dt/2 V_i sigma_i : L_i / m_i, the exact negative of the stress power v_h . (A sigma) summed over particles.
+// Optional Monaghan artificial viscosity (Monaghan 1992), compression-only by default, on the plain kernel
+// gradient: F_av,i = - sum_j m_i m_j Pi_ij grad_i W_ij, Pi_ij = (-alpha c_ij mu_ij + beta mu_ij^2) / rho_ij,
+// mu_ij = h v_ij . x_ij / (r^2 + eta^2 h^2); pair-antisymmetric, its power booked as heat by the kicks.
+// Twin: src/reference/mechanics.rs::force.
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
+@group(0) @binding(2) var<storage, read> materials: array<Material>;
+@group(0) @binding(3) var<storage, read> step: Step;
+@group(0) @binding(4) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read> vol: array<f32>;
+@group(0) @binding(6) var<storage, read> nbr_count: array<u32>;
+@group(0) @binding(7) var<storage, read> nbr_list: array<u32>;
+@group(0) @binding(8) var<storage, read> bmat: array<mat4x4<f32>>;
+@group(0) @binding(9) var<storage, read> stress: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read> vel: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read> mass: array<f32>;
+@group(0) @binding(12) var<storage, read> rho: array<f32>;
+@group(0) @binding(13) var<storage, read> pword: array<u32>;
+@group(0) @binding(14) var<storage, read> dev: array<vec4<f32>>;
+@group(0) @binding(15) var<storage, read_write> acc: array<vec4<f32>>;
+@group(0) @binding(16) var<storage, read_write> f_av: array<vec4<f32>>;
+@group(0) @binding(17) var<storage, read_write> energy: array<vec4<f32>>;
+
+override HAS_AV: bool = false;
+override HAS_VISCOSITY: bool = true;
+
+fn sigma_rows(k: u32) -> array<vec3<f32>, 3> {
+    return array<vec3<f32>, 3>(stress[3u * k].xyz, stress[3u * k + 1u].xyz, stress[3u * k + 2u].xyz);
+}
+
+@compute @workgroup_size(256)
+fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    let xi = pos[i].xyz;
+    let vi_h = vel[i].xyz;
+    let bi = bmat[i];
+    let vi = vol[i];
+    let mi = mass[i];
+    let wi = pword[i];
+    let ci = materials[pw_material(wi)].sound_speed;
+    let si = sigma_rows(i);
+    var f = vec3<f32>(0.0);
+    var fav = vec3<f32>(0.0);
+    var l0 = vec3<f32>(0.0);
+    var l1 = vec3<f32>(0.0);
+    var l2 = vec3<f32>(0.0);
+    let cnt = nbr_count[i];
+    let base = i * P.max_nbr;
+    for (var k = 0u; k < cnt; k++) {
+        let j = nbr_list[base + k];
+        let xj = pos[j].xyz;
+        let vj = vol[j];
+        let g_ij = pair_psi(bi, vj, xj - xi, P.h, P.kernel).yzw;
+        let g_ji = pair_psi(bmat[j], vi, xi - xj, P.h, P.kernel).yzw;
+        let sj = sigma_rows(j);
+        let a = vi * vec3<f32>(dot(si[0], g_ij), dot(si[1], g_ij), dot(si[2], g_ij));
+        let b = vj * vec3<f32>(dot(sj[0], g_ji), dot(sj[1], g_ji), dot(sj[2], g_ji));
+        f += a - b;
+        let dv = vel[j].xyz - vi_h;
+        l0 += dv.x * g_ij;
+        l1 += dv.y * g_ij;
+        l2 += dv.z * g_ij;
+        if (HAS_AV) {
+            let xij = xi - xj;
+            let vij = vi_h - vel[j].xyz;
+            let vr = dot(vij, xij);
+            if (vr < 0.0 || (P.flags & PARAM_AV_COMPRESSION_ONLY) == 0u) {
+                let r2 = dot(xij, xij);
+                let mu = P.h * vr / (r2 + P.av_eta2 * P.h * P.h);
+                let cj = materials[pw_material(pword[j])].sound_speed;
+                let cbar = 0.5 * (ci + cj);
+                let rbar = 0.5 * (rho[i] + rho[j]);
+                let pi_ij = (-P.av_alpha * cbar * mu + P.av_beta * mu * mu) / rbar;
+                let wf = kernel_wf(sqrt(r2), P.h, P.kernel);
+                fav -= (mi * mass[j] * pi_ij * wf.y) * xij;
+            }
+        }
+    }
+    let a_i = (f + fav) / mi + vec3<f32>(P.gravity_x, P.gravity_y, P.gravity_z);
+    acc[i] = vec4<f32>(a_i, 0.0);
+    f_av[i] = vec4<f32>(fav, 0.0);
+    // Booking of the second kick with exactly this force's weights.
+    let hdt = 0.5 * step.dt;
+    let vm = vi / mi;
+    var e = energy[i];
+    e.x += hdt * vm * (dot(si[0], l0) + dot(si[1], l1) + dot(si[2], l2));
+    if (HAS_VISCOSITY && pw_liquid(wi)) {
+        let a0 = dev[2u * i];
+        let a1 = dev[2u * i + 1u];
+        // s : D with D = sym(L); s symmetric and traceless.
+        let sd = a0.x * l0.x + a0.y * l1.y + a0.z * l2.z + a0.w * (l0.y + l1.x) + a1.x * (l0.z + l2.x)
+            + a1.y * (l1.z + l2.y);
+        e.y += hdt * vm * sd;
+    }
+    energy[i] = e;
+    if (!is_finite_v3(a_i)) {
+        atomicOr(&status[ST_FLAGS], FLAG_NAN);
+        atomicAdd(&status[ST_NAN], 1u);
+        atomicOr(&status[ST_BAD_FIELD], BAD_ACCELERATION);
+    }
+}

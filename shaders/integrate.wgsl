@@ -1,0 +1,132 @@
+// integrate: the kick-drift-kick (velocity Verlet) steps of numerics.md section 5, and the time-step control.
+//   kick1: v_h = v + dt/2 a^n;   drift: x += dt v_h;   kick2: v = v_h + dt/2 a^{n+1}, stable-dt candidate;
+//   step_advance (one thread): t += dt, next dt = min(candidates, growth limit, time to the host's stop).
+// Clamped (fixed) particles keep v = 0. The kicks book the artificial-viscosity power as heat:
+// q_av -= dt/2 v_h . F_av / m (its global sum is exactly the work the kick removes).
+// Twin: src/reference/mechanics.rs.
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
+@group(0) @binding(2) var<storage, read> materials: array<Material>;
+@group(0) @binding(3) var<storage, read_write> step: Step;
+@group(0) @binding(4) var<storage, read_write> pos: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read_write> vel: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read> acc: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read> f_av: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read> mass: array<f32>;
+@group(0) @binding(9) var<storage, read> rho: array<f32>;
+@group(0) @binding(10) var<storage, read> pword: array<u32>;
+@group(0) @binding(11) var<storage, read> ids: array<u32>;
+@group(0) @binding(12) var<storage, read_write> energy: array<vec4<f32>>;
+
+fn book_av(i: u32, vh: vec3<f32>, hdt: f32) {
+    let w = hdt * dot(vh, f_av[i].xyz) / mass[i];
+    if (w != 0.0) {
+        energy[i].w -= w;
+    }
+}
+
+@compute @workgroup_size(256)
+fn kick1(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    let hdt = 0.5 * step.dt;
+    var v = vel[i].xyz + hdt * acc[i].xyz;
+    if (pw_fixed(pword[i])) {
+        v = vec3<f32>(0.0);
+    }
+    vel[i] = vec4<f32>(v, 0.0);
+    book_av(i, v, hdt);
+}
+
+@compute @workgroup_size(256)
+fn drift(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    pos[i] = vec4<f32>(pos[i].xyz + step.dt * vel[i].xyz, pos[i].w);
+}
+
+fn flag_bad(i: u32, field: u32) {
+    atomicOr(&status[ST_FLAGS], FLAG_NAN);
+    atomicAdd(&status[ST_NAN], 1u);
+    atomicOr(&status[ST_BAD_FIELD], field);
+    atomicMin(&status[ST_BAD_ID], ids[i]);
+}
+
+@compute @workgroup_size(256)
+fn kick2(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    let hdt = 0.5 * step.dt;
+    let vh = vel[i].xyz;
+    book_av(i, vh, hdt);
+    let a = acc[i].xyz;
+    let w = pword[i];
+    var v = vh + hdt * a;
+    if (pw_fixed(w)) {
+        v = vec3<f32>(0.0);
+    }
+    vel[i] = vec4<f32>(v, 0.0);
+    let e = energy[i];
+    if (!is_finite_v3(pos[i].xyz)) {
+        flag_bad(i, BAD_POSITION);
+    }
+    if (!is_finite_v3(v)) {
+        flag_bad(i, BAD_VELOCITY);
+    }
+    if (!is_finite_v3(a)) {
+        flag_bad(i, BAD_ACCELERATION);
+    }
+    if (!(rho[i] > 0.0) || !is_finite_f(rho[i])) {
+        flag_bad(i, BAD_DENSITY);
+    }
+    if (!is_finite_f(e.x + e.y + e.z + e.w)) {
+        flag_bad(i, BAD_ENERGY);
+    }
+    // Stable step of this particle (numerics.md section 5); fixed particles do not move, but their stress does
+    // carry sound, so they are included in the acoustic limit.
+    let m = materials[pw_material(w)];
+    var dt_i = P.cfl_acoustic * P.h / (m.sound_speed + length(v));
+    let amag = length(a);
+    if (!pw_fixed(w) && amag > 0.0) {
+        dt_i = min(dt_i, P.cfl_force * sqrt(P.h / amag));
+    }
+    if (pw_liquid(w) && m.viscosity > 0.0) {
+        dt_i = min(dt_i, P.cfl_viscous * rho[i] * P.h * P.h / m.viscosity);
+    }
+    if (dt_i > 0.0 && is_finite_f(dt_i)) {
+        atomicMin(&status[ST_DT_CAND], bitcast<u32>(dt_i));
+    }
+}
+
+@compute @workgroup_size(1)
+fn step_advance() {
+    // t += dt with Kahan compensation (f32 time would drift over 1e4-1e6 steps otherwise).
+    let y = step.dt - step.t_lo;
+    let t = step.t_hi + y;
+    step.t_lo = (t - step.t_hi) - y;
+    step.t_hi = t;
+    if (step.dt > 0.0) {
+        step.steps += 1u;
+    }
+    let cand = bitcast<f32>(atomicLoad(&status[ST_DT_CAND]));
+    atomicStore(&status[ST_DT_CAND], FLT_MAX_BITS);
+    var dt = cand;
+    if (P.dt_fixed > 0.0) {
+        dt = P.dt_fixed;
+    } else if (step.dt_cfl > 0.0) {
+        dt = min(dt, P.dt_growth * step.dt_cfl);
+    }
+    step.dt_cfl = dt;
+    if (step.dt_first == 0.0) {
+        step.dt_first = dt;
+    }
+    // Stop exactly at the host's next stop; dt = 0 makes later steps of the batch no-ops.
+    let remaining = (step.t_stop - step.t_hi) - step.t_lo;
+    step.dt = clamp(remaining, 0.0, dt);
+}

@@ -1,0 +1,458 @@
+//! The time-stepping host: builds the GPU state from a scene, advances it in batches of steps without host round
+//! trips, and reads back conservation totals (in f64) every `run.readback_interval` steps.
+
+use std::sync::Arc;
+
+use glam::DVec3;
+
+use crate::gpu::engine::{Features, ParticleState, PhysicsConfig, INITIAL, STEP};
+use crate::gpu::layout::{pword, GpuMaterial, GpuStep};
+use crate::gpu::{Engine, GpuContext, GpuError, OperatorConfig, StatusError};
+use crate::scene::{generate_particles, EosKind, Material, ParticleSet, Scene, SceneError};
+
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    #[error("step {step}, t = {time:.6e} s: {source}")]
+    Status {
+        step: u64,
+        time: f64,
+        #[source]
+        source: StatusError,
+    },
+    #[error(
+        "step {step}, t = {time:.6e} s: time step collapsed to {dt:.3e} s, below {ratio:e} of the first step \
+         ({dt_first:.3e} s): a runaway (raise time.dt_collapse_ratio only if the physics really stiffens)"
+    )]
+    DtCollapse {
+        step: u64,
+        time: f64,
+        dt: f64,
+        dt_first: f64,
+        ratio: f64,
+    },
+    #[error("step {step}: the run reached time.max_steps = {max} before t = {t_stop:.6e} s")]
+    MaxSteps { step: u64, max: u64, t_stop: f64 },
+    #[error(
+        "step {step}, t = {time:.6e} s: {what} exceeded its tolerance: {value:.3e} > {tol:.3e}"
+    )]
+    Conservation {
+        step: u64,
+        time: f64,
+        what: &'static str,
+        value: f64,
+        tol: f64,
+    },
+}
+
+/// The GPU form of a scene material.
+pub fn gpu_material(m: &Material) -> GpuMaterial {
+    let k = m.bulk_modulus();
+    GpuMaterial {
+        rho0: m.density as f32,
+        bulk: k as f32,
+        shear: m.shear_modulus as f32,
+        yield_stress: m.yield_stress.map(|y| y as f32).unwrap_or(f32::MAX),
+        hardening: m.hardening_modulus as f32,
+        viscosity: m.viscosity as f32,
+        eos: match m.eos {
+            EosKind::Linear => 0,
+            EosKind::Tait => 1,
+        },
+        gamma: m.tait_exponent as f32,
+        p_floor: m.tension_cutoff.map(|p| -p as f32).unwrap_or(-f32::MAX),
+        sound_speed: m.sound_speed() as f32,
+        _pad: [0.0; 2],
+    }
+}
+
+/// Stored energy per unit mass of the equation of state at density rho, J/kg: e(rho) = int_rho0^rho p / r^2 dr,
+/// with the tension cutoff (a constant pressure floor below the density where p reaches it).
+pub fn eos_energy(m: &Material, rho: f64) -> f64 {
+    let k = m.bulk_modulus();
+    let r0 = m.density;
+    let g = m.tait_exponent;
+    // Antiderivative of p(r) / r^2 without cutoff.
+    let prim = |r: f64| match m.eos {
+        EosKind::Linear => k * ((r / r0).ln() / r0 + 1.0 / r),
+        EosKind::Tait => {
+            k / g * ((r / r0).powf(g) / (r * (g - 1.0)).max(f64::MIN_POSITIVE) + 1.0 / r)
+        }
+    };
+    let p = |r: f64| match m.eos {
+        EosKind::Linear => k * (r / r0 - 1.0),
+        EosKind::Tait => k / g * ((r / r0).powf(g) - 1.0),
+    };
+    let tait1 = m.eos == EosKind::Tait && (g - 1.0).abs() < 1e-12;
+    if tait1 {
+        // gamma = 1 is the linear law.
+        let lin = Material {
+            eos: EosKind::Linear,
+            ..m.clone()
+        };
+        return eos_energy(&lin, rho);
+    }
+    match m.tension_cutoff {
+        Some(pc) if p(rho) < -pc => {
+            // Density at which p = -pc, by bisection on [rho, rho0] (p increases with rho).
+            let (mut lo, mut hi) = (rho, r0);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if p(mid) < -pc {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            let rc = 0.5 * (lo + hi);
+            (prim(rc) - prim(r0)) + pc * (1.0 / rho - 1.0 / rc)
+        }
+        _ => prim(rho) - prim(r0),
+    }
+}
+
+/// Conservation totals of one readback, f64.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Totals {
+    pub step: u64,
+    pub time: f64,
+    pub dt: f64,
+    pub mass: f64,
+    pub momentum: [f64; 3],
+    pub angular_momentum: [f64; 3],
+    /// sum m |v|: the scale of momentum drift when the total momentum is near zero.
+    pub momentum_scale: f64,
+    /// sum m |x| |v|: the same for angular momentum (about the origin).
+    pub angular_momentum_scale: f64,
+    pub kinetic: f64,
+    /// sum m e: all stress power booked (stored + viscous + plastic).
+    pub internal: f64,
+    /// Dissipated by physical viscosity.
+    pub viscous: f64,
+    /// Dissipated by plastic work.
+    pub plastic: f64,
+    /// Dissipated by artificial viscosity.
+    pub artificial_viscosity: f64,
+    /// Stored mechanical energy, integrated: internal - viscous - plastic.
+    pub stored_integrated: f64,
+    /// Stored mechanical energy in closed form: sum m e_eos(rho) + sum V s:s / (4G) over solids.
+    pub stored_closed_form: f64,
+    /// Potential energy of the body force, -sum m b . x.
+    pub body_force_potential: f64,
+    /// kinetic + internal + artificial viscosity heat + body-force potential.
+    pub total: f64,
+    /// total - dt^2/8 sum |F|^2 / m (conserved to rounding at fixed dt; numerics.md section 5).
+    pub shadow: f64,
+    /// Particles on the fallback path at the last correction.
+    pub fallback: u32,
+    /// Particles outside the region of interest.
+    pub outside: usize,
+}
+
+/// Host copy of the particle state (caller order).
+#[derive(Debug, Clone)]
+pub struct HostState {
+    pub step: GpuStep,
+    pub pos: Vec<[f32; 4]>,
+    pub vel: Vec<[f32; 4]>,
+    pub acc: Vec<[f32; 4]>,
+    pub rho: Vec<f32>,
+    pub vol: Vec<f32>,
+    pub mass: Vec<f32>,
+    /// (e, q_visc, q_plastic, q_av), J/kg.
+    pub energy: Vec<[f32; 4]>,
+    /// (sxx, syy, szz, sxy, sxz, syz, eps_p, -), Pa.
+    pub dev: Vec<[f32; 8]>,
+    pub pword: Vec<u32>,
+    /// Stress rows (sigma), Pa.
+    pub stress: Vec<[f32; 12]>,
+}
+
+impl HostState {
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Pressure -tr(sigma)/3, Pa.
+    pub fn pressure(&self) -> Vec<f32> {
+        self.stress
+            .iter()
+            .map(|s| -(s[0] + s[5] + s[10]) / 3.0)
+            .collect()
+    }
+
+    /// Von Mises stress sqrt(3/2 s:s), Pa.
+    pub fn von_mises(&self) -> Vec<f32> {
+        self.dev
+            .iter()
+            .map(|d| {
+                let ss = d[0] * d[0]
+                    + d[1] * d[1]
+                    + d[2] * d[2]
+                    + 2.0 * (d[3] * d[3] + d[4] * d[4] + d[5] * d[5]);
+                (1.5 * ss).sqrt()
+            })
+            .collect()
+    }
+}
+
+pub struct Simulation {
+    pub scene: Scene,
+    pub engine: Engine,
+    pub particles: ParticleSet,
+    pub materials: Vec<Material>,
+    pub features: Features,
+    /// Totals at t = 0.
+    pub initial: Totals,
+    /// Region of interest: particles beyond it are counted (never dropped). Box (min, max), m.
+    pub region: ([f64; 3], [f64; 3]),
+}
+
+/// Region of interest around the initial particles: their bounding box grown by this many times its size on each
+/// side. Fragments can fly far; they are counted when they leave it.
+pub const REGION_GROWTH: f64 = 2.0;
+
+impl Simulation {
+    pub fn new(ctx: Arc<GpuContext>, scene: Scene) -> Result<Self, SimError> {
+        let particles = generate_particles(&scene)?;
+        let materials: Vec<Material> = scene.materials.values().cloned().collect();
+        let gm: Vec<GpuMaterial> = materials.iter().map(gpu_material).collect();
+        let n = particles.len();
+        let mut state = ParticleState {
+            pos: Vec::with_capacity(n),
+            vel: Vec::with_capacity(n),
+            mass: Vec::with_capacity(n),
+            rho: Vec::with_capacity(n),
+            pword: Vec::with_capacity(n),
+        };
+        let mut features = Features {
+            elasticity: false,
+            plasticity: false,
+            viscosity: false,
+            artificial_viscosity: scene.mechanics.av_alpha > 0.0 || scene.mechanics.av_beta > 0.0,
+        };
+        for i in 0..n {
+            let m = &materials[particles.material[i] as usize];
+            let liquid = particles.temperature[i] >= m.melting_temperature;
+            if liquid {
+                features.viscosity |= m.viscosity > 0.0;
+            } else {
+                features.elasticity |= m.shear_modulus > 0.0;
+                features.plasticity |= m.shear_modulus > 0.0 && m.yield_stress.is_some();
+            }
+            state.pos.push(particles.pos[i].map(|x| x as f32));
+            state.vel.push(particles.vel[i].map(|x| x as f32));
+            state.mass.push(particles.mass[i] as f32);
+            state.rho.push(particles.density[i] as f32);
+            state.pword.push(pword::pack(
+                particles.material[i],
+                particles.fixed[i],
+                liquid,
+                particles.body[i],
+            ));
+        }
+        let cfg = OperatorConfig::from_scene(&scene);
+        let physics = PhysicsConfig::from_sections(&scene.mechanics, &scene.time);
+        let mut engine = Engine::with_state(ctx, &cfg, &physics, features, &state, &gm)?;
+        let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
+        for p in &particles.pos {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let region = {
+            let mut a = lo;
+            let mut b = hi;
+            for k in 0..3 {
+                let size = (hi[k] - lo[k]).max(scene.discretisation.dx);
+                a[k] -= REGION_GROWTH * size;
+                b[k] += REGION_GROWTH * size;
+            }
+            (a, b)
+        };
+        engine.run_repeated(INITIAL, 1)?;
+        let mut sim = Self {
+            scene,
+            engine,
+            particles,
+            materials,
+            features,
+            initial: Totals::default(),
+            region,
+        };
+        let st = sim.engine.read_status()?;
+        st.check(sim.scene.neighbours.max_neighbours)
+            .map_err(|source| SimError::Status {
+                step: 0,
+                time: 0.0,
+                source,
+            })?;
+        sim.initial = sim.totals(&sim.read_state()?);
+        Ok(sim)
+    }
+
+    /// Reads the whole particle state back.
+    pub fn read_state(&self) -> Result<HostState, GpuError> {
+        let e = &self.engine;
+        Ok(HostState {
+            step: e.read_step()?,
+            pos: e.field::<4>("pos")?,
+            vel: e.field::<4>("vel")?,
+            acc: e.field::<4>("acc")?,
+            rho: e.field::<1>("rho")?.into_iter().map(|v| v[0]).collect(),
+            vol: e.field::<1>("vol")?.into_iter().map(|v| v[0]).collect(),
+            mass: e.field::<1>("mass")?.into_iter().map(|v| v[0]).collect(),
+            energy: e.field::<4>("energy")?,
+            dev: e.field::<8>("dev")?,
+            pword: e.read_u32("pword", e.len())?.iter().enumerate().fold(
+                vec![0u32; e.len()],
+                |mut out, (s, w)| {
+                    out[e.order()[s] as usize] = *w;
+                    out
+                },
+            ),
+            stress: e.field::<12>("stress")?,
+        })
+    }
+
+    /// Conservation totals of a state, in f64.
+    pub fn totals(&self, s: &HostState) -> Totals {
+        let mut t = Totals {
+            step: s.step.steps as u64,
+            time: s.step.time(),
+            dt: s.step.dt_cfl as f64,
+            ..Default::default()
+        };
+        let g = DVec3::from_array(self.scene.mechanics.gravity);
+        let mut p = DVec3::ZERO;
+        let mut l = DVec3::ZERO;
+        let mut f2m = 0.0;
+        for i in 0..s.len() {
+            let m = s.mass[i] as f64;
+            let x = DVec3::new(s.pos[i][0] as f64, s.pos[i][1] as f64, s.pos[i][2] as f64);
+            let v = DVec3::new(s.vel[i][0] as f64, s.vel[i][1] as f64, s.vel[i][2] as f64);
+            let a = DVec3::new(s.acc[i][0] as f64, s.acc[i][1] as f64, s.acc[i][2] as f64);
+            let e = s.energy[i].map(|v| v as f64);
+            t.mass += m;
+            p += m * v;
+            l += m * x.cross(v);
+            t.momentum_scale += m * v.length();
+            t.angular_momentum_scale += m * x.length() * v.length();
+            t.kinetic += 0.5 * m * v.length_squared();
+            t.internal += m * e[0];
+            t.viscous += m * e[1];
+            t.plastic += m * e[2];
+            t.artificial_viscosity += m * e[3];
+            t.body_force_potential -= m * g.dot(x);
+            if s.pword[i] & pword::FIXED == 0 {
+                f2m += m * a.length_squared();
+            }
+            let mat = &self.materials[(s.pword[i] & pword::MATERIAL_MASK) as usize];
+            t.stored_closed_form += m * eos_energy(mat, s.rho[i] as f64);
+            if s.pword[i] & pword::LIQUID == 0 && mat.shear_modulus > 0.0 {
+                let d = s.dev[i].map(|v| v as f64);
+                let ss = d[0] * d[0]
+                    + d[1] * d[1]
+                    + d[2] * d[2]
+                    + 2.0 * (d[3] * d[3] + d[4] * d[4] + d[5] * d[5]);
+                t.stored_closed_form += s.vol[i] as f64 * ss / (4.0 * mat.shear_modulus);
+            }
+            let (lo, hi) = self.region;
+            if (0..3).any(|k| x[k] < lo[k] || x[k] > hi[k]) || !x.is_finite() {
+                t.outside += 1;
+            }
+        }
+        t.momentum = p.to_array();
+        t.angular_momentum = l.to_array();
+        t.stored_integrated = t.internal - t.viscous - t.plastic;
+        t.total = t.kinetic + t.internal + t.artificial_viscosity + t.body_force_potential;
+        let dt = s.step.dt as f64;
+        t.shadow = t.total - dt * dt / 8.0 * f2m;
+        t
+    }
+
+    /// Advances to `t_stop` (s) in batches of `run.readback_interval` steps, checking the status word after each
+    /// batch. Returns the state read at the end; `on_batch` sees every readback (for progress and guards).
+    pub fn advance_to(
+        &mut self,
+        t_stop: f64,
+        mut on_batch: impl FnMut(&GpuStep),
+    ) -> Result<HostState, SimError> {
+        self.engine.set_stop_time(t_stop)?;
+        let batch = self.scene.run.readback_interval as usize;
+        loop {
+            self.engine.reset_status();
+            self.engine.run_repeated(STEP, batch)?;
+            let step = self.engine.read_step()?;
+            let st = self.engine.read_status()?;
+            let time = step.time();
+            st.check(self.scene.neighbours.max_neighbours)
+                .map_err(|source| SimError::Status {
+                    step: step.steps as u64,
+                    time,
+                    source,
+                })?;
+            on_batch(&step);
+            let ratio = self.scene.time.dt_collapse_ratio;
+            if step.dt_first > 0.0 && (step.dt_cfl as f64) < ratio * step.dt_first as f64 {
+                return Err(SimError::DtCollapse {
+                    step: step.steps as u64,
+                    time,
+                    dt: step.dt_cfl as f64,
+                    dt_first: step.dt_first as f64,
+                    ratio,
+                });
+            }
+            if step.steps as u64 >= self.scene.time.max_steps {
+                return Err(SimError::MaxSteps {
+                    step: step.steps as u64,
+                    max: self.scene.time.max_steps,
+                    t_stop,
+                });
+            }
+            if step.dt == 0.0 || time >= t_stop {
+                break;
+            }
+        }
+        Ok(self.read_state()?)
+    }
+
+    /// Relative drifts against the initial totals: (momentum, angular momentum, energy / KE0, energy / E0 scale).
+    pub fn drifts(&self, t: &Totals) -> Drifts {
+        let i = &self.initial;
+        let dp = (DVec3::from_array(t.momentum) - DVec3::from_array(i.momentum)).length();
+        let p_scale = DVec3::from_array(i.momentum).length().max(i.momentum_scale);
+        let dl = (DVec3::from_array(t.angular_momentum) - DVec3::from_array(i.angular_momentum))
+            .length();
+        let l_scale = DVec3::from_array(i.angular_momentum)
+            .length()
+            .max(i.angular_momentum_scale)
+            .max(f64::MIN_POSITIVE);
+        let ke0 = i.kinetic.max(f64::MIN_POSITIVE);
+        Drifts {
+            momentum_drift_rel: dp / p_scale.max(f64::MIN_POSITIVE),
+            angular_momentum_drift_rel: dl / l_scale,
+            energy_error_rel_kinetic: (t.total - i.total) / ke0,
+            shadow_error_rel_kinetic: (t.shadow - i.shadow) / ke0,
+            stored_gap_rel_kinetic: (t.stored_integrated - t.stored_closed_form) / ke0,
+        }
+    }
+}
+
+/// Conservation figures relative to the initial state.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct Drifts {
+    pub momentum_drift_rel: f64,
+    pub angular_momentum_drift_rel: f64,
+    pub energy_error_rel_kinetic: f64,
+    pub shadow_error_rel_kinetic: f64,
+    pub stored_gap_rel_kinetic: f64,
+}

@@ -1,0 +1,975 @@
+//! ParaView PolyData (`.vtp`) writer for particle snapshots, and a minimal
+//! reader of the same format for tests and tools.
+//!
+//! Layout written (inline base64 "binary" arrays, `header_type="UInt64"`):
+//!
+//! ```text
+//! <?xml version="1.0"?>
+//! <VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" header_type="UInt64">
+//!   <PolyData>
+//!     <FieldData>  TIME (Float64), CYCLE (Int64)  </FieldData>
+//!     <Piece NumberOfPoints="n" NumberOfVerts="n" ...>
+//!       <PointData>  one DataArray per field  </PointData>
+//!       <Points>  Float32 x3  </Points>
+//!       <Verts>  connectivity 0..n, offsets 1..=n (Int64)  </Verts>
+//!     </Piece>
+//!   </PolyData>
+//! </VTKFile>
+//! ```
+//!
+//! Each binary DataArray holds ONE base64 block: an 8-byte little-endian byte
+//! count followed by the raw little-endian values.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::path::Path;
+
+use base64::engine::general_purpose::STANDARD;
+use base64::Engine as _;
+
+use crate::snapshot::xml::{escape, parse_document, Element};
+use crate::snapshot::{write_atomic, FieldData, Snapshot, SnapshotError};
+
+/// One PointData array as read back.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ArrayData {
+    /// `Float32` with `components` values per point (flattened).
+    F32 {
+        components: usize,
+        values: Vec<f32>,
+    },
+    I32(Vec<i32>),
+    U32(Vec<u32>),
+    I64(Vec<i64>),
+    F64(Vec<f64>),
+}
+
+impl ArrayData {
+    /// Number of scalar values (tuples times components).
+    pub fn len(&self) -> usize {
+        match self {
+            ArrayData::F32 { values, .. } => values.len(),
+            ArrayData::I32(v) => v.len(),
+            ArrayData::U32(v) => v.len(),
+            ArrayData::I64(v) => v.len(),
+            ArrayData::F64(v) => v.len(),
+        }
+    }
+
+    /// True when the array holds no value.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Values per tuple (only `F32` arrays can have more than one).
+    pub fn components(&self) -> usize {
+        match self {
+            ArrayData::F32 { components, .. } => *components,
+            _ => 1,
+        }
+    }
+}
+
+/// What [`read_vtp`] returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VtpData {
+    /// The `TIME` FieldData value, when present.
+    pub time: Option<f64>,
+    /// The `CYCLE` FieldData value (time step), when present.
+    pub cycle: Option<i64>,
+    /// Particle positions.
+    pub points: Vec<[f32; 3]>,
+    /// Every PointData array, by name.
+    pub arrays: BTreeMap<String, ArrayData>,
+}
+
+/// A scalar type that can be stored in a DataArray.
+trait Scalar: Copy + std::str::FromStr {
+    const SIZE: usize;
+    const VTK: &'static str;
+    fn put_le(self, out: &mut Vec<u8>);
+    /// `b` has exactly `SIZE` bytes.
+    fn get_le(b: &[u8]) -> Self;
+}
+
+macro_rules! scalar {
+    ($t:ty, $n:expr, $vtk:expr) => {
+        impl Scalar for $t {
+            const SIZE: usize = $n;
+            const VTK: &'static str = $vtk;
+            fn put_le(self, out: &mut Vec<u8>) {
+                out.extend_from_slice(&self.to_le_bytes());
+            }
+            fn get_le(b: &[u8]) -> Self {
+                let mut a = [0u8; $n];
+                a.copy_from_slice(b);
+                <$t>::from_le_bytes(a)
+            }
+        }
+    };
+}
+scalar!(f32, 4, "Float32");
+scalar!(f64, 8, "Float64");
+scalar!(i32, 4, "Int32");
+scalar!(u32, 4, "UInt32");
+scalar!(i64, 8, "Int64");
+scalar!(u64, 8, "UInt64");
+
+/// Appends the base64 block (8-byte byte count + little-endian values).
+fn push_block<T: Scalar>(out: &mut String, len: usize, values: impl Iterator<Item = T>) {
+    let nbytes = len * T::SIZE;
+    let mut raw = Vec::with_capacity(8 + nbytes);
+    raw.extend_from_slice(&(nbytes as u64).to_le_bytes());
+    for v in values {
+        v.put_le(&mut raw);
+    }
+    debug_assert_eq!(raw.len(), 8 + nbytes);
+    STANDARD.encode_string(&raw, out);
+}
+
+/// Appends one complete `<DataArray>` line.
+fn push_array<T: Scalar>(
+    out: &mut String,
+    indent: &str,
+    name: &str,
+    components: usize,
+    extra: &str,
+    values: &[T],
+) {
+    let _ = write!(
+        out,
+        "{indent}<DataArray type=\"{}\" Name=\"{}\"",
+        T::VTK,
+        escape(name)
+    );
+    if components != 1 {
+        let _ = write!(out, " NumberOfComponents=\"{components}\"");
+    }
+    let _ = write!(out, "{extra} format=\"binary\">");
+    push_block(out, values.len(), values.iter().copied());
+    out.push_str("</DataArray>\n");
+}
+
+fn validate(snap: &Snapshot) -> Result<(), SnapshotError> {
+    let n = snap.positions.len();
+    let mut seen = BTreeSet::new();
+    for f in &snap.fields {
+        if f.name.is_empty() {
+            return Err(SnapshotError::Format("a field has an empty name".into()));
+        }
+        if !seen.insert(f.name) {
+            return Err(SnapshotError::Format(format!(
+                "field '{}' appears twice",
+                f.name
+            )));
+        }
+        if f.data.len() != n {
+            return Err(SnapshotError::Length {
+                field: f.name.to_string(),
+                expected: n,
+                got: f.data.len(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The complete `.vtp` document for `snap`, as written by [`write_vtp`].
+pub fn encode_vtp(snap: &Snapshot) -> Result<String, SnapshotError> {
+    validate(snap)?;
+    let n = snap.positions.len();
+    let payload: usize = snap
+        .fields
+        .iter()
+        .map(|f| f.data.len() * f.data.components() * 4)
+        .sum::<usize>()
+        + n * (12 + 16);
+    let mut out = String::with_capacity(1024 + payload / 3 * 4 + 200 * snap.fields.len());
+
+    out.push_str("<?xml version=\"1.0\"?>\n");
+    out.push_str(
+        "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n",
+    );
+    out.push_str("  <PolyData>\n");
+    out.push_str("    <FieldData>\n");
+    let tuples1 = " NumberOfTuples=\"1\"";
+    push_array(&mut out, "      ", "TIME", 1, tuples1, &[snap.time]);
+    let cycle = i64::try_from(snap.step).unwrap_or(i64::MAX);
+    push_array(&mut out, "      ", "CYCLE", 1, tuples1, &[cycle]);
+    out.push_str("    </FieldData>\n");
+    let _ = writeln!(
+        out,
+        "    <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{n}\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">"
+    );
+
+    out.push_str("      <PointData>\n");
+    let ind = "        ";
+    for f in &snap.fields {
+        match f.data {
+            FieldData::F32(v) => push_array(&mut out, ind, f.name, 1, "", v),
+            FieldData::Vec3(v) => push_array(&mut out, ind, f.name, 3, "", v.as_flattened()),
+            FieldData::I32(v) => push_array(&mut out, ind, f.name, 1, "", v),
+            FieldData::U32(v) => push_array(&mut out, ind, f.name, 1, "", v),
+        }
+    }
+    out.push_str("      </PointData>\n");
+
+    out.push_str("      <Points>\n");
+    push_array(
+        &mut out,
+        ind,
+        "Points",
+        3,
+        "",
+        snap.positions.as_flattened(),
+    );
+    out.push_str("      </Points>\n");
+
+    out.push_str("      <Verts>\n");
+    let _ = write!(
+        out,
+        "{ind}<DataArray type=\"Int64\" Name=\"connectivity\" format=\"binary\">"
+    );
+    push_block(&mut out, n, (0..n).map(|i| i as i64));
+    out.push_str("</DataArray>\n");
+    let _ = write!(
+        out,
+        "{ind}<DataArray type=\"Int64\" Name=\"offsets\" format=\"binary\">"
+    );
+    push_block(&mut out, n, (1..=n).map(|i| i as i64));
+    out.push_str("</DataArray>\n");
+    out.push_str("      </Verts>\n");
+
+    out.push_str("    </Piece>\n");
+    out.push_str("  </PolyData>\n");
+    out.push_str("</VTKFile>\n");
+    Ok(out)
+}
+
+/// Writes `snap` as a ParaView PolyData file, atomically (see
+/// [`write_atomic`]). Every field must have one tuple per position, else
+/// [`SnapshotError::Length`] names the field and nothing is written.
+pub fn write_vtp(path: &Path, snap: &Snapshot) -> Result<(), SnapshotError> {
+    let doc = encode_vtp(snap)?;
+    write_atomic(path, doc.as_bytes())?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------- reader
+
+fn fmt_err(msg: String) -> SnapshotError {
+    SnapshotError::Format(msg)
+}
+
+#[derive(Clone, Copy)]
+enum HeaderType {
+    U32,
+    U64,
+}
+
+/// A decoded DataArray.
+struct Decoded {
+    name: String,
+    data: ArrayData,
+}
+
+fn decode_values<T: Scalar>(
+    el: &Element,
+    name: &str,
+    header: HeaderType,
+) -> Result<Vec<T>, SnapshotError> {
+    let format = el.attr("format").unwrap_or("ascii");
+    match format {
+        "ascii" => el
+            .text
+            .split_ascii_whitespace()
+            .map(|tok| {
+                tok.parse::<T>()
+                    .map_err(|_| fmt_err(format!("array '{name}': bad {} value '{tok}'", T::VTK)))
+            })
+            .collect(),
+        "binary" => {
+            let text: Vec<u8> = el
+                .text
+                .bytes()
+                .filter(|b| !b.is_ascii_whitespace())
+                .collect();
+            let raw = STANDARD
+                .decode(&text)
+                .map_err(|e| fmt_err(format!("array '{name}': bad base64: {e}")))?;
+            let (hs, count) = match header {
+                HeaderType::U32 if raw.len() >= 4 => (4, u64::from(u32::get_le(&raw[..4]))),
+                HeaderType::U64 if raw.len() >= 8 => (8, u64::get_le(&raw[..8])),
+                _ => {
+                    return Err(fmt_err(format!(
+                        "array '{name}': binary block shorter than its header"
+                    )))
+                }
+            };
+            let body = &raw[hs..];
+            if count != body.len() as u64 {
+                return Err(fmt_err(format!(
+                    "array '{name}': header says {count} bytes, block holds {}",
+                    body.len()
+                )));
+            }
+            if body.len() % T::SIZE != 0 {
+                return Err(fmt_err(format!(
+                    "array '{name}': {} bytes is not a whole number of {} values",
+                    body.len(),
+                    T::VTK
+                )));
+            }
+            Ok(body.chunks_exact(T::SIZE).map(T::get_le).collect())
+        }
+        other => Err(fmt_err(format!(
+            "array '{name}': format=\"{other}\" is not supported"
+        ))),
+    }
+}
+
+fn decode_array(el: &Element, header: HeaderType) -> Result<Decoded, SnapshotError> {
+    if el.name != "DataArray" {
+        return Err(fmt_err(format!("unexpected <{}>", el.name)));
+    }
+    let name = el.attr("Name").unwrap_or("").to_string();
+    let components = match el.attr("NumberOfComponents") {
+        None => 1,
+        Some(s) => s
+            .trim()
+            .parse::<usize>()
+            .ok()
+            .filter(|&c| c >= 1)
+            .ok_or_else(|| fmt_err(format!("array '{name}': bad NumberOfComponents '{s}'")))?,
+    };
+    let ty = el.required_attr("type")?;
+    if components != 1 && ty != "Float32" {
+        return Err(fmt_err(format!(
+            "array '{name}': only Float32 arrays may have several components"
+        )));
+    }
+    let data = match ty {
+        "Float32" => ArrayData::F32 {
+            components,
+            values: decode_values::<f32>(el, &name, header)?,
+        },
+        "Float64" => ArrayData::F64(decode_values::<f64>(el, &name, header)?),
+        "Int32" => ArrayData::I32(decode_values::<i32>(el, &name, header)?),
+        "UInt32" => ArrayData::U32(decode_values::<u32>(el, &name, header)?),
+        "Int64" => ArrayData::I64(decode_values::<i64>(el, &name, header)?),
+        other => {
+            return Err(fmt_err(format!(
+                "array '{name}': type \"{other}\" is not supported"
+            )))
+        }
+    };
+    if data.len() % components != 0 {
+        return Err(fmt_err(format!(
+            "array '{name}': {} values is not a whole number of {components}-tuples",
+            data.len()
+        )));
+    }
+    Ok(Decoded { name, data })
+}
+
+fn check_tuples(d: &Decoded, n: usize) -> Result<(), SnapshotError> {
+    let expected = n
+        .checked_mul(d.data.components())
+        .ok_or_else(|| fmt_err(format!("NumberOfPoints {n} is too large")))?;
+    if d.data.len() != expected {
+        return Err(fmt_err(format!(
+            "array '{}' has {} values, expected {expected} ({n} points x {})",
+            d.name,
+            d.data.len(),
+            d.data.components()
+        )));
+    }
+    Ok(())
+}
+
+fn parse_count(el: &Element, key: &str) -> Result<usize, SnapshotError> {
+    let s = el.required_attr(key)?;
+    s.trim()
+        .parse::<usize>()
+        .map_err(|_| fmt_err(format!("<{}> has a bad {key} '{s}'", el.name)))
+}
+
+fn integers(d: Decoded) -> Result<Vec<i64>, SnapshotError> {
+    match d.data {
+        ArrayData::I64(v) => Ok(v),
+        ArrayData::I32(v) => Ok(v.into_iter().map(i64::from).collect()),
+        ArrayData::U32(v) => Ok(v.into_iter().map(i64::from).collect()),
+        _ => Err(fmt_err(format!("array '{}' must hold integers", d.name))),
+    }
+}
+
+/// Checks the Verts cell array: one offset per vertex cell, offsets rising to
+/// the connectivity length, every index a valid point.
+fn check_verts(piece: &Element, n: usize, header: HeaderType) -> Result<(), SnapshotError> {
+    let nverts = match piece.attr("NumberOfVerts") {
+        None => 0,
+        Some(_) => parse_count(piece, "NumberOfVerts")?,
+    };
+    let Some(verts) = piece.children_named("Verts").next() else {
+        if nverts != 0 {
+            return Err(fmt_err(format!(
+                "NumberOfVerts is {nverts} but <Verts> is missing"
+            )));
+        }
+        return Ok(());
+    };
+    if piece.children_named("Verts").count() > 1 {
+        return Err(fmt_err("several <Verts>".into()));
+    }
+    let mut conn = None;
+    let mut offs = None;
+    for el in &verts.children {
+        let d = decode_array(el, header)?;
+        match d.name.as_str() {
+            "connectivity" => conn = Some(integers(d)?),
+            "offsets" => offs = Some(integers(d)?),
+            _ => {}
+        }
+    }
+    let (Some(conn), Some(offs)) = (conn, offs) else {
+        return Err(fmt_err("<Verts> lacks connectivity or offsets".into()));
+    };
+    if offs.len() != nverts {
+        return Err(fmt_err(format!(
+            "NumberOfVerts is {nverts} but there are {} offsets",
+            offs.len()
+        )));
+    }
+    let mut prev = 0i64;
+    for &o in &offs {
+        if o < prev {
+            return Err(fmt_err("Verts offsets decrease".into()));
+        }
+        prev = o;
+    }
+    if usize::try_from(prev).ok() != Some(conn.len()) {
+        return Err(fmt_err(format!(
+            "last Verts offset is {prev} but connectivity has {} entries",
+            conn.len()
+        )));
+    }
+    let limit = i64::try_from(n).unwrap_or(i64::MAX);
+    if conn.iter().any(|&c| c < 0 || c >= limit) {
+        return Err(fmt_err(
+            "Verts connectivity refers to a missing point".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// Parses `.vtp` bytes in the layout [`write_vtp`] produces, with arrays in
+/// `format="binary"` (one base64 block, UInt32 or UInt64 header) or
+/// `format="ascii"`. Appended data and compression are not supported.
+pub fn parse_vtp(bytes: &[u8]) -> Result<VtpData, SnapshotError> {
+    let src = std::str::from_utf8(bytes).map_err(|e| fmt_err(format!("not UTF-8: {e}")))?;
+    let root = parse_document(src)?;
+    if root.name != "VTKFile" {
+        return Err(fmt_err(format!(
+            "root element is <{}>, not <VTKFile>",
+            root.name
+        )));
+    }
+    match root.attr("type") {
+        Some("PolyData") => {}
+        other => {
+            return Err(fmt_err(format!(
+                "VTKFile type is {other:?}, expected \"PolyData\""
+            )))
+        }
+    }
+    match root.attr("byte_order") {
+        None | Some("LittleEndian") => {}
+        Some(o) => return Err(fmt_err(format!("byte_order \"{o}\" is not supported"))),
+    }
+    if let Some(c) = root.attr("compressor") {
+        return Err(fmt_err(format!("compressor \"{c}\" is not supported")));
+    }
+    let header = match root.attr("header_type") {
+        None | Some("UInt32") => HeaderType::U32,
+        Some("UInt64") => HeaderType::U64,
+        Some(h) => return Err(fmt_err(format!("header_type \"{h}\" is not supported"))),
+    };
+    if root.children_named("AppendedData").next().is_some() {
+        return Err(fmt_err("AppendedData is not supported".into()));
+    }
+    let poly = root.single_child("PolyData")?;
+
+    let mut time = None;
+    let mut cycle = None;
+    for fd in poly.children_named("FieldData") {
+        for el in &fd.children {
+            let d = decode_array(el, header)?;
+            if let Some(t) = el.attr("NumberOfTuples") {
+                let t: usize = t
+                    .trim()
+                    .parse()
+                    .map_err(|_| fmt_err(format!("array '{}': bad NumberOfTuples", d.name)))?;
+                if t != d.data.len() {
+                    return Err(fmt_err(format!(
+                        "array '{}' has {} values, NumberOfTuples says {t}",
+                        d.name,
+                        d.data.len()
+                    )));
+                }
+            }
+            match (d.name.as_str(), &d.data) {
+                ("TIME", ArrayData::F64(v)) if !v.is_empty() => time = Some(v[0]),
+                ("TIME", ArrayData::F32 { values, .. }) if !values.is_empty() => {
+                    time = Some(f64::from(values[0]))
+                }
+                ("CYCLE", ArrayData::I64(v)) if !v.is_empty() => cycle = Some(v[0]),
+                ("CYCLE", ArrayData::I32(v)) if !v.is_empty() => cycle = Some(i64::from(v[0])),
+                ("TIME" | "CYCLE", _) => {
+                    return Err(fmt_err(format!(
+                        "FieldData {} is empty or mistyped",
+                        d.name
+                    )))
+                }
+                _ => {}
+            }
+        }
+    }
+
+    let piece = poly.single_child("Piece")?;
+    let n = parse_count(piece, "NumberOfPoints")?;
+
+    let points_el = piece.single_child("Points")?;
+    let [pa] = points_el.children.as_slice() else {
+        return Err(fmt_err("<Points> must hold exactly one DataArray".into()));
+    };
+    let pts = decode_array(pa, header)?;
+    check_tuples(&pts, n)?;
+    let points = match pts.data {
+        ArrayData::F32 {
+            components: 3,
+            values,
+        } => values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        _ => return Err(fmt_err("Points must be Float32 with 3 components".into())),
+    };
+
+    let mut arrays = BTreeMap::new();
+    if piece.children_named("PointData").count() > 1 {
+        return Err(fmt_err("several <PointData>".into()));
+    }
+    if let Some(pd) = piece.children_named("PointData").next() {
+        for el in &pd.children {
+            let d = decode_array(el, header)?;
+            if d.name.is_empty() {
+                return Err(fmt_err("a PointData array has no Name".into()));
+            }
+            check_tuples(&d, n)?;
+            if arrays.contains_key(&d.name) {
+                return Err(fmt_err(format!(
+                    "PointData array '{}' appears twice",
+                    d.name
+                )));
+            }
+            arrays.insert(d.name, d.data);
+        }
+    }
+
+    check_verts(piece, n, header)?;
+
+    Ok(VtpData {
+        time,
+        cycle,
+        points,
+        arrays,
+    })
+}
+
+/// Reads a `.vtp` file written by [`write_vtp`] (or an ASCII equivalent).
+pub fn read_vtp(path: &Path) -> Result<VtpData, SnapshotError> {
+    let bytes = std::fs::read(path)?;
+    parse_vtp(&bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::snapshot::test_util::{list_dir, scratch_dir};
+    use crate::snapshot::Field;
+
+    struct Sample {
+        pos: Vec<[f32; 3]>,
+        temp: Vec<f32>,
+        vel: Vec<[f32; 3]>,
+        phase: Vec<i32>,
+        id: Vec<u32>,
+    }
+
+    fn sample() -> Sample {
+        let n = 37;
+        let pos: Vec<[f32; 3]> = (0..n)
+            .map(|i| {
+                let x = i as f32;
+                [x * 0.1, -x * 1e-3, (x * 0.37).sin()]
+            })
+            .collect();
+        let mut temp: Vec<f32> = (0..n).map(|i| 1500.0 + i as f32 * 0.123_456_7).collect();
+        temp[0] = -0.0;
+        temp[1] = f32::MIN_POSITIVE / 8.0; // subnormal
+        temp[2] = f32::MAX;
+        temp[3] = f32::INFINITY;
+        let vel: Vec<[f32; 3]> = (0..n)
+            .map(|i| [i as f32, 1.0 / (i as f32 + 1.0), -3.25])
+            .collect();
+        let phase: Vec<i32> = (0..n).map(|i| i as i32 - 18).collect();
+        let mut id: Vec<u32> = (0..n as u32).map(|i| i * 1_000_003).collect();
+        id[n - 1] = u32::MAX;
+        Sample {
+            pos,
+            temp,
+            vel,
+            phase,
+            id,
+        }
+    }
+
+    fn bits3(v: &[[f32; 3]]) -> Vec<u32> {
+        v.iter().flatten().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn round_trip_is_bit_exact() {
+        let dir = scratch_dir("vtp-roundtrip");
+        let Sample {
+            pos,
+            temp,
+            vel,
+            phase,
+            id,
+        } = sample();
+        let snap = Snapshot {
+            time: 1.234_567_890_123e-4,
+            step: 987_654,
+            positions: &pos,
+            fields: vec![
+                Field {
+                    name: "temperature",
+                    data: FieldData::F32(&temp),
+                },
+                Field {
+                    name: "velocity",
+                    data: FieldData::Vec3(&vel),
+                },
+                Field {
+                    name: "phase",
+                    data: FieldData::I32(&phase),
+                },
+                Field {
+                    name: "id",
+                    data: FieldData::U32(&id),
+                },
+            ],
+        };
+        let path = dir.join("particles").join("particles_000003.vtp");
+        write_vtp(&path, &snap).unwrap();
+        assert_eq!(
+            list_dir(&dir.join("particles")),
+            vec!["particles_000003.vtp"]
+        );
+
+        let back = read_vtp(&path).unwrap();
+        assert_eq!(back.time.unwrap().to_bits(), snap.time.to_bits());
+        assert_eq!(back.cycle, Some(987_654));
+        assert_eq!(bits3(&back.points), bits3(&pos));
+        assert_eq!(back.arrays.len(), 4);
+        match &back.arrays["temperature"] {
+            ArrayData::F32 {
+                components: 1,
+                values,
+            } => {
+                let a: Vec<u32> = values.iter().map(|x| x.to_bits()).collect();
+                let b: Vec<u32> = temp.iter().map(|x| x.to_bits()).collect();
+                assert_eq!(a, b);
+            }
+            other => panic!("temperature read as {other:?}"),
+        }
+        match &back.arrays["velocity"] {
+            ArrayData::F32 {
+                components: 3,
+                values,
+            } => {
+                let a: Vec<u32> = values.iter().map(|x| x.to_bits()).collect();
+                assert_eq!(a, bits3(&vel));
+            }
+            other => panic!("velocity read as {other:?}"),
+        }
+        assert_eq!(back.arrays["phase"], ArrayData::I32(phase.clone()));
+        assert_eq!(back.arrays["id"], ArrayData::U32(id.clone()));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn header_text() {
+        let pos = [[1.0f32, 2.0, 3.0]];
+        let doc = encode_vtp(&Snapshot::new(0.5, 7, &pos)).unwrap();
+        assert!(doc.starts_with("<?xml version=\"1.0\"?>"));
+        assert!(doc.contains(
+            "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
+        ));
+        assert!(doc.contains("Name=\"TIME\""));
+        assert!(doc.contains("Name=\"CYCLE\""));
+        assert!(doc.contains("<Verts>"));
+    }
+
+    #[test]
+    fn binary_block_layout() {
+        // One point: the Points block is 8-byte count (12) + 3 floats.
+        let pos = [[1.0f32, 2.0, 3.0]];
+        let doc = encode_vtp(&Snapshot::new(0.0, 0, &pos)).unwrap();
+        let start = doc.find("Name=\"Points\"").unwrap();
+        let open = start + doc[start..].find('>').unwrap() + 1;
+        let close = open + doc[open..].find('<').unwrap();
+        let raw = STANDARD.decode(&doc[open..close]).unwrap();
+        let mut expected = 12u64.to_le_bytes().to_vec();
+        for v in [1.0f32, 2.0, 3.0] {
+            expected.extend_from_slice(&v.to_le_bytes());
+        }
+        assert_eq!(raw, expected);
+    }
+
+    #[test]
+    fn empty_snapshot_is_valid() {
+        let dir = scratch_dir("vtp-empty");
+        let path = dir.join("empty.vtp");
+        let snap = Snapshot::new(0.0, 0, &[])
+            .with_field("temperature", FieldData::F32(&[]))
+            .with_field("velocity", FieldData::Vec3(&[]));
+        write_vtp(&path, &snap).unwrap();
+        let back = read_vtp(&path).unwrap();
+        assert!(back.points.is_empty());
+        assert_eq!(back.time, Some(0.0));
+        assert_eq!(back.cycle, Some(0));
+        assert_eq!(
+            back.arrays["velocity"],
+            ArrayData::F32 {
+                components: 3,
+                values: vec![]
+            }
+        );
+        assert!(back.arrays["temperature"].is_empty());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn length_mismatch_names_the_field() {
+        let dir = scratch_dir("vtp-length");
+        let path = dir.join("bad.vtp");
+        let pos = [[0.0f32; 3]; 4];
+        let snap = Snapshot::new(0.0, 0, &pos)
+            .with_field("ok", FieldData::F32(&[1.0; 4]))
+            .with_field("density", FieldData::U32(&[1, 2, 3]));
+        match write_vtp(&path, &snap) {
+            Err(SnapshotError::Length {
+                field,
+                expected,
+                got,
+            }) => {
+                assert_eq!(field, "density");
+                assert_eq!((expected, got), (4, 3));
+            }
+            other => panic!("expected a Length error, got {other:?}"),
+        }
+        let e = write_vtp(&path, &snap).unwrap_err();
+        assert!(e.to_string().contains("density"), "{e}");
+        assert!(!path.exists());
+        assert!(list_dir(&dir).is_empty());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn bad_field_names_are_rejected() {
+        let pos = [[0.0f32; 3]; 2];
+        let dup = Snapshot::new(0.0, 0, &pos)
+            .with_field("a", FieldData::F32(&[1.0; 2]))
+            .with_field("a", FieldData::I32(&[1; 2]));
+        assert!(matches!(encode_vtp(&dup), Err(SnapshotError::Format(_))));
+        let empty = Snapshot::new(0.0, 0, &pos).with_field("", FieldData::F32(&[1.0; 2]));
+        assert!(matches!(encode_vtp(&empty), Err(SnapshotError::Format(_))));
+    }
+
+    #[test]
+    fn odd_field_names_survive() {
+        let pos = [[0.0f32; 3]; 2];
+        let name = "T <K> & \"rho\" 'x' é";
+        let snap = Snapshot::new(0.0, 0, &pos).with_field(name, FieldData::I32(&[5, -6]));
+        let doc = encode_vtp(&snap).unwrap();
+        let back = parse_vtp(doc.as_bytes()).unwrap();
+        assert_eq!(back.arrays[name], ArrayData::I32(vec![5, -6]));
+    }
+
+    #[test]
+    fn truncated_file_is_an_error() {
+        let dir = scratch_dir("vtp-truncated");
+        let path = dir.join("cut.vtp");
+        let Sample {
+            pos,
+            temp,
+            vel,
+            phase,
+            id,
+        } = sample();
+        let snap = Snapshot::new(3.0, 3, &pos)
+            .with_field("temperature", FieldData::F32(&temp))
+            .with_field("velocity", FieldData::Vec3(&vel))
+            .with_field("phase", FieldData::I32(&phase))
+            .with_field("id", FieldData::U32(&id));
+        write_vtp(&path, &snap).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+        assert!(read_vtp(&path).is_err());
+
+        // Every cut before the closing tag's '>' must be an error too.
+        let last = bytes.iter().rposition(|&b| b == b'>').unwrap();
+        for cut in 0..=last {
+            assert!(parse_vtp(&bytes[..cut]).is_err(), "accepted a cut at {cut}");
+        }
+        assert!(parse_vtp(&bytes[..=last]).is_ok());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn corrupted_files_never_panic() {
+        let pos = [[1.0f32, 2.0, 3.0]; 5];
+        let snap = Snapshot::new(1.0, 1, &pos)
+            .with_field("v", FieldData::Vec3(&pos))
+            .with_field("i", FieldData::I32(&[1, 2, 3, 4, 5]));
+        let good = encode_vtp(&snap).unwrap().into_bytes();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let alphabet = b"<>/=\"' &;#x0123456789AZaz+\n\xc3\xa9\xff";
+        for _ in 0..3000 {
+            let mut bad = good.clone();
+            for _ in 0..(1 + next() % 4) {
+                let i = (next() % bad.len() as u64) as usize;
+                match next() % 3 {
+                    0 => bad[i] = alphabet[(next() % alphabet.len() as u64) as usize],
+                    1 => {
+                        bad.remove(i);
+                    }
+                    _ => bad.insert(i, alphabet[(next() % alphabet.len() as u64) as usize]),
+                }
+            }
+            let _ = parse_vtp(&bad);
+        }
+    }
+
+    #[test]
+    fn reads_ascii_arrays() {
+        let doc = r#"<?xml version="1.0"?>
+<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian">
+  <PolyData>
+    <FieldData>
+      <DataArray type="Float64" Name="TIME" NumberOfTuples="1" format="ascii">2.5</DataArray>
+    </FieldData>
+    <Piece NumberOfPoints="2" NumberOfVerts="2">
+      <PointData>
+        <DataArray type="Float32" Name="T" format="ascii">1.5 -2</DataArray>
+        <DataArray type="Float32" Name="v" NumberOfComponents="3" format="ascii">
+          1 2 3
+          4 5 6
+        </DataArray>
+        <DataArray type="Int32" Name="phase" format="ascii">-1 7</DataArray>
+        <DataArray type="UInt32" Name="id" format="ascii">0 4294967295</DataArray>
+        <DataArray type="Int64" Name="big" format="ascii">-9000000000 1</DataArray>
+        <DataArray type="Float64" Name="d" format="ascii">0.1 1e-300</DataArray>
+      </PointData>
+      <Points>
+        <DataArray type="Float32" NumberOfComponents="3" format="ascii">0 0 0 1 1 1</DataArray>
+      </Points>
+      <Verts>
+        <DataArray type="Int32" Name="connectivity" format="ascii">0 1</DataArray>
+        <DataArray type="Int32" Name="offsets" format="ascii">1 2</DataArray>
+      </Verts>
+    </Piece>
+  </PolyData>
+</VTKFile>
+"#;
+        let d = parse_vtp(doc.as_bytes()).unwrap();
+        assert_eq!(d.time, Some(2.5));
+        assert_eq!(d.cycle, None);
+        assert_eq!(d.points, vec![[0.0; 3], [1.0; 3]]);
+        assert_eq!(
+            d.arrays["T"],
+            ArrayData::F32 {
+                components: 1,
+                values: vec![1.5, -2.0]
+            }
+        );
+        assert_eq!(d.arrays["v"].components(), 3);
+        assert_eq!(d.arrays["phase"], ArrayData::I32(vec![-1, 7]));
+        assert_eq!(d.arrays["id"], ArrayData::U32(vec![0, u32::MAX]));
+        assert_eq!(d.arrays["big"], ArrayData::I64(vec![-9_000_000_000, 1]));
+        assert_eq!(d.arrays["d"], ArrayData::F64(vec![0.1, 1e-300]));
+
+        // Structural errors.
+        let wrong_type = doc.replace("type=\"PolyData\"", "type=\"UnstructuredGrid\"");
+        assert!(parse_vtp(wrong_type.as_bytes()).is_err());
+        let wrong_count = doc.replace("NumberOfPoints=\"2\"", "NumberOfPoints=\"3\"");
+        assert!(parse_vtp(wrong_count.as_bytes()).is_err());
+        let short_field = doc.replace("1.5 -2", "1.5");
+        assert!(parse_vtp(short_field.as_bytes()).is_err());
+        let bad_number = doc.replace("1.5 -2", "1.5 x");
+        assert!(parse_vtp(bad_number.as_bytes()).is_err());
+        let two_pieces = doc.replace("</Piece>", "</Piece><Piece NumberOfPoints=\"0\"/>");
+        assert!(parse_vtp(two_pieces.as_bytes()).is_err());
+        let no_piece = doc
+            .replace("<Piece ", "<Peace ")
+            .replace("</Piece>", "</Peace>");
+        assert!(parse_vtp(no_piece.as_bytes()).is_err());
+        let bad_conn = doc.replace(">0 1</DataArray>", ">0 2</DataArray>");
+        assert!(parse_vtp(bad_conn.as_bytes()).is_err());
+        let big_endian = doc.replace("LittleEndian", "BigEndian");
+        assert!(parse_vtp(big_endian.as_bytes()).is_err());
+        let appended = doc.replace("format=\"ascii\">1.5", "format=\"appended\">1.5");
+        assert!(parse_vtp(appended.as_bytes()).is_err());
+        let huge = doc.replace(
+            "NumberOfPoints=\"2\"",
+            "NumberOfPoints=\"18446744073709551615\"",
+        );
+        assert!(parse_vtp(huge.as_bytes()).is_err());
+    }
+
+    #[test]
+    fn binary_byte_count_must_match() {
+        let pos = [[1.0f32, 2.0, 3.0]];
+        let doc = encode_vtp(&Snapshot::new(0.0, 0, &pos)).unwrap();
+        let start = doc.find("Name=\"Points\"").unwrap();
+        let open = start + doc[start..].find('>').unwrap() + 1;
+        let close = open + doc[open..].find('<').unwrap();
+        let mut raw = STANDARD.decode(&doc[open..close]).unwrap();
+        raw[0] = 16; // claims 16 bytes, holds 12
+        let bad = format!("{}{}{}", &doc[..open], STANDARD.encode(&raw), &doc[close..]);
+        let e = parse_vtp(bad.as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("16"), "{e}");
+        let garbage = format!("{}{}{}", &doc[..open], "!!!!", &doc[close..]);
+        assert!(parse_vtp(garbage.as_bytes()).is_err());
+    }
+
+    #[test]
+    fn replaces_existing_snapshot() {
+        let dir = scratch_dir("vtp-replace");
+        let path = dir.join("p.vtp");
+        let big = vec![[1.0f32; 3]; 1000];
+        write_vtp(&path, &Snapshot::new(1.0, 1, &big)).unwrap();
+        let small = [[2.0f32; 3]; 2];
+        write_vtp(&path, &Snapshot::new(2.0, 2, &small)).unwrap();
+        let back = read_vtp(&path).unwrap();
+        assert_eq!(back.points, small.to_vec());
+        assert_eq!(back.time, Some(2.0));
+        assert_eq!(list_dir(&dir), vec!["p.vtp"]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
