@@ -9,6 +9,7 @@ pub mod gpu;
 pub mod output;
 pub mod reference;
 pub mod render;
+pub mod run;
 pub mod scene;
 pub mod sim;
 pub mod snapshot;

@@ -2,9 +2,8 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use splat::gpu::engine::buffer_sizes;
 use splat::gpu::schedule::Schedule;
@@ -36,8 +35,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a scene (default: the built-in coarse paper case). Currently: builds the particles, runs the neighbour
-    /// search and correction on the GPU, evaluates the operators once and writes their diagnostics.
+    /// Run a scene (default: the built-in coarse paper case) to `run.t_end`, writing particles.pvd and
+    /// particles/*.vtp, frames/*.png, diagnostics.csv and run.json into the output folder.
     Run {
         /// Scene file (TOML). Omit for the built-in default scene.
         scene: Option<PathBuf>,
@@ -47,6 +46,23 @@ enum Command {
         /// Override a scene key, e.g. --set discretisation.dx=4e-6 --set bodies.0.velocity=[0,0,-100].
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Simulated end time, s (overrides run.t_end).
+        #[arg(long)]
+        t_end: Option<f64>,
+        /// No progress line.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Re-render frames/ of a finished (or stopped) run from its snapshots.
+    Render {
+        /// The run's output folder (holds scene.toml and particles.pvd).
+        dir: PathBuf,
+        /// Field to colour by (speed, pressure, von_mises, plastic_strain, density, material, body).
+        #[arg(long)]
+        field: Option<String>,
+        /// Camera (oblique, side, top, cross_section).
+        #[arg(long)]
+        camera: Option<String>,
     },
     /// Validate a scene and print particle counts, memory estimate, pass schedule, adapter and neighbour
     /// statistics.
@@ -135,42 +151,67 @@ fn main() {
 
 fn run_cli(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run { scene, out, set } => {
-            let t0 = Instant::now();
+        Command::Run {
+            scene,
+            out,
+            mut set,
+            t_end,
+            quiet,
+        } => {
+            if let Some(t) = t_end {
+                set.push(format!("run.t_end={t:e}"));
+            }
             let scene = load_scene(scene.as_deref(), &set)?;
             let parts = generate_particles(&scene)?;
             print_scene_summary(&scene, &parts);
             let ctx = gpu(&cli.adapter)?;
-            let mut eng = engine_for(&ctx, &scene, &parts)?;
-            eng.search_and_correct()?;
-            let diag = splat::diagnostics::evaluate(&mut eng)?;
-            println!("operators (one evaluation at t = 0):\n{diag}");
-            let status = match diag.status.check(scene.neighbours.max_neighbours) {
-                Ok(()) => "completed".to_string(),
-                Err(e) => format!("stopped: {e}"),
-            };
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scene.name));
-            let wall = t0.elapsed().as_secs_f64();
-            splat::output::write_atomic(&out.join("scene.toml"), scene.to_toml_string().as_bytes())
-                .with_context(|| format!("writing {}", out.join("scene.toml").display()))?;
-            let run = serde_json::json!({
-                "scene": scene.name,
-                "adapter": { "name": ctx.summary.name, "backend": ctx.summary.backend },
-                "particles": parts.len(),
-                "steps": 0,
-                "t_end_s": 0.0,
-                "wall_s": wall,
-                "particle_steps_per_s": 0.0,
-                "memory_bytes": eng.memory_bytes(),
-                "operators": diag,
-                "status": status,
-            });
-            splat::output::write_json(&out.join("run.json"), &run)
-                .with_context(|| format!("writing {}", out.join("run.json").display()))?;
-            println!("wrote {} ({:.2} s)", out.display(), wall);
-            if status != "completed" {
-                bail!("{status}");
+            if !scene.mechanics.enabled || scene.run.t_end <= 0.0 {
+                // Nothing to advance: evaluate the operators once and report them.
+                let mut eng = engine_for(&ctx, &scene, &parts)?;
+                eng.search_and_correct()?;
+                let diag = splat::diagnostics::evaluate(&mut eng)?;
+                println!("operators at t = 0:\n{diag}");
+                diag.status.check(scene.neighbours.max_neighbours)?;
+                return Ok(());
             }
+            println!(
+                "running to t = {:.3e} s, output every {:.3e} s, into {}",
+                scene.run.t_end,
+                scene.run.output_interval,
+                out.display()
+            );
+            let opts = splat::run::RunOptions { progress: !quiet };
+            let summary = splat::run::run_scene(ctx, scene, &out, &opts)?;
+            println!(
+                "{}: {} steps to t = {:.3e} s in {:.1} s ({:.3e} particle-steps/s)",
+                summary.status,
+                summary.steps,
+                summary.t_end_s,
+                summary.wall_s,
+                summary.particle_steps_per_s
+            );
+            let c = &summary.conservation;
+            println!(
+                "  momentum drift {:.2e}, angular {:.2e}, energy error {:.2e} of KE0 ({:.2e} of E0)",
+                c.momentum_drift_rel,
+                c.angular_momentum_drift_rel,
+                c.energy_error_rel_kinetic,
+                c.energy_error_rel_total
+            );
+            let d = &summary.dissipation;
+            println!(
+                "  dissipated (fraction of KE0): viscosity {:.3}, plasticity {:.3}, artificial viscosity {:.3}; \
+                 kinetic remaining {:.3}",
+                d.viscosity, d.plasticity, d.artificial_viscosity, d.kinetic_energy_fraction_remaining
+            );
+            println!("wrote {}", out.display());
+        }
+        Command::Render { dir, field, camera } => {
+            let ctx = gpu(&cli.adapter)?;
+            let n = splat::run::render_dir(&ctx, &dir, field.as_deref(), camera.as_deref())
+                .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+            println!("rendered {n} frames into {}", dir.join("frames").display());
         }
         Command::Check { scene, set, no_gpu } => {
             let scene = load_scene(Some(&scene), &set)?;

@@ -36,6 +36,10 @@ pub enum SimError {
     },
     #[error("step {step}: the run reached time.max_steps = {max} before t = {t_stop:.6e} s")]
     MaxSteps { step: u64, max: u64, t_stop: f64 },
+    #[error("{0}")]
+    Diagnostics(String),
+    #[error("writing the output: {0}")]
+    Output(String),
     #[error(
         "step {step}, t = {time:.6e} s: {what} exceeded its tolerance: {value:.3e} > {tol:.3e}"
     )]

@@ -616,6 +616,7 @@ pub fn save_png(img: &image::RgbaImage, path: &Path) -> Result<(), RenderError> 
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
+    std::fs::create_dir_all(dir)?;
     let name = path
         .file_name()
         .ok_or_else(|| {

@@ -29,7 +29,7 @@ mod validate;
 pub use fill::{generate_particles, material_index, ParticleSet, MAX_PARTICLES};
 pub use schema::{
     Body, Conservation, Correction, Discretisation, EosKind, KernelKind, Material, Mechanics,
-    Neighbours, Run, Scene, Shape, TimeStepping, DEFAULT_H_OVER_DX,
+    Neighbours, Output, Run, Scene, Shape, TimeStepping, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS,
 };
 
 use schema::RawScene;

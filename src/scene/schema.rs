@@ -34,6 +34,8 @@ pub struct Scene {
     pub time: TimeStepping,
     /// Conservation tolerances (`[conservation]`, optional).
     pub conservation: Conservation,
+    /// Snapshots and frames (`[output]`, optional).
+    pub output: Output,
 }
 
 /// Smoothing kernel.
@@ -261,6 +263,51 @@ impl Default for TimeStepping {
         }
     }
 }
+
+/// Snapshots and rendered frames (`[output]`, optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Output {
+    /// Write `particles/particles_NNNNNN.vtp` at every output time; default true.
+    pub snapshots: bool,
+    /// Render `frames/frame_NNNNNN.png` at every output time; default true.
+    pub frames: bool,
+    /// Field that colours the frames: "speed" (|v|, default), "pressure", "von_mises", "plastic_strain",
+    /// "density", "material", "body".
+    pub frame_field: String,
+    /// Camera preset: "oblique" (default), "side", "top", "cross_section" (slab through the impact axis).
+    pub camera: String,
+    /// Frame size, pixels; default 960 x 720.
+    pub width: u32,
+    pub height: u32,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output {
+            snapshots: true,
+            frames: true,
+            frame_field: "speed".into(),
+            camera: "oblique".into(),
+            width: 960,
+            height: 720,
+        }
+    }
+}
+
+/// Frame fields accepted by `output.frame_field`.
+pub const FRAME_FIELDS: &[&str] = &[
+    "speed",
+    "pressure",
+    "von_mises",
+    "plastic_strain",
+    "density",
+    "material",
+    "body",
+];
+
+/// Cameras accepted by `output.camera`.
+pub const CAMERAS: &[&str] = &["oblique", "side", "top", "cross_section"];
 
 /// Conservation checks on readback (`[conservation]`, optional).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -507,6 +554,8 @@ pub(crate) struct RawScene {
     time: TimeStepping,
     #[serde(default)]
     conservation: Conservation,
+    #[serde(default)]
+    output: Output,
 }
 
 impl RawScene {
@@ -534,6 +583,7 @@ impl RawScene {
             mechanics: self.mechanics,
             time: self.time,
             conservation: self.conservation,
+            output: self.output,
         })
     }
 }

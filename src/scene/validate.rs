@@ -124,6 +124,36 @@ fn validate_mechanics(scene: &Scene) -> Check {
             "must be >= 1 (got 0)",
         ));
     }
+    let o = &scene.output;
+    if !crate::scene::schema::FRAME_FIELDS.contains(&o.frame_field.as_str()) {
+        return Err(SceneError::invalid(
+            "output.frame_field",
+            format!(
+                "unknown field {:?}; one of {}",
+                o.frame_field,
+                crate::scene::schema::FRAME_FIELDS.join(", ")
+            ),
+        ));
+    }
+    if !crate::scene::schema::CAMERAS.contains(&o.camera.as_str()) {
+        return Err(SceneError::invalid(
+            "output.camera",
+            format!(
+                "unknown camera {:?}; one of {}",
+                o.camera,
+                crate::scene::schema::CAMERAS.join(", ")
+            ),
+        ));
+    }
+    if !(16..=8192).contains(&o.width) || !(16..=8192).contains(&o.height) {
+        return Err(SceneError::invalid(
+            "output.width",
+            format!(
+                "frame size must be in [16, 8192] (got {} x {})",
+                o.width, o.height
+            ),
+        ));
+    }
     let c = &scene.conservation;
     positive("conservation.momentum_tolerance", c.momentum_tolerance)?;
     positive("conservation.energy_tolerance", c.energy_tolerance)?;
