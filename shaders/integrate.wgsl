@@ -17,6 +17,9 @@
 @group(0) @binding(10) var<storage, read> pword: array<u32>;
 @group(0) @binding(11) var<storage, read> ids: array<u32>;
 @group(0) @binding(12) var<storage, read_write> energy: array<vec4<f32>>;
+// Impulse absorbed by clamped particles (their force times dt, which the clamp discards), N s: with it, the
+// momentum balance of a scene with a fixed base closes too.
+@group(0) @binding(13) var<storage, read_write> impulse: array<vec4<f32>>;
 
 fn book_av(i: u32, vh: vec3<f32>, hdt: f32) {
     let w = hdt * dot(vh, f_av[i].xyz) / mass[i];
@@ -35,6 +38,7 @@ fn kick1(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     var v = vel[i].xyz + hdt * acc[i].xyz;
     if (pw_fixed(pword[i])) {
         v = vec3<f32>(0.0);
+        impulse[i] += vec4<f32>(hdt * mass[i] * acc[i].xyz, 0.0);
     }
     vel[i] = vec4<f32>(v, 0.0);
     book_av(i, v, hdt);
@@ -70,6 +74,7 @@ fn kick2(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     var v = vh + hdt * a;
     if (pw_fixed(w)) {
         v = vec3<f32>(0.0);
+        impulse[i] += vec4<f32>(hdt * mass[i] * a, 0.0);
     }
     vel[i] = vec4<f32>(v, 0.0);
     let e = energy[i];
@@ -104,6 +109,8 @@ fn kick2(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     }
 }
 
+const STOP_SNAP: f32 = 1e-3;
+
 @compute @workgroup_size(1)
 fn step_advance() {
     // t += dt with Kahan compensation (f32 time would drift over 1e4-1e6 steps otherwise).
@@ -113,6 +120,7 @@ fn step_advance() {
     step.t_hi = t;
     if (step.dt > 0.0) {
         step.steps += 1u;
+        step.dt_last = step.dt;
     }
     let cand = bitcast<f32>(atomicLoad(&status[ST_DT_CAND]));
     atomicStore(&status[ST_DT_CAND], FLT_MAX_BITS);
@@ -126,7 +134,8 @@ fn step_advance() {
     if (step.dt_first == 0.0) {
         step.dt_first = dt;
     }
-    // Stop exactly at the host's next stop; dt = 0 makes later steps of the batch no-ops.
+    // Stop exactly at the host's next stop; dt = 0 makes later steps of the batch no-ops. A remainder below
+    // STOP_SNAP of a step is f32 rounding of the stop time, not a step to take.
     let remaining = (step.t_stop - step.t_hi) - step.t_lo;
-    step.dt = clamp(remaining, 0.0, dt);
+    step.dt = select(clamp(remaining, 0.0, dt), 0.0, remaining < STOP_SNAP * dt);
 }

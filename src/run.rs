@@ -673,6 +673,7 @@ fn host_state_from_vtp(d: &crate::snapshot::VtpData) -> Result<HostState, String
             .zip(&body)
             .map(|(m, b)| (m & pword::MATERIAL_MASK) | (b << pword::BODY_SHIFT))
             .collect(),
+        impulse: vec![[0.0; 4]; n],
         stress: pressure
             .iter()
             .map(|p| [-p, 0.0, 0.0, 0.0, 0.0, -p, 0.0, 0.0, 0.0, 0.0, -p, 0.0])

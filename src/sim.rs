@@ -125,7 +125,11 @@ pub struct Totals {
     pub time: f64,
     pub dt: f64,
     pub mass: f64,
+    /// Linear momentum of the particles plus the impulse absorbed by clamped particles (conserved even with a
+    /// fixed base), kg m/s.
     pub momentum: [f64; 3],
+    /// Linear momentum of the particles alone, kg m/s.
+    pub particle_momentum: [f64; 3],
     pub angular_momentum: [f64; 3],
     /// sum m |v|: the scale of momentum drift when the total momentum is near zero.
     pub momentum_scale: f64,
@@ -173,6 +177,8 @@ pub struct HostState {
     pub pword: Vec<u32>,
     /// Stress rows (sigma), Pa.
     pub stress: Vec<[f32; 12]>,
+    /// Impulse absorbed by clamped particles, N s.
+    pub impulse: Vec<[f32; 4]>,
 }
 
 impl HostState {
@@ -324,6 +330,7 @@ impl Simulation {
                 },
             ),
             stress: e.field::<12>("stress")?,
+            impulse: e.field::<4>("impulse")?,
         })
     }
 
@@ -337,6 +344,7 @@ impl Simulation {
         };
         let g = DVec3::from_array(self.scene.mechanics.gravity);
         let mut p = DVec3::ZERO;
+        let mut clamp = DVec3::ZERO;
         let mut l = DVec3::ZERO;
         let mut f2m = 0.0;
         for i in 0..s.len() {
@@ -347,6 +355,11 @@ impl Simulation {
             let e = s.energy[i].map(|v| v as f64);
             t.mass += m;
             p += m * v;
+            clamp += DVec3::new(
+                s.impulse[i][0] as f64,
+                s.impulse[i][1] as f64,
+                s.impulse[i][2] as f64,
+            );
             l += m * x.cross(v);
             t.momentum_scale += m * v.length();
             t.angular_momentum_scale += m * x.length() * v.length();
@@ -374,11 +387,12 @@ impl Simulation {
                 t.outside += 1;
             }
         }
-        t.momentum = p.to_array();
+        t.momentum = (p + clamp).to_array();
+        t.particle_momentum = p.to_array();
         t.angular_momentum = l.to_array();
         t.stored_integrated = t.internal - t.viscous - t.plastic;
         t.total = t.kinetic + t.internal + t.artificial_viscosity + t.body_force_potential;
-        let dt = s.step.dt as f64;
+        let dt = s.step.dt_last as f64;
         t.shadow = t.total - dt * dt / 8.0 * f2m;
         t
     }

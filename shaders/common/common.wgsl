@@ -61,7 +61,7 @@ struct Step {
     steps: u32,      // steps taken with dt > 0
     dt_cfl: f32,     // last unclamped stable step, s
     dt_first: f32,   // first stable step, s (runaway guard reference)
-    _pad: u32,
+    dt_last: f32,    // dt of the last completed step, s (the shadow energy's dt)
 }
 
 // Particle word: material id, flags and body id packed in a u32.

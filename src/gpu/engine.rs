@@ -206,6 +206,8 @@ pub fn buffer_sizes(cfg: &OperatorConfig, n: usize) -> Vec<(&'static str, u64)> 
         ("dev_tmp", 32 * n),
         ("energy", 16 * n),
         ("energy_tmp", 16 * n),
+        ("impulse", 16 * n),
+        ("impulse_tmp", 16 * n),
     ]
 }
 
@@ -220,6 +222,7 @@ const REORDERED: &[(&str, &str, u32)] = &[
     ("pword", "pword_tmp", 1),
     ("dev", "dev_tmp", 8),
     ("energy", "energy_tmp", 4),
+    ("impulse", "impulse_tmp", 4),
 ];
 
 /// Per-pass encoding: which passes run, for the benchmark's per-pass timing.
@@ -283,7 +286,7 @@ pub struct Engine {
     step: wgpu::Buffer,
     pub features: Features,
     passes: HashMap<&'static str, CompiledPass>,
-    groups: HashMap<&'static str, wgpu::BindGroup>,
+    groups: HashMap<String, wgpu::BindGroup>,
     /// ids[k] = caller's index of the particle in slot k (valid after `read_order`).
     order: Vec<u32>,
 }
@@ -501,23 +504,6 @@ impl Engine {
                 "grid_sort_cells",
                 &["cell_start", "cell_count", "sorted"],
             ),
-            ("reorder_pos", "reorder", &["sorted", "pos", "pos_tmp"]),
-            ("reorder_vol", "reorder", &["sorted", "vol", "vol_tmp"]),
-            ("reorder_ids", "reorder", &["sorted", "ids", "ids_tmp"]),
-            ("reorder_vel", "reorder", &["sorted", "vel", "vel_tmp"]),
-            ("reorder_mass", "reorder", &["sorted", "mass", "mass_tmp"]),
-            ("reorder_rho", "reorder", &["sorted", "rho", "rho_tmp"]),
-            (
-                "reorder_pword",
-                "reorder",
-                &["sorted", "pword", "pword_tmp"],
-            ),
-            ("reorder_dev", "reorder", &["sorted", "dev", "dev_tmp"]),
-            (
-                "reorder_energy",
-                "reorder",
-                &["sorted", "energy", "energy_tmp"],
-            ),
             (
                 "grad_vel",
                 "gradient",
@@ -584,7 +570,11 @@ impl Engine {
         ];
         for (key, pass, names) in specs {
             let g = self.bind(pass, names);
-            self.groups.insert(key, g);
+            self.groups.insert(key.to_string(), g);
+        }
+        for (field, tmp, _) in REORDERED {
+            let g = self.bind("reorder", &["sorted", field, tmp]);
+            self.groups.insert(format!("reorder_{field}"), g);
         }
         // Passes that bind the materials and step buffers (bindings 2 and 3).
         let physics: &[(&'static str, &str, &[&str])] = &[
@@ -619,7 +609,7 @@ impl Engine {
                 "integrate",
                 "integrate",
                 &[
-                    "pos", "vel", "acc", "f_av", "mass", "rho", "pword", "ids", "energy",
+                    "pos", "vel", "acc", "f_av", "mass", "rho", "pword", "ids", "energy", "impulse",
                 ],
             ),
         ];
@@ -630,7 +620,7 @@ impl Engine {
                 list.push(&self.bufs[n]);
             }
             let g = self.passes[*pass].bind(&self.ctx.device, &list);
-            self.groups.insert(key, g);
+            self.groups.insert(key.to_string(), g);
         }
     }
 
@@ -689,8 +679,7 @@ impl Engine {
                             8 => "reorder_x8",
                             _ => unreachable!("no reorder entry for {words} words"),
                         };
-                        let group = format!("reorder_{field}");
-                        self.dispatch(&mut c, "reorder", entry, &group, pp);
+                        self.dispatch(&mut c, "reorder", entry, &format!("reorder_{field}"), pp);
                     }
                 }
                 for (field, tmp, _) in REORDERED {
@@ -866,7 +855,12 @@ impl Engine {
         let mut st = self.read_step()?;
         st.t_stop = t_stop as f32;
         let remaining = (st.t_stop as f64 - st.time()).max(0.0);
-        st.dt = (st.dt_cfl as f64).min(remaining) as f32;
+        // Same snap as WGSL `STOP_SNAP` in integrate.wgsl.
+        st.dt = if remaining < 1e-3 * st.dt_cfl as f64 {
+            0.0
+        } else {
+            (st.dt_cfl as f64).min(remaining) as f32
+        };
         self.ctx
             .queue
             .write_buffer(&self.step, 0, bytemuck::bytes_of(&st));

@@ -86,7 +86,8 @@ pub struct GpuStep {
     pub steps: u32,
     pub dt_cfl: f32,
     pub dt_first: f32,
-    pub _pad: u32,
+    /// dt of the last completed step, s.
+    pub dt_last: f32,
 }
 
 impl GpuStep {

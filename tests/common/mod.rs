@@ -93,3 +93,20 @@ pub fn assert_close(field: &str, idx: usize, got: f64, want: f64, atol: f64, rto
         "{field}[{idx}]: GPU {got:e} vs twin {want:e} (atol {atol:e}, rtol {rtol:e})"
     );
 }
+
+/// A test material block (TOML) with SI values of a soft metal-like model material: rho 1000 kg/m^3, K 1 MPa,
+/// G 0.5 MPa (c_L = 41 m/s), melt viscosity `mu`, yield `yield_` (None: elastic), melting point 100 C.
+pub fn material_toml(name: &str, mu: f64, yield_: Option<f64>) -> String {
+    let y = yield_
+        .map(|y| format!("yield_stress = {y:e}\n"))
+        .unwrap_or_default();
+    format!(
+        "[materials.{name}]\ndensity = 1000\nbulk_modulus = 1e6\nshear_modulus = 0.5e6\n{y}viscosity = {mu:e}\n\
+         conductivity = 1\nheat_capacity = 1000\nmelting_temperature = 100\nlatent_heat = 1e4\n"
+    )
+}
+
+/// Parses a scene text (panics with the error: test scenes must be valid).
+pub fn scene_from(text: &str) -> splat::scene::Scene {
+    splat::scene::Scene::from_toml_str(text).unwrap_or_else(|e| panic!("test scene: {e}\n{text}"))
+}

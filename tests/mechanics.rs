@@ -1,0 +1,154 @@
+//! Impact mechanics on the fallback adapter: conservation of momentum, angular momentum and energy, the
+//! time-step convergence of the energy error, and the shadow energy (numerics.md sections 1, 4, 5).
+mod common;
+use common::*;
+use splat::sim::{Simulation, Totals};
+
+/// Linear and angular momentum drift allowed (validation.md: "<= 1e-6 relative, reachable in f32").
+const MOMENTUM_TOL: f64 = 1e-6;
+/// Total energy error allowed, relative to the initial kinetic energy (validation.md: 0.1 %).
+const ENERGY_TOL: f64 = 1e-3;
+
+/// A droplet (radius `r` dx, liquid or solid by `temperature`) at speed `v` onto a free block.
+fn impact_scene(
+    name: &str,
+    r: f64,
+    v: f64,
+    temperature: f64,
+    yield_: Option<f64>,
+    extra: &str,
+) -> String {
+    let dx = 1e-3;
+    let rr = r * dx;
+    format!(
+        "name = \"{name}\"\n[discretisation]\ndx = {dx:e}\n[run]\nt_end = {t:e}\noutput_interval = {t:e}\nreadback_interval = 25\n\
+         {mat}\n[[bodies]]\nname = \"drop\"\nshape = \"sphere\"\ncenter = [0.0, 0.0, {cz:e}]\nradius = {rr:e}\n\
+         material = \"m\"\nvelocity = [0.0, 0.0, {vz:e}]\ntemperature = {temperature}\n\
+         [[bodies]]\nname = \"block\"\nshape = \"box\"\nmin = [{lo:e}, {lo:e}, {zb:e}]\nmax = [{hi:e}, {hi:e}, 0.0]\n\
+         material = \"m\"\ntemperature = 20\n{extra}",
+        t = 2.0 * rr / v,
+        mat = material_toml("m", 0.2, yield_),
+        cz = rr + 1.5 * dx,
+        vz = -v,
+        lo = -2.5 * rr,
+        hi = 2.5 * rr,
+        zb = -4.0 * dx,
+    )
+}
+
+fn run(text: &str, t_end: f64) -> (Simulation, Totals, Vec<Totals>) {
+    let ctx = gpu();
+    let mut sim = Simulation::new(ctx, scene_from(text)).unwrap();
+    let n_out = 8;
+    let mut history = vec![sim.initial.clone()];
+    for k in 1..=n_out {
+        let s = sim
+            .advance_to(t_end * k as f64 / n_out as f64, |_| {})
+            .unwrap();
+        history.push(sim.totals(&s));
+    }
+    let last = history.last().unwrap().clone();
+    (sim, last, history)
+}
+
+fn report(name: &str, sim: &Simulation, hist: &[Totals]) -> (f64, f64, f64) {
+    let mut worst_e: f64 = 0.0;
+    let mut worst_p: f64 = 0.0;
+    let mut worst_l: f64 = 0.0;
+    for t in hist {
+        let d = sim.drifts(t);
+        worst_e = worst_e.max(d.energy_error_rel_kinetic.abs());
+        worst_p = worst_p.max(d.momentum_drift_rel);
+        worst_l = worst_l.max(d.angular_momentum_drift_rel);
+    }
+    let last = hist.last().unwrap();
+    let ke0 = sim.initial.kinetic;
+    println!(
+        "{name}: {} particles, {} steps; worst momentum drift {worst_p:.2e}, angular {worst_l:.2e}, energy error \
+         {worst_e:.2e} KE0; KE left {:.3}, viscous {:.3}, plastic {:.3}, AV {:.3}, stored gap {:.2e} KE0",
+        sim.particles.len(),
+        last.step,
+        last.kinetic / ke0,
+        last.viscous / ke0,
+        last.plastic / ke0,
+        last.artificial_viscosity / ke0,
+        (last.stored_integrated - last.stored_closed_form) / ke0
+    );
+    (worst_p, worst_l, worst_e)
+}
+
+#[test]
+fn liquid_droplet_on_free_block_conserves_momentum_and_energy() {
+    let text = impact_scene("liquid_impact", 4.0, 4.0, 150.0, None, "");
+    let t_end = scene_from(&text).run.t_end;
+    let (sim, last, hist) = run(&text, t_end);
+    let (p, _, e) = report("liquid droplet impact", &sim, &hist);
+    assert!(
+        last.kinetic < 0.98 * sim.initial.kinetic,
+        "the droplet must have hit the block"
+    );
+    assert!(p <= MOMENTUM_TOL, "momentum drift {p:e}");
+    assert!(e <= ENERGY_TOL, "energy error {e:e} of KE0");
+}
+
+#[test]
+fn elastic_plastic_impact_conserves_energy_and_books_plastic_work() {
+    let text = impact_scene("plastic_impact", 4.0, 4.0, 20.0, Some(2e4), "");
+    let t_end = scene_from(&text).run.t_end;
+    let (sim, last, hist) = run(&text, t_end);
+    let (p, _, e) = report("elastic-plastic impact", &sim, &hist);
+    assert!(
+        last.plastic > 0.01 * sim.initial.kinetic,
+        "yielding must occur"
+    );
+    assert!(p <= MOMENTUM_TOL, "momentum drift {p:e}");
+    assert!(e <= ENERGY_TOL, "energy error {e:e} of KE0");
+}
+
+#[test]
+fn spinning_body_conserves_angular_momentum() {
+    let dx = 1e-3;
+    let text = format!(
+        "name = \"spin\"\n[discretisation]\ndx = {dx:e}\n[run]\nt_end = 2e-3\noutput_interval = 2e-3\nreadback_interval = 25\n{}\n\
+         [[bodies]]\nname = \"cube\"\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [6e-3, 6e-3, 6e-3]\nmaterial = \"m\"\n\
+         angular_velocity = [300.0, 500.0, 1000.0]\nvelocity = [1.0, -2.0, 0.5]\n",
+        material_toml("m", 0.0, None)
+    );
+    let (sim, _, hist) = run(&text, 2e-3);
+    let (p, l, e) = report("spinning cube", &sim, &hist);
+    assert!(l <= MOMENTUM_TOL, "angular momentum drift {l:e}");
+    assert!(p <= MOMENTUM_TOL, "momentum drift {p:e}");
+    assert!(e <= ENERGY_TOL, "energy error {e:e}");
+}
+
+/// Fixed dt: the plain energy error is O(dt^2) (halving dt divides it by ~4), while the shadow energy
+/// KE + E_int - dt^2/8 sum |F|^2/m is conserved to rounding.
+#[test]
+fn energy_error_is_second_order_and_shadow_energy_holds() {
+    let base = impact_scene("dt_study", 3.0, 4.0, 150.0, None, "");
+    let scene = scene_from(&base);
+    let dt0 = 0.3 * 1.2e-3 / scene.materials["m"].sound_speed();
+    // Whole numbers of steps between outputs, so that dt never changes (the shadow energy is exact for fixed dt).
+    let t_end = (0.6 * scene.run.t_end / (8.0 * dt0)).round() * 8.0 * dt0;
+    let mut errs = Vec::new();
+    for (k, dt) in [dt0, 0.5 * dt0].iter().enumerate() {
+        let text = format!("{base}[time]\ndt_fixed = {dt:e}\n");
+        let (sim, _, hist) = run(&text, t_end);
+        let (_, _, e) = report(&format!("fixed dt {dt:.3e}"), &sim, &hist);
+        let shadow = hist
+            .iter()
+            .map(|t| sim.drifts(t).shadow_error_rel_kinetic.abs())
+            .fold(0.0, f64::max);
+        println!("  dt {dt:.3e}: worst plain energy error {e:.3e} KE0, worst shadow error {shadow:.3e} KE0");
+        errs.push((e, shadow));
+        if k == 0 {
+            assert!(
+                shadow < 0.1 * e,
+                "the shadow energy must be conserved far better than the plain energy"
+            );
+        }
+    }
+    let ratio = errs[0].0 / errs[1].0;
+    println!("energy error ratio for dt halving: {ratio:.2} (second order: 4)");
+    assert!((3.0..=5.5).contains(&ratio), "ratio {ratio}");
+}
