@@ -24,8 +24,23 @@
 @group(0) @binding(15) var<storage, read_write> acc: array<vec4<f32>>;
 @group(0) @binding(16) var<storage, read_write> f_av: array<vec4<f32>>;
 @group(0) @binding(17) var<storage, read_write> energy: array<vec4<f32>>;
+@group(0) @binding(18) var<storage, read> refpos: array<vec4<f32>>;
+@group(0) @binding(19) var<storage, read> defgrad: array<vec4<f32>>;
+@group(0) @binding(20) var<storage, read_write> f_hg: array<vec4<f32>>;
 
 override HAS_AV: bool = false;
+// Elastic residual (hourglass) restraint between solid particles of the same body (after Ganzenmueller 2015):
+// the pair's separation error against its reference separation mapped by the average deformation gradient,
+//   e_ij = (x_j - x_i) - (F_i + F_j) (X_j - X_i) / 2,   zero for every linear displacement field,
+// projected on the pair direction n_ij and restored with stiffness c_hg G V_i V_j W_ij / |X_ij|^2:
+//   f_i += c_hg G V_i V_j W_ij / |X_ij|^2 (e_ij . n_ij) n_ij   (central and antisymmetric: momentum and angular
+// momentum exact). Its power is booked by the kicks (energy2.x), like the artificial viscosity's.
+override HAS_HOURGLASS: bool = false;
+override HOURGLASS_COEFF: f32 = 0.0;
+
+fn load_f(k: u32) -> mat3x3<f32> {
+    return transpose(mat3x3<f32>(defgrad[3u * k].xyz, defgrad[3u * k + 1u].xyz, defgrad[3u * k + 2u].xyz));
+}
 override HAS_VISCOSITY: bool = true;
 
 fn sigma_rows(k: u32) -> array<vec3<f32>, 3> {
@@ -48,6 +63,16 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     let si = sigma_rows(i);
     var f = vec3<f32>(0.0);
     var fav = vec3<f32>(0.0);
+    var fhg = vec3<f32>(0.0);
+    let solid_i = !pw_liquid(wi);
+    let body_i = wi >> PW_BODY_SHIFT;
+    let gi = materials[pw_material(wi)].shear;
+    var fi_def = mat3x3<f32>();
+    var xref_i = vec3<f32>(0.0);
+    if (HAS_HOURGLASS && solid_i) {
+        fi_def = load_f(i);
+        xref_i = refpos[i].xyz;
+    }
     var l0 = vec3<f32>(0.0);
     var l1 = vec3<f32>(0.0);
     var l2 = vec3<f32>(0.0);
@@ -67,6 +92,22 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
         l0 += dv.x * g_ij;
         l1 += dv.y * g_ij;
         l2 += dv.z * g_ij;
+        if (HAS_HOURGLASS && solid_i) {
+            let wj = pword[j];
+            if (!pw_liquid(wj) && (wj >> PW_BODY_SHIFT) == body_i) {
+                let dref = refpos[j].xyz - xref_i;
+                let dcur = xj - xi;
+                let e = dcur - 0.5 * ((fi_def + load_f(j)) * dref);
+                let r = sqrt(dot(dcur, dcur));
+                let r2ref = dot(dref, dref);
+                if (r > 0.0 && r2ref > 0.0) {
+                    let nrm = dcur / r;
+                    let gij = 0.5 * (gi + materials[pw_material(wj)].shear);
+                    let kappa = HOURGLASS_COEFF * gij * vi * vj * kernel_wf(r, P.h, P.kernel).x / r2ref;
+                    fhg += (kappa * dot(e, nrm)) * nrm;
+                }
+            }
+        }
         if (HAS_AV) {
             let xij = xi - xj;
             let vij = vi_h - vel[j].xyz;
@@ -83,9 +124,10 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
             }
         }
     }
-    let a_i = (f + fav) / mi + vec3<f32>(P.gravity_x, P.gravity_y, P.gravity_z);
+    let a_i = (f + fav + fhg) / mi + vec3<f32>(P.gravity_x, P.gravity_y, P.gravity_z);
     acc[i] = vec4<f32>(a_i, 0.0);
     f_av[i] = vec4<f32>(fav, 0.0);
+    f_hg[i] = vec4<f32>(fhg, 0.0);
     // Booking of the second kick with exactly this force's weights.
     let hdt = 0.5 * step.dt;
     let vm = vi / mi;

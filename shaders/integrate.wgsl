@@ -20,11 +20,18 @@
 // Impulse absorbed by clamped particles (their force times dt, which the clamp discards), N s: with it, the
 // momentum balance of a scene with a fixed base closes too.
 @group(0) @binding(13) var<storage, read_write> impulse: array<vec4<f32>>;
+@group(0) @binding(14) var<storage, read> f_hg: array<vec4<f32>>;
+// Further energy categories per unit mass: x = work of the hourglass restraint (booked as heat), yzw reserved.
+@group(0) @binding(15) var<storage, read_write> energy2: array<vec4<f32>>;
 
 fn book_av(i: u32, vh: vec3<f32>, hdt: f32) {
     let w = hdt * dot(vh, f_av[i].xyz) / mass[i];
     if (w != 0.0) {
         energy[i].w -= w;
+    }
+    let whg = hdt * dot(vh, f_hg[i].xyz) / mass[i];
+    if (whg != 0.0) {
+        energy2[i].x -= whg;
     }
 }
 

@@ -19,6 +19,10 @@
 @group(0) @binding(9) var<storage, read_write> dev: array<vec4<f32>>;
 @group(0) @binding(10) var<storage, read_write> stress: array<vec4<f32>>;
 @group(0) @binding(11) var<storage, read_write> energy: array<vec4<f32>>;
+// Deformation gradient F (rows), dF/dt = L F, for the hourglass restraint of solids.
+@group(0) @binding(12) var<storage, read_write> defgrad: array<vec4<f32>>;
+
+override HAS_HOURGLASS: bool = false;
 
 override HAS_ELASTICITY: bool = true;  // any solid particle with G > 0
 override HAS_PLASTICITY: bool = true;  // any finite yield stress
@@ -56,6 +60,13 @@ fn advance(i: u32, m: Material, liquid: bool, hdt: f32, l: mat3x3<f32>) -> f32 {
     rho[i] = r;
     vol[i] = mass[i] / r;
     var work = 0.0;
+    if (HAS_HOURGLASS && !liquid) {
+        let f = transpose(mat3x3<f32>(defgrad[3u * i].xyz, defgrad[3u * i + 1u].xyz, defgrad[3u * i + 2u].xyz));
+        let fn_ = transpose(f + hdt * (l * f));
+        defgrad[3u * i] = vec4<f32>(fn_[0], 0.0);
+        defgrad[3u * i + 1u] = vec4<f32>(fn_[1], 0.0);
+        defgrad[3u * i + 2u] = vec4<f32>(fn_[2], 0.0);
+    }
     if (HAS_ELASTICITY && !liquid && m.shear > 0.0) {
         let d = 0.5 * (l + transpose(l));
         let w = 0.5 * (l - transpose(l));

@@ -68,6 +68,7 @@ pub struct Dissipation {
     pub viscosity: f64,
     pub plasticity: f64,
     pub artificial_viscosity: f64,
+    pub hourglass: f64,
     pub kinetic_energy_fraction_remaining: f64,
 }
 
@@ -102,6 +103,7 @@ pub const CSV_HEADER: &[&str] = &[
     "dissipation_viscous_frac",
     "dissipation_plastic_frac",
     "dissipation_av_frac",
+    "dissipation_hourglass_frac",
     "fallback",
     "outside",
 ];
@@ -125,6 +127,7 @@ fn dissipation(sim: &Simulation, t: &Totals) -> Dissipation {
         viscosity: t.viscous / ke0,
         plasticity: t.plastic / ke0,
         artificial_viscosity: t.artificial_viscosity / ke0,
+        hourglass: t.hourglass / ke0,
         kinetic_energy_fraction_remaining: t.kinetic / ke0,
     }
 }
@@ -159,6 +162,7 @@ fn csv_row(sim: &Simulation, t: &Totals) -> Vec<f64> {
         d.viscosity,
         d.plasticity,
         d.artificial_viscosity,
+        d.hourglass,
         t.fallback as f64,
         t.outside as f64,
     ]
@@ -674,6 +678,7 @@ fn host_state_from_vtp(d: &crate::snapshot::VtpData) -> Result<HostState, String
             .map(|(m, b)| (m & pword::MATERIAL_MASK) | (b << pword::BODY_SHIFT))
             .collect(),
         impulse: vec![[0.0; 4]; n],
+        energy2: vec![[0.0; 4]; n],
         stress: pressure
             .iter()
             .map(|p| [-p, 0.0, 0.0, 0.0, 0.0, -p, 0.0, 0.0, 0.0, 0.0, -p, 0.0])

@@ -144,6 +144,8 @@ pub struct Totals {
     pub plastic: f64,
     /// Dissipated by artificial viscosity.
     pub artificial_viscosity: f64,
+    /// Work of the hourglass restraint, booked as heat.
+    pub hourglass: f64,
     /// Stored mechanical energy, integrated: internal - viscous - plastic.
     pub stored_integrated: f64,
     /// Stored mechanical energy in closed form: sum m e_eos(rho) + sum V s:s / (4G) over solids.
@@ -179,6 +181,8 @@ pub struct HostState {
     pub stress: Vec<[f32; 12]>,
     /// Impulse absorbed by clamped particles, N s.
     pub impulse: Vec<[f32; 4]>,
+    /// (hourglass work, -, -, -), J/kg.
+    pub energy2: Vec<[f32; 4]>,
 }
 
 impl HostState {
@@ -247,6 +251,7 @@ impl Simulation {
             plasticity: false,
             viscosity: false,
             artificial_viscosity: scene.mechanics.av_alpha > 0.0 || scene.mechanics.av_beta > 0.0,
+            hourglass: 0.0,
         };
         for i in 0..n {
             let m = &materials[particles.material[i] as usize];
@@ -267,6 +272,9 @@ impl Simulation {
                 liquid,
                 particles.body[i],
             ));
+        }
+        if features.elasticity {
+            features.hourglass = scene.mechanics.hourglass as f32;
         }
         let cfg = OperatorConfig::from_scene(&scene);
         let physics = PhysicsConfig::from_sections(&scene.mechanics, &scene.time);
@@ -331,6 +339,7 @@ impl Simulation {
             ),
             stress: e.field::<12>("stress")?,
             impulse: e.field::<4>("impulse")?,
+            energy2: e.field::<4>("energy2")?,
         })
     }
 
@@ -368,6 +377,7 @@ impl Simulation {
             t.viscous += m * e[1];
             t.plastic += m * e[2];
             t.artificial_viscosity += m * e[3];
+            t.hourglass += m * s.energy2[i][0] as f64;
             t.body_force_potential -= m * g.dot(x);
             if s.pword[i] & pword::FIXED == 0 {
                 f2m += m * a.length_squared();
@@ -391,7 +401,8 @@ impl Simulation {
         t.particle_momentum = p.to_array();
         t.angular_momentum = l.to_array();
         t.stored_integrated = t.internal - t.viscous - t.plastic;
-        t.total = t.kinetic + t.internal + t.artificial_viscosity + t.body_force_potential;
+        t.total =
+            t.kinetic + t.internal + t.artificial_viscosity + t.hourglass + t.body_force_potential;
         let dt = s.step.dt_last as f64;
         t.shadow = t.total - dt * dt / 8.0 * f2m;
         t

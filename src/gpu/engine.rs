@@ -124,12 +124,14 @@ impl PhysicsConfig {
 }
 
 /// Which optional physics the shaders are compiled with (WGSL `override` constants); the schedule prints them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Features {
     pub elasticity: bool,
     pub plasticity: bool,
     pub viscosity: bool,
     pub artificial_viscosity: bool,
+    /// Coefficient of the elastic hourglass restraint of solids (0: off).
+    pub hourglass: f32,
 }
 
 impl Default for Features {
@@ -139,6 +141,7 @@ impl Default for Features {
             plasticity: true,
             viscosity: true,
             artificial_viscosity: false,
+            hourglass: 0.0,
         }
     }
 }
@@ -208,6 +211,13 @@ pub fn buffer_sizes(cfg: &OperatorConfig, n: usize) -> Vec<(&'static str, u64)> 
         ("energy_tmp", 16 * n),
         ("impulse", 16 * n),
         ("impulse_tmp", 16 * n),
+        ("refpos", 16 * n),
+        ("refpos_tmp", 16 * n),
+        ("defgrad", 48 * n),
+        ("defgrad_tmp", 48 * n),
+        ("f_hg", 16 * n),
+        ("energy2", 16 * n),
+        ("energy2_tmp", 16 * n),
     ]
 }
 
@@ -223,6 +233,9 @@ const REORDERED: &[(&str, &str, u32)] = &[
     ("dev", "dev_tmp", 8),
     ("energy", "energy_tmp", 4),
     ("impulse", "impulse_tmp", 4),
+    ("refpos", "refpos_tmp", 4),
+    ("defgrad", "defgrad_tmp", 12),
+    ("energy2", "energy2_tmp", 4),
 ];
 
 /// Per-pass encoding: which passes run, for the benchmark's per-pass timing.
@@ -388,10 +401,13 @@ impl Engine {
                         ("HAS_ELASTICITY", b(features.elasticity)),
                         ("HAS_PLASTICITY", b(features.plasticity)),
                         ("HAS_VISCOSITY", b(features.viscosity)),
+                        ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
                     ],
                     "force" => vec![
                         ("HAS_AV", b(features.artificial_viscosity)),
                         ("HAS_VISCOSITY", b(features.viscosity)),
+                        ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
+                        ("HOURGLASS_COEFF", features.hourglass as f64),
                     ],
                     _ => vec![],
                 };
@@ -439,6 +455,11 @@ impl Engine {
         q.write_buffer(&eng.bufs["mass"], 0, bytemuck::cast_slice(&state.mass));
         q.write_buffer(&eng.bufs["rho"], 0, bytemuck::cast_slice(&state.rho));
         q.write_buffer(&eng.bufs["pword"], 0, bytemuck::cast_slice(&state.pword));
+        // Reference configuration of the hourglass restraint: the initial positions, F = I.
+        q.write_buffer(&eng.bufs["refpos"], 0, bytemuck::cast_slice(&pos4));
+        let ident: Vec<[f32; 12]> =
+            vec![[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]; n];
+        q.write_buffer(&eng.bufs["defgrad"], 0, bytemuck::cast_slice(&ident));
         let ids: Vec<u32> = (0..n as u32).collect();
         eng.ctx
             .queue
@@ -582,7 +603,7 @@ impl Engine {
                 "material",
                 "material",
                 &[
-                    "pword", "mass", "velgrad", "rho", "vol", "dev", "stress", "energy",
+                    "pword", "mass", "velgrad", "rho", "vol", "dev", "stress", "energy", "defgrad",
                 ],
             ),
             (
@@ -603,13 +624,17 @@ impl Engine {
                     "acc",
                     "f_av",
                     "energy",
+                    "refpos",
+                    "defgrad",
+                    "f_hg",
                 ],
             ),
             (
                 "integrate",
                 "integrate",
                 &[
-                    "pos", "vel", "acc", "f_av", "mass", "rho", "pword", "ids", "energy", "impulse",
+                    "pos", "vel", "acc", "f_av", "mass", "rho", "pword", "ids", "energy",
+                    "impulse", "f_hg", "energy2",
                 ],
             ),
         ];
@@ -677,6 +702,7 @@ impl Engine {
                             1 => "reorder_x1",
                             4 => "reorder_x4",
                             8 => "reorder_x8",
+                            12 => "reorder_x12",
                             _ => unreachable!("no reorder entry for {words} words"),
                         };
                         self.dispatch(&mut c, "reorder", entry, &format!("reorder_{field}"), pp);
@@ -848,6 +874,20 @@ impl Engine {
     pub fn read_step(&self) -> Result<GpuStep, GpuError> {
         let v: Vec<GpuStep> = self.read_raw(&self.step, std::mem::size_of::<GpuStep>())?;
         Ok(v[0])
+    }
+
+    /// Overwrites the time-step record (tests and restarts).
+    pub fn write_step(&self, st: &GpuStep) {
+        self.ctx
+            .queue
+            .write_buffer(&self.step, 0, bytemuck::bytes_of(st));
+    }
+
+    /// Overwrites a named buffer with raw f32 words in slot order (tests that drive a single pass).
+    pub fn write_f32(&self, name: &str, data: &[f32]) {
+        self.ctx
+            .queue
+            .write_buffer(&self.bufs[name], 0, bytemuck::cast_slice(data));
     }
 
     /// Sets the host's next stop time (an output or the end), s.

@@ -104,7 +104,7 @@ pub const PASSES: &[PassDef] = &[
         entries: &["material_half1", "material_half2"],
         bindings: &[
             Uniform, ReadWrite, Read, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite,
-            ReadWrite, ReadWrite,
+            ReadWrite, ReadWrite, ReadWrite,
         ],
     },
     PassDef {
@@ -113,7 +113,7 @@ pub const PASSES: &[PassDef] = &[
         entries: &["force"],
         bindings: &[
             Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, Read, Read, Read, Read, Read,
-            Read, Read, ReadWrite, ReadWrite, ReadWrite,
+            Read, Read, ReadWrite, ReadWrite, ReadWrite, Read, Read, ReadWrite,
         ],
     },
     PassDef {
@@ -122,7 +122,7 @@ pub const PASSES: &[PassDef] = &[
         entries: &["kick1", "drift", "kick2", "step_advance"],
         bindings: &[
             Uniform, ReadWrite, Read, ReadWrite, ReadWrite, ReadWrite, Read, Read, Read, Read,
-            Read, Read, ReadWrite, ReadWrite,
+            Read, Read, ReadWrite, ReadWrite, Read, ReadWrite,
         ],
     },
 ];

@@ -212,6 +212,11 @@ pub struct Mechanics {
     /// Singularity guard eta^2 of mu_ij = h v_ij.x_ij / (r^2 + eta^2 h^2), dimensionless, > 0; default 0.01
     /// (Monaghan 1992).
     pub av_eta2: f64,
+    /// Coefficient c_hg of the elastic residual (hourglass) restraint of solids, dimensionless, >= 0 (0: off).
+    /// Acts between solid particles of the same body on the pair separation error against the reference
+    /// configuration mapped by the deformation gradient; zero for linear displacement fields. Default 0.2
+    /// (numerics.md section 1: 0.1-0.5 in a prototype; chosen by the measurements in README.md).
+    pub hourglass: f64,
 }
 
 impl Default for Mechanics {
@@ -223,6 +228,7 @@ impl Default for Mechanics {
             av_beta: 0.0,
             av_compression_only: true,
             av_eta2: 0.01,
+            hourglass: 0.2,
         }
     }
 }
