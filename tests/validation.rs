@@ -112,7 +112,7 @@ fn elastic_precursor_wave_speed_and_stress_jump() {
 }
 
 /// Without any artificial viscosity the front is as fast, but the undamped jump rings (Gibbs-like) and the
-/// plateau mean is biased by the overshoot (measured +2.0 %); the speed is asserted, the jump reported.
+/// plateau mean is biased by the overshoot (measured +2.3 %); the speed is asserted, the jump reported.
 #[test]
 fn elastic_precursor_wave_speed_without_artificial_viscosity() {
     let (e_speed, e_jump) = precursor_wave(0.0);

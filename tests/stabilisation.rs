@@ -1,0 +1,133 @@
+//! Stabilisation by measurement (numerics.md sections 1-2): an off-centre collision of two jittered elastic cubes,
+//! with and without the hourglass restraint and with artificial viscosity. Reports the closest approach between
+//! the bodies (dx), the rebound kinetic energy, the heat booked by each term and the checkerboard energy.
+mod common;
+use common::*;
+use splat::sim::{HostState, Simulation};
+
+/// Closest approach allowed between two colliding solids, in dx (the lattice spacing is 1 dx; the prototype's
+/// interpenetrating run reached 0.11 dx, its restrained runs 1.24-1.33 dx).
+const MIN_APPROACH_DX: f64 = 0.5;
+
+struct Outcome {
+    approach_dx: f64,
+    ke_fraction: f64,
+    hourglass_heat: f64,
+    av_heat: f64,
+    checkerboard: f64,
+}
+
+/// Kinetic energy of the velocity fluctuation about the mean of each particle's neighbours (a grid-scale noise
+/// measure: zero for any linear velocity field on a regular lattice interior), relative to KE0.
+fn checkerboard_energy(s: &HostState, nbrs: &[Vec<u32>], ke0: f64) -> f64 {
+    let mut e = 0.0;
+    for i in 0..s.len() {
+        if nbrs[i].is_empty() {
+            continue;
+        }
+        let mut mean = [0.0f64; 3];
+        for &j in &nbrs[i] {
+            for k in 0..3 {
+                mean[k] += s.vel[j as usize][k] as f64 / nbrs[i].len() as f64;
+            }
+        }
+        let d2: f64 = (0..3).map(|k| (s.vel[i][k] as f64 - mean[k]).powi(2)).sum();
+        e += 0.5 * s.mass[i] as f64 * d2;
+    }
+    e / ke0
+}
+
+fn collide(hourglass: f64, av_alpha: f64) -> Outcome {
+    let dx = 1e-3;
+    let l = 6.0 * dx;
+    let text = format!(
+        "name = \"cubes\"\n[discretisation]\ndx = {dx:e}\njitter = 0.1\nseed = 7\n[run]\nreadback_interval = 5\n\
+         [mechanics]\nhourglass = {hourglass}\nav_alpha = {av_alpha}\n{}\n\
+         [[bodies]]\nname = \"a\"\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l:e}, {l:e}, {l:e}]\nmaterial = \"m\"\n\
+         velocity = [2.0, 0.0, 0.0]\n\
+         [[bodies]]\nname = \"b\"\nshape = \"box\"\nmin = [{x0:e}, {y0:e}, 0.0]\nmax = [{x1:e}, {y1:e}, {l:e}]\n\
+         material = \"m\"\nvelocity = [-2.0, 0.0, 0.0]\n",
+        material_toml("m", 0.0, None),
+        x0 = l + 1.0 * dx,
+        x1 = 2.0 * l + 1.0 * dx,
+        y0 = 0.5 * l,
+        y1 = 1.5 * l,
+    );
+    let ctx = gpu();
+    let mut sim = Simulation::new(ctx, scene_from(&text)).unwrap();
+    let body: Vec<u32> = sim.particles.body.clone();
+    let ke0 = sim.initial.kinetic;
+    let mut approach = f64::MAX;
+    let t_end = 1.6e-3;
+    let samples = 80;
+    let mut last = None;
+    for k in 1..=samples {
+        let s = sim
+            .advance_to(t_end * k as f64 / samples as f64, |_| {})
+            .unwrap();
+        for i in 0..s.len() {
+            if body[i] != 0 {
+                continue;
+            }
+            for j in 0..s.len() {
+                if body[j] == 1 {
+                    let d2: f64 = (0..3)
+                        .map(|c| (s.pos[i][c] as f64 - s.pos[j][c] as f64).powi(2))
+                        .sum();
+                    approach = approach.min(d2.sqrt() / dx);
+                }
+            }
+        }
+        last = Some(s);
+    }
+    let s = last.unwrap();
+    let t = sim.totals(&s);
+    sim.engine.search_and_correct().unwrap();
+    let nbrs = sim.engine.neighbour_lists().unwrap();
+    let o = Outcome {
+        approach_dx: approach,
+        ke_fraction: t.kinetic / ke0,
+        hourglass_heat: t.hourglass / ke0,
+        av_heat: t.artificial_viscosity / ke0,
+        checkerboard: checkerboard_energy(&s, &nbrs, ke0),
+    };
+    let d = sim.drifts(&t);
+    println!(
+        "hourglass {hourglass}, AV alpha {av_alpha}: closest approach {:.2} dx, KE after {:.3} KE0, hourglass work {:.3}, \
+         AV heat {:.3}, checkerboard {:.2e} KE0; momentum drift {:.1e}, energy error {:.1e} KE0",
+        o.approach_dx, o.ke_fraction, o.hourglass_heat, o.av_heat, o.checkerboard, d.momentum_drift_rel,
+        d.energy_error_rel_kinetic
+    );
+    o
+}
+
+#[test]
+fn jittered_elastic_cubes_rebound_without_interpenetration() {
+    let default = splat::scene::Mechanics::default().hourglass;
+    let none = collide(0.0, 0.0);
+    let weak = collide(0.2, 0.0);
+    let restrained = collide(default, 0.0);
+    let av = collide(0.0, 1.0);
+    // Without a restraint the hourglass modes at the contact faces let the cubes interpenetrate.
+    assert!(
+        none.approach_dx < MIN_APPROACH_DX,
+        "unrestrained approach {:.2} dx",
+        none.approach_dx
+    );
+    // The default restraint keeps them a lattice spacing apart, rebounds with most of the kinetic energy, and
+    // leaves less grid-scale noise than the weaker one.
+    assert!(
+        restrained.approach_dx >= MIN_APPROACH_DX,
+        "approach {:.2} dx",
+        restrained.approach_dx
+    );
+    assert!(
+        restrained.ke_fraction > 0.7,
+        "rebound KE {:.3}",
+        restrained.ke_fraction
+    );
+    assert!(restrained.checkerboard < weak.checkerboard);
+    // Artificial viscosity also separates them, but by turning half the kinetic energy into heat.
+    assert!(av.approach_dx >= MIN_APPROACH_DX && av.av_heat > 0.3);
+    let _ = restrained.hourglass_heat;
+}
