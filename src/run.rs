@@ -503,6 +503,25 @@ pub fn run_scene(
                         warnings.push(w);
                     }
                 }
+                if c.energy_error_rel_kinetic > tol.energy_runaway {
+                    let (particle, speed) = s
+                        .vel
+                        .iter()
+                        .map(|v| ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) as f64).sqrt())
+                        .enumerate()
+                        .fold(
+                            (0, 0.0),
+                            |best, (i, v)| if v > best.1 { (i, v) } else { best },
+                        );
+                    break Err(SimError::Runaway {
+                        step: t.step,
+                        time: t.time,
+                        error: c.energy_error_rel_kinetic,
+                        limit: tol.energy_runaway,
+                        particle,
+                        speed,
+                    });
+                }
                 emit(&sim, &mut outs, &s, &t, &mut summary)?;
                 last_good = s;
                 if summary.steps == steps_before

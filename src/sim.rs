@@ -36,8 +36,19 @@ pub enum SimError {
     },
     #[error("step {step}: the run reached time.max_steps = {max} before t = {t_stop:.6e} s")]
     MaxSteps { step: u64, max: u64, t_stop: f64 },
-    #[error("{0}")]
-    Diagnostics(String),
+    #[error(
+        "step {step}, t = {time:.6e} s: runaway: energy error {error:.3e} of the initial kinetic energy exceeds \
+         conservation.energy_runaway = {limit:e}; fastest particle {particle} (field velocity, |v| = {speed:.4e} m/s). \
+         Lower the time-step constants ([time]) or add stabilisation"
+    )]
+    Runaway {
+        step: u64,
+        time: f64,
+        error: f64,
+        limit: f64,
+        particle: usize,
+        speed: f64,
+    },
     #[error("writing the output: {0}")]
     Output(String),
     #[error(

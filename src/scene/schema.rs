@@ -325,6 +325,9 @@ pub struct Conservation {
     pub energy_tolerance: f64,
     /// Stop the run (status "stopped: ...") instead of warning when a tolerance is exceeded; default false.
     pub stop_on_violation: bool,
+    /// Runaway guard: the run always stops when |E - E0| / KE0 exceeds this (a numerical instability, whatever
+    /// `stop_on_violation` says); default 0.5.
+    pub energy_runaway: f64,
 }
 
 impl Default for Conservation {
@@ -333,6 +336,7 @@ impl Default for Conservation {
             momentum_tolerance: 1e-5,
             energy_tolerance: 1e-2,
             stop_on_violation: false,
+            energy_runaway: 0.5,
         }
     }
 }

@@ -158,6 +158,7 @@ fn validate_mechanics(scene: &Scene) -> Check {
     let c = &scene.conservation;
     positive("conservation.momentum_tolerance", c.momentum_tolerance)?;
     positive("conservation.energy_tolerance", c.energy_tolerance)?;
+    positive("conservation.energy_runaway", c.energy_runaway)?;
     Ok(())
 }
 

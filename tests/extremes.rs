@@ -1,0 +1,259 @@
+//! Stability at the extremes (issue: each case either runs stably or stops with a clear message, never NaN in
+//! the output), and the run outputs: .vtp snapshots that round-trip, a non-trivial rendered frame, run.json keys.
+mod common;
+use common::*;
+use splat::run::{run_scene, RunOptions};
+use splat::scene::Scene;
+
+fn coarse(overrides: &[&str]) -> Scene {
+    let mut o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    o.push("output.frames=false".into());
+    Scene::from_file_with_overrides(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper_steel_coarse.toml"),
+        &o,
+    )
+    .unwrap()
+}
+
+/// Runs a scene into a temporary folder; returns the status line of run.json and checks that every written
+/// snapshot is free of NaN/Inf.
+fn run_checked(name: &str, scene: Scene) -> String {
+    let dir = std::env::temp_dir().join(format!("splat_test_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let result = run_scene(gpu(), scene, &dir, &RunOptions::default());
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("run.json")).expect("run.json is always written"),
+    )
+    .unwrap();
+    let status = json["status"].as_str().unwrap().to_string();
+    for entry in std::fs::read_dir(dir.join("particles")).unwrap() {
+        let path = entry.unwrap().path();
+        let d = splat::snapshot::read_vtp(&path).unwrap();
+        assert!(
+            d.points.iter().flatten().all(|v| v.is_finite()),
+            "{name}: non-finite position in {}",
+            path.display()
+        );
+        for (k, a) in &d.arrays {
+            if let splat::snapshot::ArrayData::F32 { values, .. } = a {
+                assert!(
+                    values.iter().all(|v| v.is_finite()),
+                    "{name}: non-finite `{k}` in {}",
+                    path.display()
+                );
+            }
+        }
+    }
+    match &result {
+        Ok(s) => println!(
+            "{name}: {} ({} steps, energy error {:.2e} KE0)",
+            s.status, s.steps, s.conservation.energy_error_rel_kinetic
+        ),
+        Err(e) => {
+            println!("{name}: {e}");
+            assert!(
+                status.starts_with("stopped: "),
+                "{name}: a failed run says why in run.json"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    status
+}
+
+#[test]
+fn impact_at_1_and_1000_m_per_s() {
+    let slow = run_checked(
+        "slow",
+        coarse(&[
+            "bodies.0.velocity=[0,0,-1]",
+            "run.t_end=20e-9",
+            "run.output_interval=10e-9",
+        ]),
+    );
+    assert_eq!(slow, "completed");
+    let fast = run_checked(
+        "fast",
+        coarse(&[
+            "bodies.0.velocity=[0,0,-1000]",
+            "run.t_end=40e-9",
+            "run.output_interval=10e-9",
+        ]),
+    );
+    assert!(
+        fast == "completed" || fast.starts_with("stopped: "),
+        "{fast}"
+    );
+}
+
+#[test]
+fn lone_particle_flies_off_ballistically() {
+    let dx = 1e-3;
+    let text = format!(
+        "name = \"lone\"\n[discretisation]\ndx = {dx:e}\n[run]\nt_end = 1e-3\noutput_interval = 5e-4\nreadback_interval = 10\n\
+         [output]\nframes = false\n{}\n\
+         [[bodies]]\nname = \"block\"\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [4e-3, 4e-3, 4e-3]\nmaterial = \"m\"\n\
+         [[bodies]]\nname = \"lone\"\nshape = \"sphere\"\ncenter = [2e-3, 2e-3, 10e-3]\nradius = 1e-3\nmaterial = \"m\"\n\
+         velocity = [0.0, 0.0, 50.0]\n",
+        material_toml("m", 0.0, None)
+    );
+    let scene = scene_from(&text);
+    let status = run_checked("lone", scene.clone());
+    assert_eq!(status, "completed");
+    // The few-particle body has no full neighbourhood: it moves at its initial speed (fallback path, no NaN).
+    let mut sim = splat::sim::Simulation::new(gpu(), scene).unwrap();
+    let s = sim.advance_to(1e-3, |_| {}).unwrap();
+    let zmax = s.pos.iter().map(|p| p[2] as f64).fold(f64::MIN, f64::max);
+    assert!(
+        (zmax - (11e-3 + 50.0 * 1e-3)).abs() < 2e-3,
+        "lone body at z = {zmax}"
+    );
+}
+
+#[test]
+fn cfl_constant_past_stability_stops_cleanly() {
+    let status = run_checked(
+        "cfl",
+        coarse(&[
+            "time.cfl_acoustic=3.0",
+            "time.cfl_force=3.0",
+            "run.t_end=60e-9",
+            "run.output_interval=20e-9",
+        ]),
+    );
+    println!("cfl 3.0: {status}");
+    assert!(
+        status.starts_with("stopped: ") && status.contains("runaway"),
+        "an unstable run must stop: {status}"
+    );
+}
+
+#[test]
+fn few_and_many_neighbours() {
+    // h/dx 0.75: ~14 neighbours (the paper's 11-16); h/dx 1.25: ~65.
+    for (h, name) in [(0.75, "few"), (1.25, "many")] {
+        let status = run_checked(
+            name,
+            coarse(&[
+                &format!("discretisation.h_over_dx={h}"),
+                "run.t_end=60e-9",
+                "run.output_interval=20e-9",
+            ]),
+        );
+        assert!(
+            status == "completed" || status.starts_with("stopped: "),
+            "{status}"
+        );
+    }
+}
+
+#[test]
+fn outputs_are_whole_and_the_frame_is_not_trivial() {
+    let dx = 1e-3;
+    let text = format!(
+        "name = \"frame\"\n[discretisation]\ndx = {dx:e}\n[run]\nt_end = 4e-4\noutput_interval = 2e-4\nreadback_interval = 10\n\
+         [output]\nwidth = 320\nheight = 240\n{}\n\
+         [[bodies]]\nname = \"drop\"\nshape = \"sphere\"\ncenter = [0.0, 0.0, 5e-3]\nradius = 3e-3\nmaterial = \"m\"\n\
+         velocity = [0.0, 0.0, -5.0]\ntemperature = 150\n\
+         [[bodies]]\nname = \"block\"\nshape = \"box\"\nmin = [-8e-3, -8e-3, -3e-3]\nmax = [8e-3, 8e-3, 0.0]\nmaterial = \"m\"\n",
+        material_toml("m", 0.2, None)
+    );
+    let dir = std::env::temp_dir().join(format!("splat_test_frame_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let summary = run_scene(gpu(), scene_from(&text), &dir, &RunOptions::default()).unwrap();
+    assert_eq!(summary.status, "completed");
+    // run.json keys that scripts rely on.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    for key in [
+        "scene",
+        "adapter",
+        "particles",
+        "steps",
+        "t_end_s",
+        "wall_s",
+        "particle_steps_per_s",
+        "conservation",
+        "dissipation",
+        "status",
+    ] {
+        assert!(!json[key].is_null(), "run.json lacks `{key}`");
+    }
+    for key in [
+        "momentum_drift_rel",
+        "angular_momentum_drift_rel",
+        "energy_error_rel_total",
+        "energy_error_rel_kinetic",
+    ] {
+        assert!(
+            json["conservation"][key].is_number(),
+            "run.json conservation lacks `{key}`"
+        );
+    }
+    assert!(json["adapter"]["name"].is_string() && json["adapter"]["backend"].is_string());
+    // The time series and each snapshot round-trip with the documented fields.
+    let pvd = splat::snapshot::read_pvd(&dir.join("particles.pvd")).unwrap();
+    assert_eq!(pvd.len(), 3);
+    for (_, file) in &pvd {
+        let d = splat::snapshot::read_vtp(&dir.join(file)).unwrap();
+        assert_eq!(d.points.len(), summary.particles);
+        for f in [
+            "velocity",
+            "density",
+            "pressure",
+            "von_mises",
+            "plastic_strain",
+            "material",
+        ] {
+            assert!(d.arrays.contains_key(f), "{file} lacks `{f}`");
+        }
+    }
+    let (header, rows) = splat::snapshot::read_csv(&dir.join("diagnostics.csv")).unwrap();
+    assert_eq!(rows.len(), 3);
+    assert_eq!(header[0], "step");
+    // The last frame: particles visible in the plot area, a colour bar in the right margin.
+    let img = image::open(dir.join("frames").join("frame_000002.png"))
+        .unwrap()
+        .to_rgba8();
+    let (w, h) = img.dimensions();
+    let plot_w = (w as f64 * 0.8) as u32;
+    let mut ink = 0usize;
+    for y in 0..h {
+        for x in 0..plot_w {
+            let p = img.get_pixel(x, y);
+            if p[0] < 240 || p[1] < 240 || p[2] < 240 {
+                ink += 1;
+            }
+        }
+    }
+    let frac = ink as f64 / (plot_w * h) as f64;
+    let mut bar_colours = std::collections::BTreeSet::new();
+    for y in 0..h {
+        for x in plot_w..w {
+            let p = img.get_pixel(x, y);
+            bar_colours.insert((p[0], p[1], p[2]));
+        }
+    }
+    println!(
+        "frame: {:.1} % of the plot area covered, {} distinct colours in the bar margin",
+        100.0 * frac,
+        bar_colours.len()
+    );
+    assert!(frac > 0.02 && frac < 0.95, "plot coverage {frac}");
+    assert!(
+        bar_colours.len() >= 20,
+        "colour bar colours {}",
+        bar_colours.len()
+    );
+    // No temporary files left behind.
+    for sub in ["", "particles", "frames"] {
+        for e in std::fs::read_dir(dir.join(sub)).unwrap() {
+            let name = e.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(
+                !name.contains(".tmp"),
+                "temporary file {name} left in {sub}"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
