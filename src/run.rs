@@ -70,6 +70,8 @@ pub struct Dissipation {
     pub artificial_viscosity: f64,
     pub hourglass: f64,
     pub kinetic_energy_fraction_remaining: f64,
+    /// Spread factor of body 0 (the droplet): lateral extent over its initial value (see `sim::Totals`).
+    pub spread_factor: f64,
 }
 
 /// Relative tolerance within which the GPU's f32 time counts as having reached a stop time (f32 resolves ~6e-8).
@@ -104,6 +106,7 @@ pub const CSV_HEADER: &[&str] = &[
     "dissipation_plastic_frac",
     "dissipation_av_frac",
     "dissipation_hourglass_frac",
+    "spread_factor",
     "fallback",
     "outside",
 ];
@@ -129,6 +132,7 @@ fn dissipation(sim: &Simulation, t: &Totals) -> Dissipation {
         artificial_viscosity: t.artificial_viscosity / ke0,
         hourglass: t.hourglass / ke0,
         kinetic_energy_fraction_remaining: t.kinetic / ke0,
+        spread_factor: t.spread_radius / sim.initial.spread_radius.max(f64::MIN_POSITIVE),
     }
 }
 
@@ -163,6 +167,7 @@ fn csv_row(sim: &Simulation, t: &Totals) -> Vec<f64> {
         d.plasticity,
         d.artificial_viscosity,
         d.hourglass,
+        d.spread_factor,
         t.fallback as f64,
         t.outside as f64,
     ]
@@ -428,7 +433,6 @@ pub fn run_scene(
             crate::render::save_png(&img, &outs.dir.join("frames").join(frame_name(outs.index)))
                 .map_err(|e| SimError::Output(e.to_string()))?;
         }
-        outs.csv.push(&csv_row(sim, t)).map_err(snap_err)?;
         outs.index += 1;
         summary.outputs = outs.index;
         summary.steps = t.step;
@@ -440,6 +444,9 @@ pub fn run_scene(
         Ok(())
     };
     let t_init = sim.initial.clone();
+    outs.csv
+        .push(&csv_row(&sim, &t_init))
+        .map_err(|e| SimError::Output(e.to_string()))?;
     emit(&sim, &mut outs, &state0, &t_init, &mut summary)?;
     let t_end = scene.run.t_end;
     let interval = if scene.run.output_interval > 0.0 {
@@ -458,101 +465,113 @@ pub fn run_scene(
         let steps_before = summary.steps;
         let t_stop = (k as f64 * interval).min(t_end);
         k += 1;
-        let progress = opts.progress;
-        let step_res = sim.advance_to(t_stop, |st| {
-            if progress {
+        // Batches of readback_interval steps up to the next output: a diagnostics row and the conservation
+        // checks after every batch, the snapshot and frame at the output time.
+        let batch_result: Result<(), SimError> = loop {
+            let (step, reached) = match sim.step_batch(t_stop) {
+                Ok(x) => x,
+                Err(e) => break Err(e),
+            };
+            let s = match sim.read_state() {
+                Ok(s) => s,
+                Err(e) => break Err(e.into()),
+            };
+            let t = sim.totals(&s);
+            let c = conservation(&sim, &t);
+            let tol = &scene.conservation;
+            if opts.progress {
                 let el = wall0.elapsed().as_secs_f64();
-                let frac = (st.time() / t_end).clamp(1e-12, 1.0);
+                let frac = (step.time() / t_end).clamp(1e-12, 1.0);
                 eprint!(
-                    "\r  t = {:8.3} ns / {:.1} ns  step {:7}  {:6.1} steps/s  ETA {:6.0} s   ",
-                    st.time() * 1e9,
+                    "\r  t = {:8.3} ns / {:.1} ns  step {:7}  {:6.1} steps/s  ETA {:6.0} s  energy error {:.2e} KE0   ",
+                    step.time() * 1e9,
                     t_end * 1e9,
-                    st.steps,
-                    st.steps as f64 / el.max(1e-9),
-                    el * (1.0 - frac) / frac
+                    step.steps,
+                    step.steps as f64 / el.max(1e-9),
+                    el * (1.0 - frac) / frac,
+                    c.energy_error_rel_kinetic
                 );
                 let _ = std::io::stderr().flush();
             }
-        });
-        match step_res {
-            Ok(s) => {
-                let t = sim.totals(&s);
-                let c = conservation(&sim, &t);
-                let tol = &scene.conservation;
-                let mut violation = None;
-                if c.momentum_drift_rel > tol.momentum_tolerance {
-                    violation = Some((
-                        "momentum drift",
-                        c.momentum_drift_rel,
-                        tol.momentum_tolerance,
-                    ));
-                }
-                if c.energy_error_rel_kinetic > tol.energy_tolerance {
-                    violation = Some((
-                        "energy error / KE0",
-                        c.energy_error_rel_kinetic,
-                        tol.energy_tolerance,
-                    ));
-                }
-                if t.outside > 0 {
-                    let w = format!(
-                        "{} particles outside the region of interest at t = {:.3e} s",
-                        t.outside, t.time
+            if c.energy_error_rel_kinetic > tol.energy_runaway {
+                let (particle, speed) = s
+                    .vel
+                    .iter()
+                    .map(|v| ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) as f64).sqrt())
+                    .enumerate()
+                    .fold(
+                        (0, 0.0),
+                        |best, (i, v)| if v > best.1 { (i, v) } else { best },
                     );
-                    if warnings.last() != Some(&w) {
-                        warnings.push(w);
-                    }
-                }
-                if c.energy_error_rel_kinetic > tol.energy_runaway {
-                    let (particle, speed) = s
-                        .vel
-                        .iter()
-                        .map(|v| ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) as f64).sqrt())
-                        .enumerate()
-                        .fold(
-                            (0, 0.0),
-                            |best, (i, v)| if v > best.1 { (i, v) } else { best },
-                        );
-                    break Err(SimError::Runaway {
+                break Err(SimError::Runaway {
+                    step: t.step,
+                    time: t.time,
+                    error: c.energy_error_rel_kinetic,
+                    limit: tol.energy_runaway,
+                    particle,
+                    speed,
+                });
+            }
+            let mut violation = None;
+            if c.momentum_drift_rel > tol.momentum_tolerance {
+                violation = Some((
+                    "momentum drift",
+                    c.momentum_drift_rel,
+                    tol.momentum_tolerance,
+                ));
+            }
+            if c.energy_error_rel_kinetic > tol.energy_tolerance {
+                violation = Some((
+                    "energy error / KE0",
+                    c.energy_error_rel_kinetic,
+                    tol.energy_tolerance,
+                ));
+            }
+            if let Some((what, value, tol_v)) = violation {
+                if scene.conservation.stop_on_violation {
+                    break Err(SimError::Conservation {
                         step: t.step,
                         time: t.time,
-                        error: c.energy_error_rel_kinetic,
-                        limit: tol.energy_runaway,
-                        particle,
-                        speed,
+                        what,
+                        value,
+                        tol: tol_v,
                     });
                 }
-                emit(&sim, &mut outs, &s, &t, &mut summary)?;
-                last_good = s;
-                if summary.steps == steps_before
-                    && summary.t_end_s < t_stop * (1.0 - TIME_MATCH_REL)
+                let msg = format!("{what} {value:.3e} exceeds {tol_v:.3e}");
+                if !warnings
+                    .iter()
+                    .any(|w| w.starts_with(&msg[..msg.find(' ').unwrap_or(0)]))
                 {
-                    break Err(SimError::Output(format!(
-                        "no progress at t = {:.6e} s (stop {t_stop:.6e} s)",
-                        summary.t_end_s
-                    )));
-                }
-                if let Some((what, value, tol_v)) = violation {
-                    let msg = format!(
-                        "{what} {value:.3e} exceeds {tol_v:.3e} at t = {:.3e} s",
-                        t.time
-                    );
-                    if scene.conservation.stop_on_violation {
-                        break Err(SimError::Conservation {
-                            step: t.step,
-                            time: t.time,
-                            what,
-                            value,
-                            tol: tol_v,
-                        });
-                    }
-                    if !warnings.contains(&msg) {
-                        eprintln!("\nwarning: {msg}");
-                        warnings.push(msg);
-                    }
+                    eprintln!("\nwarning: {msg} at t = {:.3e} s", t.time);
+                    warnings.push(format!("{msg} at t = {:.3e} s", t.time));
                 }
             }
-            Err(e) => break Err(e),
+            if t.outside > 0 && !warnings.iter().any(|w| w.contains("outside the region")) {
+                warnings.push(format!(
+                    "{} particles outside the region of interest at t = {:.3e} s",
+                    t.outside, t.time
+                ));
+            }
+            if let Err(e) = outs.csv.push(&csv_row(&sim, &t)) {
+                break Err(SimError::Output(e.to_string()));
+            }
+            if reached {
+                if let Err(e) = emit(&sim, &mut outs, &s, &t, &mut summary) {
+                    break Err(e);
+                }
+                last_good = s;
+                break Ok(());
+            }
+            last_good = s;
+        };
+        if let Err(e) = batch_result {
+            break Err(e);
+        }
+        if summary.steps == steps_before && summary.t_end_s < t_stop * (1.0 - TIME_MATCH_REL) {
+            break Err(SimError::Output(format!(
+                "no progress at t = {:.6e} s (stop {t_stop:.6e} s)",
+                summary.t_end_s
+            )));
         }
     };
     if opts.progress {

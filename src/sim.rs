@@ -129,6 +129,31 @@ pub fn eos_energy(m: &Material, rho: f64) -> f64 {
     }
 }
 
+/// The optional physics a scene needs (the schedule's feature switches), from its bodies: a body whose initial
+/// temperature is at or above its material's melting point is liquid.
+pub fn features(scene: &Scene) -> Features {
+    let mut f = Features {
+        elasticity: false,
+        plasticity: false,
+        viscosity: false,
+        artificial_viscosity: scene.mechanics.av_alpha > 0.0 || scene.mechanics.av_beta > 0.0,
+        hourglass: 0.0,
+    };
+    for b in &scene.bodies {
+        let m = &scene.materials[&b.material];
+        if b.temperature >= m.melting_temperature {
+            f.viscosity |= m.viscosity > 0.0;
+        } else {
+            f.elasticity |= m.shear_modulus > 0.0;
+            f.plasticity |= m.shear_modulus > 0.0 && m.yield_stress.is_some();
+        }
+    }
+    if f.elasticity {
+        f.hourglass = scene.mechanics.hourglass as f32;
+    }
+    f
+}
+
 /// Conservation totals of one readback, f64.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Totals {
@@ -171,6 +196,36 @@ pub struct Totals {
     pub fallback: u32,
     /// Particles outside the region of interest.
     pub outside: usize,
+    /// Lateral extent of body 0 (the droplet): the 98th percentile of the horizontal distance of its particles
+    /// from their vertical centroid axis, m (spread factor = this / its initial value).
+    pub spread_radius: f64,
+}
+
+/// Percentile of the horizontal radii that defines the spread radius (ignores a few flying fragments).
+pub const SPREAD_PERCENTILE: f64 = 0.98;
+
+fn spread_radius(s: &HostState) -> f64 {
+    let body0: Vec<usize> = (0..s.len())
+        .filter(|&i| s.pword[i] >> pword::BODY_SHIFT == 0)
+        .collect();
+    if body0.is_empty() {
+        return 0.0;
+    }
+    let (mut cx, mut cy) = (0.0, 0.0);
+    for &i in &body0 {
+        cx += s.pos[i][0] as f64 / body0.len() as f64;
+        cy += s.pos[i][1] as f64 / body0.len() as f64;
+    }
+    let mut r: Vec<f64> = body0
+        .iter()
+        .map(|&i| ((s.pos[i][0] as f64 - cx).powi(2) + (s.pos[i][1] as f64 - cy).powi(2)).sqrt())
+        .filter(|r| r.is_finite())
+        .collect();
+    if r.is_empty() {
+        return 0.0;
+    }
+    r.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    r[((r.len() - 1) as f64 * SPREAD_PERCENTILE) as usize]
 }
 
 /// Host copy of the particle state (caller order).
@@ -238,6 +293,8 @@ pub struct Simulation {
     pub initial: Totals,
     /// Region of interest: particles beyond it are counted (never dropped). Box (min, max), m.
     pub region: ([f64; 3], [f64; 3]),
+    /// Particles on the fallback path per correction, averaged over the last batch of steps.
+    pub last_fallback: u32,
 }
 
 /// Region of interest around the initial particles: their bounding box grown by this many times its size on each
@@ -257,22 +314,10 @@ impl Simulation {
             rho: Vec::with_capacity(n),
             pword: Vec::with_capacity(n),
         };
-        let mut features = Features {
-            elasticity: false,
-            plasticity: false,
-            viscosity: false,
-            artificial_viscosity: scene.mechanics.av_alpha > 0.0 || scene.mechanics.av_beta > 0.0,
-            hourglass: 0.0,
-        };
+        let features = features(&scene);
         for i in 0..n {
             let m = &materials[particles.material[i] as usize];
             let liquid = particles.temperature[i] >= m.melting_temperature;
-            if liquid {
-                features.viscosity |= m.viscosity > 0.0;
-            } else {
-                features.elasticity |= m.shear_modulus > 0.0;
-                features.plasticity |= m.shear_modulus > 0.0 && m.yield_stress.is_some();
-            }
             state.pos.push(particles.pos[i].map(|x| x as f32));
             state.vel.push(particles.vel[i].map(|x| x as f32));
             state.mass.push(particles.mass[i] as f32);
@@ -283,9 +328,6 @@ impl Simulation {
                 liquid,
                 particles.body[i],
             ));
-        }
-        if features.elasticity {
-            features.hourglass = scene.mechanics.hourglass as f32;
         }
         let cfg = OperatorConfig::from_scene(&scene);
         let physics = PhysicsConfig::from_sections(&scene.mechanics, &scene.time);
@@ -316,8 +358,10 @@ impl Simulation {
             features,
             initial: Totals::default(),
             region,
+            last_fallback: 0,
         };
         let st = sim.engine.read_status()?;
+        sim.last_fallback = st.fallback;
         st.check(sim.scene.neighbours.max_neighbours)
             .map_err(|source| SimError::Status {
                 step: 0,
@@ -360,6 +404,7 @@ impl Simulation {
             step: s.step.steps as u64,
             time: s.step.time(),
             dt: s.step.dt_cfl as f64,
+            fallback: self.last_fallback,
             ..Default::default()
         };
         let g = DVec3::from_array(self.scene.mechanics.gravity);
@@ -408,6 +453,7 @@ impl Simulation {
                 t.outside += 1;
             }
         }
+        t.spread_radius = spread_radius(s);
         t.momentum = (p + clamp).to_array();
         t.particle_momentum = p.to_array();
         t.angular_momentum = l.to_array();
@@ -419,46 +465,55 @@ impl Simulation {
         t
     }
 
-    /// Advances to `t_stop` (s) in batches of `run.readback_interval` steps, checking the status word after each
-    /// batch. Returns the state read at the end; `on_batch` sees every readback (for progress and guards).
+    /// Runs one batch of `run.readback_interval` steps toward `t_stop` (s) without host round trips, then checks
+    /// the status word and the time-step guards. Returns the step record and whether `t_stop` is reached.
+    pub fn step_batch(&mut self, t_stop: f64) -> Result<(GpuStep, bool), SimError> {
+        self.engine.set_stop_time(t_stop)?;
+        let batch = self.scene.run.readback_interval as usize;
+        self.engine.reset_status();
+        self.engine.run_repeated(STEP, batch)?;
+        let step = self.engine.read_step()?;
+        let st = self.engine.read_status()?;
+        // Every encoded step ran the correction, also the no-op ones after the stop.
+        self.last_fallback = st.fallback / batch as u32;
+        let time = step.time();
+        st.check(self.scene.neighbours.max_neighbours)
+            .map_err(|source| SimError::Status {
+                step: step.steps as u64,
+                time,
+                source,
+            })?;
+        let ratio = self.scene.time.dt_collapse_ratio;
+        if step.dt_first > 0.0 && (step.dt_cfl as f64) < ratio * step.dt_first as f64 {
+            return Err(SimError::DtCollapse {
+                step: step.steps as u64,
+                time,
+                dt: step.dt_cfl as f64,
+                dt_first: step.dt_first as f64,
+                ratio,
+            });
+        }
+        if step.steps as u64 >= self.scene.time.max_steps {
+            return Err(SimError::MaxSteps {
+                step: step.steps as u64,
+                max: self.scene.time.max_steps,
+                t_stop,
+            });
+        }
+        Ok((step, step.dt == 0.0 || time >= t_stop))
+    }
+
+    /// Advances to `t_stop` (s) in batches (see [`Self::step_batch`]); `on_batch` sees every batch's step record.
+    /// Returns the state read at the end.
     pub fn advance_to(
         &mut self,
         t_stop: f64,
         mut on_batch: impl FnMut(&GpuStep),
     ) -> Result<HostState, SimError> {
-        self.engine.set_stop_time(t_stop)?;
-        let batch = self.scene.run.readback_interval as usize;
         loop {
-            self.engine.reset_status();
-            self.engine.run_repeated(STEP, batch)?;
-            let step = self.engine.read_step()?;
-            let st = self.engine.read_status()?;
-            let time = step.time();
-            st.check(self.scene.neighbours.max_neighbours)
-                .map_err(|source| SimError::Status {
-                    step: step.steps as u64,
-                    time,
-                    source,
-                })?;
+            let (step, reached) = self.step_batch(t_stop)?;
             on_batch(&step);
-            let ratio = self.scene.time.dt_collapse_ratio;
-            if step.dt_first > 0.0 && (step.dt_cfl as f64) < ratio * step.dt_first as f64 {
-                return Err(SimError::DtCollapse {
-                    step: step.steps as u64,
-                    time,
-                    dt: step.dt_cfl as f64,
-                    dt_first: step.dt_first as f64,
-                    ratio,
-                });
-            }
-            if step.steps as u64 >= self.scene.time.max_steps {
-                return Err(SimError::MaxSteps {
-                    step: step.steps as u64,
-                    max: self.scene.time.max_steps,
-                    t_stop,
-                });
-            }
-            if step.dt == 0.0 || time >= t_stop {
+            if reached {
                 break;
             }
         }

@@ -1,5 +1,7 @@
 //! Stability at the extremes (issue: each case either runs stably or stops with a clear message, never NaN in
 //! the output), and the run outputs: .vtp snapshots that round-trip, a non-trivial rendered frame, run.json keys.
+// Index loops over particles read like the physics; `!(a <= b)` is deliberate where NaN must fail.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 mod common;
 use common::*;
 use splat::run::{run_scene, RunOptions};
@@ -209,8 +211,18 @@ fn outputs_are_whole_and_the_frame_is_not_trivial() {
         }
     }
     let (header, rows) = splat::snapshot::read_csv(&dir.join("diagnostics.csv")).unwrap();
-    assert_eq!(rows.len(), 3);
+    // One row per readback (every run.readback_interval steps), from t = 0 to the end.
     assert_eq!(header[0], "step");
+    assert!(rows.len() >= pvd.len(), "{} rows", rows.len());
+    assert_eq!(rows[0][0], 0.0);
+    assert!(
+        rows.windows(2).all(|w| w[1][0] >= w[0][0]),
+        "steps increase"
+    );
+    assert!(
+        (rows.last().unwrap()[1] - 4e-4).abs() < 1e-9,
+        "the last row is at t_end"
+    );
     // The last frame: particles visible in the plot area, a colour bar in the right margin.
     let img = image::open(dir.join("frames").join("frame_000002.png"))
         .unwrap()

@@ -1,5 +1,7 @@
 //! Physics against references (validation.md): the elastic precursor wave, plastic flow at the von Mises yield,
 //! and the viscous decay of a shear wave.
+// Index loops over particles read like the physics; `!(a <= b)` is deliberate where NaN must fail.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 mod common;
 use common::*;
 use splat::gpu::engine::Stage;

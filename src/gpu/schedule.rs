@@ -9,7 +9,7 @@ pub struct ScheduledPass {
     pub pass: &'static str,
     pub entries: Vec<&'static str>,
     /// Why the scene needs it.
-    pub reason: &'static str,
+    pub reason: String,
 }
 
 /// The ordered passes of one evaluation.
@@ -19,59 +19,103 @@ pub struct Schedule {
 }
 
 impl Schedule {
-    /// The schedule a scene requires. Until the mechanics land, every scene runs the neighbour search, the
-    /// correction and one evaluation of the operators (diagnostics of `splat run`).
-    pub fn for_scene(_scene: &Scene) -> Self {
-        let p = |pass, entries: &[&'static str], reason| ScheduledPass {
+    /// The schedule a scene requires: the neighbour search and correction always; the time step's passes when
+    /// `[mechanics]` is enabled, each compiled with only the physics the scene's bodies need.
+    pub fn for_scene(scene: &Scene) -> Self {
+        let p = |pass, entries: &[&'static str], reason: String| ScheduledPass {
             pass,
             entries: entries.to_vec(),
             reason,
         };
-        Self {
-            passes: vec![
-                p(
-                    "grid_key",
-                    &["grid_key"],
-                    "cell list: bucket and rank per particle",
-                ),
-                p(
-                    "grid_scan",
-                    &["scan_reduce", "scan_blocks", "scan_apply"],
-                    "cell list: prefix sum of bucket counts",
-                ),
-                p(
-                    "grid_scatter",
-                    &["grid_scatter"],
-                    "cell list: counting-sort scatter",
-                ),
-                p(
-                    "grid_sort_cells",
-                    &["grid_sort_cells"],
-                    "cell list: deterministic order in buckets",
-                ),
-                p(
-                    "reorder",
-                    &["reorder_x4", "reorder_x1"],
-                    "particle data into cell order",
-                ),
-                p("neighbours", &["neighbours"], "27-cell neighbour lists"),
-                p(
-                    "correction",
-                    &["correction"],
-                    "T_i, B_i = T_i^-1, condition check and fallback",
-                ),
+        let f = crate::sim::features(scene);
+        let mut passes = vec![
+            p(
+                "grid_key",
+                &["grid_key"],
+                "cell list: bucket and rank per particle".into(),
+            ),
+            p(
+                "grid_scan",
+                &["scan_reduce", "scan_blocks", "scan_apply"],
+                "cell list: prefix sum of bucket counts".into(),
+            ),
+            p(
+                "grid_scatter",
+                &["grid_scatter"],
+                "cell list: counting-sort scatter".into(),
+            ),
+            p(
+                "grid_sort_cells",
+                &["grid_sort_cells"],
+                "cell list: deterministic order in buckets".into(),
+            ),
+            p(
+                "reorder",
+                &["reorder_x1", "reorder_x4", "reorder_x8", "reorder_x12"],
+                "particle data into cell order".into(),
+            ),
+            p(
+                "neighbours",
+                &["neighbours"],
+                "27-cell neighbour lists".into(),
+            ),
+            p(
+                "correction",
+                &["correction"],
+                "T_i, B_i = T_i^-1, condition check and fallback".into(),
+            ),
+        ];
+        if scene.mechanics.enabled && scene.run.t_end > 0.0 {
+            let on = |b: bool| if b { "on" } else { "off" };
+            passes.insert(0, p("integrate", &["kick1"], "v_h = v + dt/2 a".into()));
+            passes.insert(
+                1,
                 p(
                     "gradient",
-                    &["grad_scalar", "grad_vector"],
-                    "operator diagnostics: G on linear fields",
+                    &["grad_vector"],
+                    "L = G v_h (positions n)".into(),
                 ),
+            );
+            passes.insert(
+                2,
                 p(
-                    "adjoint",
-                    &["adjoint_vector", "adjoint_tensor"],
-                    "operator diagnostics: pair sums of A",
+                    "material",
+                    &["material_half1"],
+                    format!(
+                        "book dt/2 V sigma:L, advance rho, s by dt/2 (elasticity {}, plasticity {}, viscosity {})",
+                        on(f.elasticity),
+                        on(f.plasticity),
+                        on(f.viscosity)
+                    ),
                 ),
-            ],
+            );
+            passes.insert(3, p("integrate", &["drift"], "x += dt v_h".into()));
+            passes.push(p(
+                "gradient",
+                &["grad_vector"],
+                "L = G v_h (positions n+1)".into(),
+            ));
+            passes.push(p(
+                "material",
+                &["material_half2"],
+                "advance rho, s by dt/2; sigma = -p I + s".into(),
+            ));
+            passes.push(p(
+                "force",
+                &["force"],
+                format!(
+                    "m a = A sigma + m b; book dt/2 V sigma:L (artificial viscosity {}, hourglass restraint {})",
+                    if f.artificial_viscosity { format!("alpha {}", scene.mechanics.av_alpha) } else { "off".into() },
+                    if f.hourglass > 0.0 { format!("{}", f.hourglass) } else { "off".into() }
+                ),
+            ));
+            passes.push(p(
+                "integrate",
+                &["kick2", "step_advance"],
+                "v = v_h + dt/2 a; next dt".into(),
+            ));
         }
+        Self { passes }
     }
 }
 

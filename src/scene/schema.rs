@@ -214,8 +214,10 @@ pub struct Mechanics {
     pub av_eta2: f64,
     /// Coefficient c_hg of the elastic residual (hourglass) restraint of solids, dimensionless, >= 0 (0: off).
     /// Acts between solid particles of the same body on the pair separation error against the reference
-    /// configuration mapped by the deformation gradient; zero for linear displacement fields. Default 1.0, chosen by
-    /// the cube-collision measurements in README.md (0.2: rebound KE 0.66, 0.5: 0.72, 1: 0.75, 2: 0.80 of KE0).
+    /// configuration mapped by the deformation gradient; zero for linear displacement fields. Default 0.2, chosen by
+    /// measurement (README.md): it stops two elastic cubes interpenetrating (closest approach 0.99 dx, rebound KE
+    /// 0.66 of KE0; 1.0 gives 0.75) while its net work in the paper's impact, whose substrate flows plastically,
+    /// stays at 1.6 % of KE0 (1.0 takes 24 %).
     pub hourglass: f64,
 }
 
@@ -228,7 +230,7 @@ impl Default for Mechanics {
             av_beta: 0.0,
             av_compression_only: true,
             av_eta2: 0.01,
-            hourglass: 1.0,
+            hourglass: 0.2,
         }
     }
 }
