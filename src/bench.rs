@@ -62,6 +62,11 @@ pub fn run(
             .check(cfg.max_neighbours)
             .map_err(|e| GpuError::Readback(e.to_string()))?;
         let mut rates = Vec::new();
+        // A whole mechanics time step (all passes of crate::gpu::engine::STEP, neighbour search included).
+        eng.run_repeated(crate::gpu::engine::STEP, 1)?;
+        let t0 = Instant::now();
+        eng.run_repeated(crate::gpu::engine::STEP, repeats)?;
+        let step_rate = (n * repeats) as f64 / t0.elapsed().as_secs_f64();
         for (name, stage) in STAGES {
             eng.run(&[*stage])?;
             let t0 = Instant::now();
@@ -71,6 +76,7 @@ pub fn run(
             let dt = t0.elapsed().as_secs_f64();
             rates.push((*name, (n * repeats) as f64 / dt));
         }
+        rates.push(("full_step", step_rate));
         rows.push(BenchRow {
             particles: n,
             bytes_per_particle: eng.memory_bytes() as f64 / n as f64,
@@ -87,6 +93,7 @@ pub fn format_table(rows: &[BenchRow]) -> String {
     for (name, _) in STAGES {
         s.push_str(&format!(" {name:>15}"));
     }
+    s.push_str(&format!(" {:>15}", "full_step"));
     s.push('\n');
     for r in rows {
         s.push_str(&format!(
