@@ -69,6 +69,7 @@ pub struct Dissipation {
     pub plasticity: f64,
     pub artificial_viscosity: f64,
     pub hourglass: f64,
+    pub density_diffusion: f64,
     pub kinetic_energy_fraction_remaining: f64,
     /// Spread factor of body 0 (the droplet): lateral extent over its initial value (see `sim::Totals`).
     pub spread_factor: f64,
@@ -106,6 +107,7 @@ pub const CSV_HEADER: &[&str] = &[
     "dissipation_plastic_frac",
     "dissipation_av_frac",
     "dissipation_hourglass_frac",
+    "dissipation_density_diffusion_frac",
     "spread_factor",
     "fallback",
     "outside",
@@ -131,6 +133,7 @@ fn dissipation(sim: &Simulation, t: &Totals) -> Dissipation {
         plasticity: t.plastic / ke0,
         artificial_viscosity: t.artificial_viscosity / ke0,
         hourglass: t.hourglass / ke0,
+        density_diffusion: t.density_diffusion / ke0,
         kinetic_energy_fraction_remaining: t.kinetic / ke0,
         spread_factor: t.spread_radius / sim.initial.spread_radius.max(f64::MIN_POSITIVE),
     }
@@ -167,6 +170,7 @@ fn csv_row(sim: &Simulation, t: &Totals) -> Vec<f64> {
         d.plasticity,
         d.artificial_viscosity,
         d.hourglass,
+        d.density_diffusion,
         d.spread_factor,
         t.fallback as f64,
         t.outside as f64,

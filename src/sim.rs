@@ -138,6 +138,7 @@ pub fn features(scene: &Scene) -> Features {
         viscosity: false,
         artificial_viscosity: scene.mechanics.av_alpha > 0.0 || scene.mechanics.av_beta > 0.0,
         hourglass: 0.0,
+        density_diffusion: 0.0,
     };
     for b in &scene.bodies {
         let m = &scene.materials[&b.material];
@@ -150,6 +151,13 @@ pub fn features(scene: &Scene) -> Features {
     }
     if f.elasticity {
         f.hourglass = scene.mechanics.hourglass as f32;
+    }
+    if scene
+        .bodies
+        .iter()
+        .any(|b| b.temperature >= scene.materials[&b.material].melting_temperature)
+    {
+        f.density_diffusion = scene.mechanics.density_diffusion as f32;
     }
     f
 }
@@ -182,6 +190,8 @@ pub struct Totals {
     pub artificial_viscosity: f64,
     /// Work of the hourglass restraint, booked as heat.
     pub hourglass: f64,
+    /// Stored energy removed by density diffusion, booked as heat (a part of `internal`).
+    pub density_diffusion: f64,
     /// Stored mechanical energy, integrated: internal - viscous - plastic.
     pub stored_integrated: f64,
     /// Stored mechanical energy in closed form: sum m e_eos(rho) + sum V s:s / (4G) over solids.
@@ -295,6 +305,8 @@ pub struct Simulation {
     pub region: ([f64; 3], [f64; 3]),
     /// Particles on the fallback path per correction, averaged over the last batch of steps.
     pub last_fallback: u32,
+    /// Step of the last re-referencing of the hourglass restraint.
+    last_reset: u64,
 }
 
 /// Region of interest around the initial particles: their bounding box grown by this many times its size on each
@@ -359,6 +371,7 @@ impl Simulation {
             initial: Totals::default(),
             region,
             last_fallback: 0,
+            last_reset: 0,
         };
         let st = sim.engine.read_status()?;
         sim.last_fallback = st.fallback;
@@ -434,6 +447,7 @@ impl Simulation {
             t.plastic += m * e[2];
             t.artificial_viscosity += m * e[3];
             t.hourglass += m * s.energy2[i][0] as f64;
+            t.density_diffusion += m * s.energy2[i][1] as f64;
             t.body_force_potential -= m * g.dot(x);
             if s.pword[i] & pword::FIXED == 0 {
                 f2m += m * a.length_squared();
@@ -457,7 +471,7 @@ impl Simulation {
         t.momentum = (p + clamp).to_array();
         t.particle_momentum = p.to_array();
         t.angular_momentum = l.to_array();
-        t.stored_integrated = t.internal - t.viscous - t.plastic;
+        t.stored_integrated = t.internal - t.viscous - t.plastic - t.density_diffusion;
         t.total =
             t.kinetic + t.internal + t.artificial_viscosity + t.hourglass + t.body_force_potential;
         let dt = s.step.dt_last as f64;
@@ -499,6 +513,14 @@ impl Simulation {
                 max: self.scene.time.max_steps,
                 t_stop,
             });
+        }
+        let every = self.scene.mechanics.hourglass_reset_steps;
+        if every > 0
+            && self.features.hourglass > 0.0
+            && step.steps as u64 >= self.last_reset + every
+        {
+            self.engine.reset_reference();
+            self.last_reset = step.steps as u64;
         }
         Ok((step, step.dt == 0.0 || time >= t_stop))
     }

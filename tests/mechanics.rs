@@ -154,3 +154,32 @@ fn energy_error_is_second_order_and_shadow_energy_holds() {
     println!("energy error ratio for dt halving: {ratio:.2} (second order: 4)");
     assert!((3.0..=5.5).contains(&ratio), "ratio {ratio}");
 }
+
+/// Density diffusion on the melt: a conservative redistribution booked as heat; momentum and energy still close.
+#[test]
+fn density_diffusion_keeps_conservation_and_books_its_heat() {
+    let text = impact_scene(
+        "diffusion",
+        4.0,
+        4.0,
+        150.0,
+        None,
+        "[mechanics]\ndensity_diffusion = 0.1\n",
+    );
+    let t_end = scene_from(&text).run.t_end;
+    let (sim, last, hist) = run(&text, t_end);
+    let (p, _, e) = report("liquid impact with density diffusion 0.1", &sim, &hist);
+    let ke0 = sim.initial.kinetic;
+    println!(
+        "  density diffusion heat {:.3e} KE0; stored energy gap {:.2e} KE0",
+        last.density_diffusion / ke0,
+        (last.stored_integrated - last.stored_closed_form) / ke0
+    );
+    assert!(p <= MOMENTUM_TOL, "momentum drift {p:e}");
+    assert!(e <= ENERGY_TOL, "energy error {e:e} of KE0");
+    assert!(
+        last.density_diffusion > 0.0,
+        "the smoothing removes stored energy"
+    );
+    assert!(((last.stored_integrated - last.stored_closed_form) / ke0).abs() < 5e-3);
+}

@@ -132,6 +132,8 @@ pub struct Features {
     pub artificial_viscosity: bool,
     /// Coefficient of the elastic hourglass restraint of solids (0: off).
     pub hourglass: f32,
+    /// Coefficient delta of the melt's density diffusion (0: off).
+    pub density_diffusion: f32,
 }
 
 impl Default for Features {
@@ -142,6 +144,7 @@ impl Default for Features {
             viscosity: true,
             artificial_viscosity: false,
             hourglass: 0.0,
+            density_diffusion: 0.0,
         }
     }
 }
@@ -216,6 +219,8 @@ pub fn buffer_sizes(cfg: &OperatorConfig, n: usize) -> Vec<(&'static str, u64)> 
         ("defgrad", 48 * n),
         ("defgrad_tmp", 48 * n),
         ("f_hg", 16 * n),
+        ("rho_grad", 16 * n),
+        ("rho_rate", 4 * n),
         ("energy2", 16 * n),
         ("energy2_tmp", 16 * n),
     ]
@@ -259,6 +264,8 @@ pub enum Stage {
     /// v = v_h + dt/2 a, dt candidate.
     Kick2,
     StepAdvance,
+    /// (G rho) into `rho_grad`, then the density-diffusion rate and its application with dt.
+    DensityDiffusion,
 }
 
 /// One time step (numerics.md section 5).
@@ -269,6 +276,7 @@ pub const STEP: &[Stage] = &[
     Stage::Drift,
     Stage::Search,
     Stage::Correction,
+    Stage::DensityDiffusion,
     Stage::VelocityGradient,
     Stage::MaterialHalf2,
     Stage::Force,
@@ -409,6 +417,9 @@ impl Engine {
                         ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
                         ("HOURGLASS_COEFF", features.hourglass as f64),
                     ],
+                    "density_diffusion" => {
+                        vec![("DIFFUSION_DELTA", features.density_diffusion as f64)]
+                    }
                     _ => vec![],
                 };
                 (d.name, CompiledPass::new(device, d, &constants))
@@ -526,6 +537,21 @@ impl Engine {
                 &["cell_start", "cell_count", "sorted"],
             ),
             (
+                "grad_rho",
+                "gradient",
+                &[
+                    "pos",
+                    "vol",
+                    "nbr_count",
+                    "nbr_list",
+                    "bmat",
+                    "rho",
+                    "rho_grad",
+                    "in_v",
+                    "out_v",
+                ],
+            ),
+            (
                 "grad_vel",
                 "gradient",
                 &[
@@ -638,7 +664,23 @@ impl Engine {
                 ],
             ),
         ];
-        for (key, pass, names) in physics {
+        let diffusion: (&'static str, &str, &[&str]) = (
+            "density_diffusion",
+            "density_diffusion",
+            &[
+                "pos",
+                "vol",
+                "nbr_count",
+                "nbr_list",
+                "rho",
+                "rho_grad",
+                "pword",
+                "mass",
+                "rho_rate",
+                "energy2",
+            ],
+        );
+        for (key, pass, names) in physics.iter().chain(std::iter::once(&diffusion)) {
             let mut list: Vec<&wgpu::Buffer> =
                 vec![&self.uniform, &self.status, &self.materials, &self.step];
             for n in names.iter() {
@@ -767,6 +809,30 @@ impl Engine {
                 };
                 self.dispatch(&mut c, "material", e, "material", pp);
             }
+            Stage::DensityDiffusion => {
+                if self.features.density_diffusion <= 0.0 {
+                    return;
+                }
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("sph.density_diffusion"),
+                    timestamp_writes: None,
+                });
+                self.dispatch(&mut c, "gradient", "grad_scalar", "grad_rho", pp);
+                self.dispatch(
+                    &mut c,
+                    "density_diffusion",
+                    "density_rate",
+                    "density_diffusion",
+                    pp,
+                );
+                self.dispatch(
+                    &mut c,
+                    "density_diffusion",
+                    "density_apply",
+                    "density_diffusion",
+                    pp,
+                );
+            }
             Stage::Force => {
                 let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("sph.force"),
@@ -874,6 +940,24 @@ impl Engine {
     pub fn read_step(&self) -> Result<GpuStep, GpuError> {
         let v: Vec<GpuStep> = self.read_raw(&self.step, std::mem::size_of::<GpuStep>())?;
         Ok(v[0])
+    }
+
+    /// Re-references the hourglass restraint: X := x and F := I for every particle at once (a coherent reset, so
+    /// the pair residuals measure the non-affine motion since now).
+    pub fn reset_reference(&self) {
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("sph.reset_reference"),
+            });
+        enc.copy_buffer_to_buffer(&self.bufs["pos"], 0, &self.bufs["refpos"], 0, None);
+        self.ctx.queue.submit([enc.finish()]);
+        let ident: Vec<[f32; 12]> =
+            vec![[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]; self.n];
+        self.ctx
+            .queue
+            .write_buffer(&self.bufs["defgrad"], 0, bytemuck::cast_slice(&ident));
     }
 
     /// Overwrites the time-step record (tests and restarts).

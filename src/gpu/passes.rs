@@ -125,6 +125,15 @@ pub const PASSES: &[PassDef] = &[
             Read, Read, ReadWrite, ReadWrite, Read, ReadWrite,
         ],
     },
+    PassDef {
+        name: "density_diffusion",
+        source: include_str!("../../shaders/density_diffusion.wgsl"),
+        entries: &["density_rate", "density_apply"],
+        bindings: &[
+            Uniform, ReadWrite, Read, Read, Read, ReadWrite, Read, Read, ReadWrite, Read, Read,
+            Read, ReadWrite, ReadWrite,
+        ],
+    },
 ];
 
 /// Looks a pass up by name.

@@ -219,6 +219,13 @@ pub struct Mechanics {
     /// 0.66 of KE0; 1.0 gives 0.75) while its net work in the paper's impact, whose substrate flows plastically,
     /// stays at 1.6 % of KE0 (1.0 takes 24 %).
     pub hourglass: f64,
+    /// Steps between re-referencings of the hourglass restraint (X := x, F := I for all particles at once),
+    /// >= 0; 0: never. Under large plastic flow the integrated F drifts from the particles' real arrangement and
+    /// the restraint then does spurious work; re-referencing bounds it. Default 0.
+    pub hourglass_reset_steps: u64,
+    /// Coefficient delta of the melt's density diffusion (delta-SPH with the corrected-gradient form of
+    /// Antuono's correction), dimensionless, >= 0; default 0 (off). 0.1 is the usual value.
+    pub density_diffusion: f64,
 }
 
 impl Default for Mechanics {
@@ -231,6 +238,8 @@ impl Default for Mechanics {
             av_compression_only: true,
             av_eta2: 0.01,
             hourglass: 0.2,
+            hourglass_reset_steps: 0,
+            density_diffusion: 0.0,
         }
     }
 }

@@ -104,6 +104,7 @@ fn validate_mechanics(scene: &Scene) -> Check {
     non_negative("mechanics.av_beta", m.av_beta)?;
     positive("mechanics.av_eta2", m.av_eta2)?;
     in_range("mechanics.hourglass", m.hourglass, 0.0, 10.0)?;
+    in_range("mechanics.density_diffusion", m.density_diffusion, 0.0, 1.0)?;
     let t = &scene.time;
     positive("time.cfl_acoustic", t.cfl_acoustic)?;
     positive("time.cfl_force", t.cfl_force)?;
