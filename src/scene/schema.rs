@@ -216,12 +216,13 @@ pub struct Mechanics {
     /// Acts between solid particles of the same body on the pair separation error against the reference
     /// configuration mapped by the deformation gradient; zero for linear displacement fields. Default 0.2, chosen by
     /// measurement (README.md): it stops two elastic cubes interpenetrating (closest approach 0.99 dx, rebound KE
-    /// 0.66 of KE0; 1.0 gives 0.75) while its net work in the paper's impact, whose substrate flows plastically,
-    /// stays at 1.6 % of KE0 (1.0 takes 24 %).
+    /// 0.66 of KE0; 1.0 gives 0.75) while its net work in the paper's coarse impact, whose substrate flows
+    /// plastically, is 1.6 % of KE0 (1.0 takes 24 %). Not energy-consistent under large plastic flow: at
+    /// dx = 4 um the same case measured -15.6 % (the restraint released energy).
     pub hourglass: f64,
-    /// Steps between re-referencings of the hourglass restraint (X := x, F := I for all particles at once),
-    /// >= 0; 0: never. Under large plastic flow the integrated F drifts from the particles' real arrangement and
-    /// the restraint then does spurious work; re-referencing bounds it. Default 0.
+    /// Steps between re-referencings of the hourglass restraint (X := x, F := I for all particles at once);
+    /// 0 (the default): never. Each re-referencing drops the restraint's stored energy, so it dissipates:
+    /// every 100 steps took 17.9 % of KE0 in the coarse paper case.
     pub hourglass_reset_steps: u64,
     /// Coefficient delta of the melt's density diffusion (delta-SPH with the corrected-gradient form of
     /// Antuono's correction), dimensionless, >= 0; default 0 (off). 0.1 is the usual value.
