@@ -23,6 +23,8 @@
 @group(0) @binding(14) var<storage, read> f_hg: array<vec4<f32>>;
 // Further energy categories per unit mass: x = work of the hourglass restraint (booked as heat), yzw reserved.
 @group(0) @binding(15) var<storage, read_write> energy2: array<vec4<f32>>;
+// Particle shifting of the melt (shifting.wgsl), added to the drift; zero when shifting is off.
+@group(0) @binding(16) var<storage, read> shift: array<vec4<f32>>;
 
 fn book_av(i: u32, vh: vec3<f32>, hdt: f32) {
     let w = hdt * dot(vh, f_av[i].xyz) / mass[i];
@@ -57,7 +59,7 @@ fn drift(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     if (i >= P.n) {
         return;
     }
-    pos[i] = vec4<f32>(pos[i].xyz + step.dt * vel[i].xyz, pos[i].w);
+    pos[i] = vec4<f32>(pos[i].xyz + step.dt * vel[i].xyz + shift[i].xyz, pos[i].w);
 }
 
 fn flag_bad(i: u32, field: u32) {

@@ -139,6 +139,7 @@ pub fn features(scene: &Scene) -> Features {
         artificial_viscosity: scene.mechanics.av_alpha > 0.0 || scene.mechanics.av_beta > 0.0,
         hourglass: 0.0,
         density_diffusion: 0.0,
+        shifting: 0.0,
     };
     for b in &scene.bodies {
         let m = &scene.materials[&b.material];
@@ -158,6 +159,7 @@ pub fn features(scene: &Scene) -> Features {
         .any(|b| b.temperature >= scene.materials[&b.material].melting_temperature)
     {
         f.density_diffusion = scene.mechanics.density_diffusion as f32;
+        f.shifting = scene.mechanics.shifting as f32;
     }
     f
 }

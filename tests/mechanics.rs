@@ -183,3 +183,21 @@ fn density_diffusion_keeps_conservation_and_books_its_heat() {
     );
     assert!(((last.stored_integrated - last.stored_closed_form) / ke0).abs() < 5e-3);
 }
+
+/// Particle shifting of the melt moves positions only: linear momentum and energy still close.
+#[test]
+fn particle_shifting_keeps_momentum_and_energy() {
+    let text = impact_scene(
+        "shifting",
+        4.0,
+        4.0,
+        150.0,
+        None,
+        "[mechanics]\nshifting = 2.0\n",
+    );
+    let t_end = scene_from(&text).run.t_end;
+    let (sim, _, hist) = run(&text, t_end);
+    let (p, _, e) = report("liquid impact with particle shifting 2.0", &sim, &hist);
+    assert!(p <= MOMENTUM_TOL, "momentum drift {p:e}");
+    assert!(e <= ENERGY_TOL, "energy error {e:e} of KE0");
+}

@@ -134,6 +134,8 @@ pub struct Features {
     pub hourglass: f32,
     /// Coefficient delta of the melt's density diffusion (0: off).
     pub density_diffusion: f32,
+    /// Coefficient A of the melt's particle shifting (0: off).
+    pub shifting: f32,
 }
 
 impl Default for Features {
@@ -145,6 +147,7 @@ impl Default for Features {
             artificial_viscosity: false,
             hourglass: 0.0,
             density_diffusion: 0.0,
+            shifting: 0.0,
         }
     }
 }
@@ -221,6 +224,7 @@ pub fn buffer_sizes(cfg: &OperatorConfig, n: usize) -> Vec<(&'static str, u64)> 
         ("f_hg", 16 * n),
         ("rho_grad", 16 * n),
         ("rho_rate", 4 * n),
+        ("shift", 16 * n),
         ("energy2", 16 * n),
         ("energy2_tmp", 16 * n),
     ]
@@ -266,6 +270,8 @@ pub enum Stage {
     StepAdvance,
     /// (G rho) into `rho_grad`, then the density-diffusion rate and its application with dt.
     DensityDiffusion,
+    /// Particle-shifting displacement of the melt, applied by the next drift.
+    Shift,
 }
 
 /// One time step (numerics.md section 5).
@@ -273,6 +279,7 @@ pub const STEP: &[Stage] = &[
     Stage::Kick1,
     Stage::VelocityGradient,
     Stage::MaterialHalf1,
+    Stage::Shift,
     Stage::Drift,
     Stage::Search,
     Stage::Correction,
@@ -623,6 +630,23 @@ impl Engine {
             let g = self.bind("reorder", &["sorted", field, tmp]);
             self.groups.insert(format!("reorder_{field}"), g);
         }
+        // The shifting pass binds the step record at 2.
+        {
+            let mut list: Vec<&wgpu::Buffer> = vec![&self.uniform, &self.status, &self.step];
+            for n in [
+                "pos",
+                "vol",
+                "nbr_count",
+                "nbr_list",
+                "vel",
+                "pword",
+                "shift",
+            ] {
+                list.push(&self.bufs[n]);
+            }
+            let g = self.passes["shifting"].bind(&self.ctx.device, &list);
+            self.groups.insert("shifting".to_string(), g);
+        }
         // Passes that bind the materials and step buffers (bindings 2 and 3).
         let physics: &[(&'static str, &str, &[&str])] = &[
             (
@@ -660,7 +684,7 @@ impl Engine {
                 "integrate",
                 &[
                     "pos", "vel", "acc", "f_av", "mass", "rho", "pword", "ids", "energy",
-                    "impulse", "f_hg", "energy2",
+                    "impulse", "f_hg", "energy2", "shift",
                 ],
             ),
         ];
@@ -681,6 +705,7 @@ impl Engine {
             ],
         );
         for (key, pass, names) in physics.iter().chain(std::iter::once(&diffusion)) {
+            // Bindings 2 and 3 are the materials and the step record.
             let mut list: Vec<&wgpu::Buffer> =
                 vec![&self.uniform, &self.status, &self.materials, &self.step];
             for n in names.iter() {
@@ -808,6 +833,16 @@ impl Engine {
                     "material_half2"
                 };
                 self.dispatch(&mut c, "material", e, "material", pp);
+            }
+            Stage::Shift => {
+                if self.features.shifting <= 0.0 {
+                    return;
+                }
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("sph.shifting"),
+                    timestamp_writes: None,
+                });
+                self.dispatch(&mut c, "shifting", "shift_rate", "shifting", pp);
             }
             Stage::DensityDiffusion => {
                 if self.features.density_diffusion <= 0.0 {

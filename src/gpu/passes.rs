@@ -122,7 +122,7 @@ pub const PASSES: &[PassDef] = &[
         entries: &["kick1", "drift", "kick2", "step_advance"],
         bindings: &[
             Uniform, ReadWrite, Read, ReadWrite, ReadWrite, ReadWrite, Read, Read, Read, Read,
-            Read, Read, ReadWrite, ReadWrite, Read, ReadWrite,
+            Read, Read, ReadWrite, ReadWrite, Read, ReadWrite, Read,
         ],
     },
     PassDef {
@@ -132,6 +132,14 @@ pub const PASSES: &[PassDef] = &[
         bindings: &[
             Uniform, ReadWrite, Read, Read, Read, ReadWrite, Read, Read, ReadWrite, Read, Read,
             Read, ReadWrite, ReadWrite,
+        ],
+    },
+    PassDef {
+        name: "shifting",
+        source: include_str!("../../shaders/shifting.wgsl"),
+        entries: &["shift_rate"],
+        bindings: &[
+            Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, Read, ReadWrite,
         ],
     },
 ];

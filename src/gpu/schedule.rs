@@ -89,7 +89,22 @@ impl Schedule {
                     ),
                 ),
             );
-            passes.insert(3, p("integrate", &["drift"], "x += dt v_h".into()));
+            let mut at = 3;
+            if f.shifting > 0.0 {
+                passes.insert(
+                    at,
+                    p(
+                        "shifting",
+                        &["shift_rate"],
+                        format!("melt particle shifting, A {}", f.shifting),
+                    ),
+                );
+                at += 1;
+            }
+            passes.insert(
+                at,
+                p("integrate", &["drift"], "x += dt v_h (+ shift)".into()),
+            );
             passes.push(p(
                 "gradient",
                 &["grad_vector"],

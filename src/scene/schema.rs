@@ -227,6 +227,10 @@ pub struct Mechanics {
     /// Coefficient delta of the melt's density diffusion (delta-SPH with the corrected-gradient form of
     /// Antuono's correction), dimensionless, >= 0; default 0 (off). 0.1 is the usual value.
     pub density_diffusion: f64,
+    /// Coefficient A of the melt's particle shifting (Lind et al. 2012), dr = -A h |v| dt grad C, with the
+    /// free-surface treatment (tangential only where the kernel sum < 0.9), dimensionless, >= 0; default 0 (off);
+    /// Lind et al. use 1-6.
+    pub shifting: f64,
 }
 
 impl Default for Mechanics {
@@ -241,6 +245,7 @@ impl Default for Mechanics {
             hourglass: 0.2,
             hourglass_reset_steps: 0,
             density_diffusion: 0.0,
+            shifting: 0.0,
         }
     }
 }

@@ -105,6 +105,7 @@ fn validate_mechanics(scene: &Scene) -> Check {
     positive("mechanics.av_eta2", m.av_eta2)?;
     in_range("mechanics.hourglass", m.hourglass, 0.0, 10.0)?;
     in_range("mechanics.density_diffusion", m.density_diffusion, 0.0, 1.0)?;
+    in_range("mechanics.shifting", m.shifting, 0.0, 10.0)?;
     let t = &scene.time;
     positive("time.cfl_acoustic", t.cfl_acoustic)?;
     positive("time.cfl_force", t.cfl_force)?;
