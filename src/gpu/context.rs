@@ -27,6 +27,11 @@ pub enum GpuError {
         needed_mib: f64,
         limit_mib: f64,
     },
+    #[error(
+        "the GPU ran out of memory allocating {needed_mib:.1} MiB of particle buffers ({message}); use fewer \
+         particles (larger discretisation.dx), a smaller neighbours.max_neighbours, or a GPU with more memory"
+    )]
+    OutOfMemory { needed_mib: f64, message: String },
     #[error("GPU readback failed: {0}")]
     Readback(String),
     #[error("GPU validation error in {context}: {message}")]

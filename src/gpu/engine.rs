@@ -382,6 +382,7 @@ impl Engine {
         for (name, bytes) in &sizes {
             ctx.check_buffer(name, *bytes)?;
         }
+        let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let usage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_SRC
@@ -483,7 +484,16 @@ impl Engine {
             .queue
             .write_buffer(&eng.bufs["ids"], 0, bytemuck::cast_slice(&ids));
         eng.reset_status();
-        if let Some(err) = pollster::block_on(scope.pop()) {
+        // Scopes pop in reverse order of pushing.
+        let validation = pollster::block_on(scope.pop());
+        if let Some(err) = pollster::block_on(oom.pop()) {
+            let total: u64 = sizes.iter().map(|(_, b)| b).sum();
+            return Err(GpuError::OutOfMemory {
+                needed_mib: total as f64 / 1048576.0,
+                message: err.to_string(),
+            });
+        }
+        if let Some(err) = validation {
             return Err(GpuError::Validation {
                 context: "engine setup".into(),
                 message: err.to_string(),
