@@ -794,110 +794,60 @@ impl Engine {
                 });
                 self.dispatch(&mut c, "neighbours", "neighbours", "neighbours", pp);
             }
-            Stage::Correction => {
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("sph.correction"),
-                    timestamp_writes: None,
-                });
-                self.dispatch(&mut c, "correction", "correction", "correction", pp);
-            }
-            Stage::GradScalar | Stage::GradVector => {
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("sph.gradient"),
-                    timestamp_writes: None,
-                });
-                let e = if stage == Stage::GradScalar {
-                    "grad_scalar"
-                } else {
-                    "grad_vector"
-                };
-                self.dispatch(&mut c, "gradient", e, "gradient", pp);
-            }
-            Stage::AdjointVector | Stage::AdjointTensor => {
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("sph.adjoint"),
-                    timestamp_writes: None,
-                });
-                let e = if stage == Stage::AdjointVector {
-                    "adjoint_vector"
-                } else {
-                    "adjoint_tensor"
-                };
-                self.dispatch(&mut c, "adjoint", e, "adjoint", pp);
-            }
-            Stage::VelocityGradient => {
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("sph.velocity_gradient"),
-                    timestamp_writes: None,
-                });
-                self.dispatch(&mut c, "gradient", "grad_vector", "grad_vel", pp);
-            }
-            Stage::MaterialHalf1 | Stage::MaterialHalf2 => {
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("sph.material"),
-                    timestamp_writes: None,
-                });
-                let e = if stage == Stage::MaterialHalf1 {
-                    "material_half1"
-                } else {
-                    "material_half2"
-                };
-                self.dispatch(&mut c, "material", e, "material", pp);
-            }
-            Stage::Shift => {
-                if self.features.shifting <= 0.0 {
+            _ => {
+                let list = self.dispatches(stage);
+                if list.is_empty() {
                     return;
                 }
                 let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("sph.shifting"),
+                    label: Some(&format!("sph.{stage:?}")),
                     timestamp_writes: None,
                 });
-                self.dispatch(&mut c, "shifting", "shift_rate", "shifting", pp);
-            }
-            Stage::DensityDiffusion => {
-                if self.features.density_diffusion <= 0.0 {
-                    return;
+                for (pass, entry, group, per_particle) in list {
+                    let g = if per_particle { pp } else { (1, 1) };
+                    self.dispatch(&mut c, pass, entry, group, g);
                 }
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("sph.density_diffusion"),
-                    timestamp_writes: None,
-                });
-                self.dispatch(&mut c, "gradient", "grad_scalar", "grad_rho", pp);
-                self.dispatch(
-                    &mut c,
+            }
+        }
+    }
+
+    /// The dispatches of a stage other than the search: (pass, entry point, bind group, one thread per
+    /// particle (else a single workgroup)). Optional physics that the scene does not use has none.
+    fn dispatches(&self, stage: Stage) -> Vec<(&'static str, &'static str, &'static str, bool)> {
+        let f = &self.features;
+        match stage {
+            Stage::Search => unreachable!("the search is encoded on its own"),
+            Stage::Correction => vec![("correction", "correction", "correction", true)],
+            Stage::GradScalar => vec![("gradient", "grad_scalar", "gradient", true)],
+            Stage::GradVector => vec![("gradient", "grad_vector", "gradient", true)],
+            Stage::AdjointVector => vec![("adjoint", "adjoint_vector", "adjoint", true)],
+            Stage::AdjointTensor => vec![("adjoint", "adjoint_tensor", "adjoint", true)],
+            Stage::VelocityGradient => vec![("gradient", "grad_vector", "grad_vel", true)],
+            Stage::MaterialHalf1 => vec![("material", "material_half1", "material", true)],
+            Stage::MaterialHalf2 => vec![("material", "material_half2", "material", true)],
+            Stage::Shift if f.shifting > 0.0 => vec![("shifting", "shift_rate", "shifting", true)],
+            Stage::Shift => vec![],
+            Stage::DensityDiffusion if f.density_diffusion > 0.0 => vec![
+                ("gradient", "grad_scalar", "grad_rho", true),
+                (
                     "density_diffusion",
                     "density_rate",
                     "density_diffusion",
-                    pp,
-                );
-                self.dispatch(
-                    &mut c,
+                    true,
+                ),
+                (
                     "density_diffusion",
                     "density_apply",
                     "density_diffusion",
-                    pp,
-                );
-            }
-            Stage::Force => {
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("sph.force"),
-                    timestamp_writes: None,
-                });
-                self.dispatch(&mut c, "force", "force", "force", pp);
-            }
-            Stage::Kick1 | Stage::Drift | Stage::Kick2 | Stage::StepAdvance => {
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("sph.integrate"),
-                    timestamp_writes: None,
-                });
-                let (e, g) = match stage {
-                    Stage::Kick1 => ("kick1", pp),
-                    Stage::Drift => ("drift", pp),
-                    Stage::Kick2 => ("kick2", pp),
-                    _ => ("step_advance", (1, 1)),
-                };
-                self.dispatch(&mut c, "integrate", e, "integrate", g);
-            }
+                    true,
+                ),
+            ],
+            Stage::DensityDiffusion => vec![],
+            Stage::Force => vec![("force", "force", "force", true)],
+            Stage::Kick1 => vec![("integrate", "kick1", "integrate", true)],
+            Stage::Drift => vec![("integrate", "drift", "integrate", true)],
+            Stage::Kick2 => vec![("integrate", "kick2", "integrate", true)],
+            Stage::StepAdvance => vec![("integrate", "step_advance", "integrate", false)],
         }
     }
 
