@@ -27,8 +27,22 @@
 @group(0) @binding(18) var<storage, read> refpos: array<vec4<f32>>;
 @group(0) @binding(19) var<storage, read> defgrad: array<vec4<f32>>;
 @group(0) @binding(20) var<storage, read_write> f_hg: array<vec4<f32>>;
+// Velocity gradient L = G v_h at these positions (rows), for the Balsara switch of the artificial viscosity.
+@group(0) @binding(21) var<storage, read> velgrad: array<vec4<f32>>;
 
 override HAS_AV: bool = false;
+// Balsara (1995) switch: Pi_ij is scaled by (f_i + f_j) / 2, f = |div v| / (|div v| + |curl v| + 1e-4 c / h), so
+// the artificial viscosity acts in compression and fades in shear flow.
+override AV_SWITCH: bool = false;
+
+fn balsara(k: u32, c: f32) -> f32 {
+    let r0 = velgrad[3u * k].xyz;
+    let r1 = velgrad[3u * k + 1u].xyz;
+    let r2 = velgrad[3u * k + 2u].xyz;
+    let div = abs(r0.x + r1.y + r2.z);
+    let curl = length(vec3<f32>(r2.y - r1.z, r0.z - r2.x, r1.x - r0.y));
+    return div / (div + curl + 1e-4 * c / P.h);
+}
 // Elastic residual (hourglass) restraint between solid particles of the same body (after Ganzenmueller 2015):
 // the pair's separation error against its reference separation mapped by the average deformation gradient,
 //   e_ij = (x_j - x_i) - (F_i + F_j) (X_j - X_i) / 2,   zero for every linear displacement field,
@@ -118,7 +132,10 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
                 let cj = materials[pw_material(pword[j])].sound_speed;
                 let cbar = 0.5 * (ci + cj);
                 let rbar = 0.5 * (rho[i] + rho[j]);
-                let pi_ij = (-P.av_alpha * cbar * mu + P.av_beta * mu * mu) / rbar;
+                var pi_ij = (-P.av_alpha * cbar * mu + P.av_beta * mu * mu) / rbar;
+                if (AV_SWITCH) {
+                    pi_ij *= 0.5 * (balsara(i, ci) + balsara(j, cj));
+                }
                 let wf = kernel_wf(sqrt(r2), P.h, P.kernel);
                 fav -= (mi * mass[j] * pi_ij * wf.y) * xij;
             }

@@ -140,6 +140,7 @@ pub fn features(scene: &Scene) -> Features {
         hourglass: 0.0,
         density_diffusion: 0.0,
         shifting: 0.0,
+        av_switch: scene.mechanics.av_switch,
     };
     for b in &scene.bodies {
         let m = &scene.materials[&b.material];

@@ -40,11 +40,15 @@ fn checkerboard_energy(s: &HostState, nbrs: &[Vec<u32>], ke0: f64) -> f64 {
 }
 
 fn collide(hourglass: f64, av_alpha: f64) -> Outcome {
+    collide_with(hourglass, av_alpha, false)
+}
+
+fn collide_with(hourglass: f64, av_alpha: f64, av_switch: bool) -> Outcome {
     let dx = 1e-3;
     let l = 6.0 * dx;
     let text = format!(
         "name = \"cubes\"\n[discretisation]\ndx = {dx:e}\njitter = 0.1\nseed = 7\n[run]\nreadback_interval = 5\n\
-         [mechanics]\nhourglass = {hourglass}\nav_alpha = {av_alpha}\n{}\n\
+         [mechanics]\nhourglass = {hourglass}\nav_alpha = {av_alpha}\nav_switch = {av_switch}\n{}\n\
          [[bodies]]\nname = \"a\"\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l:e}, {l:e}, {l:e}]\nmaterial = \"m\"\n\
          velocity = [2.0, 0.0, 0.0]\n\
          [[bodies]]\nname = \"b\"\nshape = \"box\"\nmin = [{x0:e}, {y0:e}, 0.0]\nmax = [{x1:e}, {y1:e}, {l:e}]\n\
@@ -95,7 +99,7 @@ fn collide(hourglass: f64, av_alpha: f64) -> Outcome {
     };
     let d = sim.drifts(&t);
     println!(
-        "hourglass {hourglass}, AV alpha {av_alpha}: closest approach {:.2} dx, KE after {:.3} KE0, hourglass work {:.3}, \
+        "hourglass {hourglass}, AV alpha {av_alpha} (switch {av_switch}): closest approach {:.2} dx, KE after {:.3} KE0, hourglass work {:.3}, \
          AV heat {:.3}, checkerboard {:.2e} KE0; momentum drift {:.1e}, energy error {:.1e} KE0",
         o.approach_dx, o.ke_fraction, o.hourglass_heat, o.av_heat, o.checkerboard, d.momentum_drift_rel,
         d.energy_error_rel_kinetic
@@ -110,6 +114,7 @@ fn jittered_elastic_cubes_rebound_without_interpenetration() {
     let restrained = collide(default, 0.0);
     let stiff = collide(1.0, 0.0);
     let av = collide(0.0, 1.0);
+    let switched = collide_with(0.0, 1.0, true);
     // Without a restraint the hourglass modes at the contact faces let the cubes interpenetrate.
     assert!(
         none.approach_dx < MIN_APPROACH_DX,
@@ -132,5 +137,11 @@ fn jittered_elastic_cubes_rebound_without_interpenetration() {
     assert!(stiff.checkerboard < restrained.checkerboard);
     // Artificial viscosity also separates them, but by turning half the kinetic energy into heat.
     assert!(av.approach_dx >= MIN_APPROACH_DX && av.av_heat > 0.3);
+    // The Balsara switch keeps the artificial viscosity in this compressive contact (reported).
+    println!(
+        "switched AV: heat {:.3} KE0 vs {:.3} unswitched",
+        switched.av_heat, av.av_heat
+    );
+    assert!(switched.av_heat <= av.av_heat + 1e-9);
     let _ = restrained.hourglass_heat;
 }

@@ -136,6 +136,8 @@ pub struct Features {
     pub density_diffusion: f32,
     /// Coefficient A of the melt's particle shifting (0: off).
     pub shifting: f32,
+    /// Balsara switch on the artificial viscosity.
+    pub av_switch: bool,
 }
 
 impl Default for Features {
@@ -148,6 +150,7 @@ impl Default for Features {
             hourglass: 0.0,
             density_diffusion: 0.0,
             shifting: 0.0,
+            av_switch: false,
         }
     }
 }
@@ -421,6 +424,7 @@ impl Engine {
                     ],
                     "force" => vec![
                         ("HAS_AV", b(features.artificial_viscosity)),
+                        ("AV_SWITCH", b(features.av_switch)),
                         ("HAS_VISCOSITY", b(features.viscosity)),
                         ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
                         ("HOURGLASS_COEFF", features.hourglass as f64),
@@ -687,6 +691,7 @@ impl Engine {
                     "refpos",
                     "defgrad",
                     "f_hg",
+                    "velgrad",
                 ],
             ),
             (

@@ -113,7 +113,7 @@ pub const PASSES: &[PassDef] = &[
         entries: &["force"],
         bindings: &[
             Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, Read, Read, Read, Read, Read,
-            Read, Read, ReadWrite, ReadWrite, ReadWrite, Read, Read, ReadWrite,
+            Read, Read, ReadWrite, ReadWrite, ReadWrite, Read, Read, ReadWrite, Read,
         ],
     },
     PassDef {

@@ -120,7 +120,15 @@ impl Schedule {
                 &["force"],
                 format!(
                     "m a = A sigma + m b; book dt/2 V sigma:L (artificial viscosity {}, hourglass restraint {})",
-                    if f.artificial_viscosity { format!("alpha {}", scene.mechanics.av_alpha) } else { "off".into() },
+                    if f.artificial_viscosity {
+                        format!(
+                            "alpha {}{}",
+                            scene.mechanics.av_alpha,
+                            if f.av_switch { ", Balsara switch" } else { "" }
+                        )
+                    } else {
+                        "off".into()
+                    },
                     if f.hourglass > 0.0 { format!("{}", f.hourglass) } else { "off".into() }
                 ),
             ));

@@ -209,6 +209,9 @@ pub struct Mechanics {
     pub av_beta: f64,
     /// Apply the artificial viscosity only to approaching pairs (v_ij . x_ij < 0); default true.
     pub av_compression_only: bool,
+    /// Balsara (1995) switch: scale the artificial viscosity by |div v| / (|div v| + |curl v|), so it acts in
+    /// compression and fades in shear; default false.
+    pub av_switch: bool,
     /// Singularity guard eta^2 of mu_ij = h v_ij.x_ij / (r^2 + eta^2 h^2), dimensionless, > 0; default 0.01
     /// (Monaghan 1992).
     pub av_eta2: f64,
@@ -241,6 +244,7 @@ impl Default for Mechanics {
             av_alpha: 0.0,
             av_beta: 0.0,
             av_compression_only: true,
+            av_switch: false,
             av_eta2: 0.01,
             hourglass: 0.2,
             hourglass_reset_steps: 0,
