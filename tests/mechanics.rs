@@ -196,8 +196,20 @@ fn particle_shifting_keeps_momentum_and_energy() {
         "[mechanics]\nshifting = 2.0\n",
     );
     let t_end = scene_from(&text).run.t_end;
-    let (sim, _, hist) = run(&text, t_end);
+    let (sim, last, hist) = run(&text, t_end);
     let (p, _, e) = report("liquid impact with particle shifting 2.0", &sim, &hist);
+    // The shift must actually act (a regression: a missing pipeline constant once left it at zero): the run differs
+    // from the unshifted one.
+    let plain = impact_scene("shifting", 4.0, 4.0, 150.0, None, "");
+    let (_, last_plain, _) = run(&plain, t_end);
+    println!(
+        "  KE {:.6e} vs {:.6e} unshifted",
+        last.kinetic, last_plain.kinetic
+    );
+    assert!(
+        last.kinetic != last_plain.kinetic,
+        "shifting changed nothing"
+    );
     assert!(p <= MOMENTUM_TOL, "momentum drift {p:e}");
     assert!(e <= ENERGY_TOL, "energy error {e:e} of KE0");
 }

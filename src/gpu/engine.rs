@@ -432,6 +432,7 @@ impl Engine {
                     "density_diffusion" => {
                         vec![("DIFFUSION_DELTA", features.density_diffusion as f64)]
                     }
+                    "shifting" => vec![("SHIFT_COEFF", features.shifting as f64)],
                     _ => vec![],
                 };
                 (d.name, CompiledPass::new(device, d, &constants))
