@@ -42,8 +42,9 @@ fn adjoint_vector(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
         let j = nbr_list[base + k];
         let xj = pos[j].xyz;
         let vj = vol[j];
-        let g_ij = pair_psi(bi, vj, xj - xi, P.h, P.kernel).yzw;
-        let g_ji = pair_psi(bmat[j], vi, xi - xj, P.h, P.kernel).yzw;
+        let pw = pair_weights(bi, bmat[j], vi, vj, xi, xj, P.h, P.kernel);
+        let g_ij = pw.g_ij;
+        let g_ji = pw.g_ji;
         let a = vi * dot(fi, g_ij);
         let b = vj * dot(in_av[j].xyz, g_ji);
         acc += a - b;
@@ -71,8 +72,9 @@ fn adjoint_tensor(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
         let j = nbr_list[base + k];
         let xj = pos[j].xyz;
         let vj = vol[j];
-        let g_ij = pair_psi(bi, vj, xj - xi, P.h, P.kernel).yzw;
-        let g_ji = pair_psi(bmat[j], vi, xi - xj, P.h, P.kernel).yzw;
+        let pw = pair_weights(bi, bmat[j], vi, vj, xi, xj, P.h, P.kernel);
+        let g_ij = pw.g_ij;
+        let g_ji = pw.g_ji;
         let a = vi * vec3<f32>(dot(si0, g_ij), dot(si1, g_ij), dot(si2, g_ij));
         let b = vj * vec3<f32>(dot(in_at[3u * j].xyz, g_ji), dot(in_at[3u * j + 1u].xyz, g_ji),
                                dot(in_at[3u * j + 2u].xyz, g_ji));

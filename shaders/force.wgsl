@@ -96,8 +96,9 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
         let j = nbr_list[base + k];
         let xj = pos[j].xyz;
         let vj = vol[j];
-        let g_ij = pair_psi(bi, vj, xj - xi, P.h, P.kernel).yzw;
-        let g_ji = pair_psi(bmat[j], vi, xi - xj, P.h, P.kernel).yzw;
+        let pw = pair_weights(bi, bmat[j], vi, vj, xi, xj, P.h, P.kernel);
+        let g_ij = pw.g_ij;
+        let g_ji = pw.g_ji;
         let sj = sigma_rows(j);
         let a = vi * vec3<f32>(dot(si[0], g_ij), dot(si[1], g_ij), dot(si[2], g_ij));
         let b = vj * vec3<f32>(dot(sj[0], g_ji), dot(sj[1], g_ji), dot(sj[2], g_ji));

@@ -182,6 +182,19 @@ fn pair_psi(b: mat4x4<f32>, vol_j: f32, d: vec3<f32>, h: f32, kind: u32) -> vec4
     return vol_j * (b * kernel_w4(d, h, kind));
 }
 
+// The two gradient weights of a pair (i, j): g_ij = (V_j B_i w(x_j - x_i))[1..3], owned by i, and
+// g_ji = (V_i B_j w(x_i - x_j))[1..3], owned by j. Every thread evaluates each from the same arguments, so the pair
+// terms of the adjoint cancel bit for bit between the two threads of a pair.
+struct PairWeights {
+    g_ij: vec3<f32>,
+    g_ji: vec3<f32>,
+}
+
+fn pair_weights(bi: mat4x4<f32>, bj: mat4x4<f32>, vol_i: f32, vol_j: f32, xi: vec3<f32>, xj: vec3<f32>, h: f32,
+                kind: u32) -> PairWeights {
+    return PairWeights(pair_psi(bi, vol_j, xj - xi, h, kind).yzw, pair_psi(bj, vol_i, xi - xj, h, kind).yzw);
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // Spatial hash of the cell list. Cells have the support size; cell coordinates are clamped to +-CELL_CLAMP so that a
 // particle flown arbitrarily far still maps to a cell (far particles share edge cells; the distance test keeps the

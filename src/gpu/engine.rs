@@ -859,24 +859,7 @@ impl Engine {
 
     /// Encodes and submits stages, waiting for completion.
     pub fn run(&mut self, stages: &[Stage]) -> Result<(), GpuError> {
-        let mut enc = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("sph.run"),
-            });
-        for s in stages {
-            self.encode(&mut enc, *s);
-        }
-        self.ctx.queue.submit([enc.finish()]);
-        self.ctx
-            .device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| GpuError::Readback(e.to_string()))?;
-        if stages.contains(&Stage::Search) {
-            self.order = self.read_u32("ids", self.n)?;
-        }
-        Ok(())
+        self.run_repeated(stages, 1)
     }
 
     /// Neighbour search (rebuilds the cell list, reorders the particles) and correction.
