@@ -24,6 +24,9 @@
 @group(0) @binding(13) var<storage, read_write> energy2: array<vec4<f32>>;
 
 override DIFFUSION_DELTA: f32 = 0.1;
+// Floor of the diffused density, as a fraction of rho0: a guard (the diffusion of a bounded field cannot reach it
+// at a stable dt), so that a runaway shows up as such instead of as a negative density.
+const DIFFUSION_RHO_FLOOR: f32 = 1e-6;
 
 @compute @workgroup_size(256)
 fn density_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -72,7 +75,7 @@ fn density_apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wor
     if (d != 0.0) {
         let m = materials[pw_material(pword[i])];
         let r0 = rho[i];
-        let r1 = max(r0 + d, 1e-6 * m.rho0);
+        let r1 = max(r0 + d, DIFFUSION_RHO_FLOOR * m.rho0);
         // Stored energy removed by the smoothing (midpoint rule), per unit mass.
         let rm = 0.5 * (r0 + r1);
         energy2[i].y -= eos_pressure(m, rm) / (rm * rm) * (r1 - r0);

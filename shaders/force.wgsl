@@ -34,6 +34,8 @@ override HAS_AV: bool = false;
 // Balsara (1995) switch: Pi_ij is scaled by (f_i + f_j) / 2, f = |div v| / (|div v| + |curl v| + 1e-4 c / h), so
 // the artificial viscosity acts in compression and fades in shear flow.
 override AV_SWITCH: bool = false;
+// Guard of the switch's denominator, in units of c / h (Balsara 1995 uses a small multiple of c/h).
+const BALSARA_EPS: f32 = 1e-4;
 
 fn balsara(k: u32, c: f32) -> f32 {
     let r0 = velgrad[3u * k].xyz;
@@ -41,7 +43,7 @@ fn balsara(k: u32, c: f32) -> f32 {
     let r2 = velgrad[3u * k + 2u].xyz;
     let div = abs(r0.x + r1.y + r2.z);
     let curl = length(vec3<f32>(r2.y - r1.z, r0.z - r2.x, r1.x - r0.y));
-    return div / (div + curl + 1e-4 * c / P.h);
+    return div / (div + curl + BALSARA_EPS * c / P.h);
 }
 // Elastic residual (hourglass) restraint between solid particles of the same body (after Ganzenmueller 2015):
 // the pair's separation error against its reference separation mapped by the average deformation gradient,

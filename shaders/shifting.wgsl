@@ -19,6 +19,8 @@
 override SHIFT_COEFF: f32 = 0.0;
 // Kernel sum below which a particle counts as at a free surface (interior value ~1).
 const SHIFT_SURFACE_C: f32 = 0.9;
+// Largest shift per step, in units of h (Lind et al. bound it similarly; keeps a shift from jumping a neighbour).
+const SHIFT_MAX_H: f32 = 0.1;
 
 @compute @workgroup_size(256)
 fn shift_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -50,10 +52,9 @@ fn shift_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
             let n = -gc / g;
             dr -= dot(dr, n) * n;
         }
-        // Never more than a tenth of a smoothing length per step.
         let l = length(dr);
-        if (l > 0.1 * P.h) {
-            dr *= 0.1 * P.h / l;
+        if (l > SHIFT_MAX_H * P.h) {
+            dr *= SHIFT_MAX_H * P.h / l;
         }
     }
     shift[i] = vec4<f32>(dr, 0.0);
