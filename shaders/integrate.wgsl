@@ -25,6 +25,9 @@
 @group(0) @binding(15) var<storage, read_write> energy2: array<vec4<f32>>;
 // Particle shifting of the melt (shifting.wgsl), added to the drift; zero when shifting is off.
 @group(0) @binding(16) var<storage, read> shift: array<vec4<f32>>;
+// Angular impulse absorbed by clamped particles about the origin, x x (F dt), N m s: closes the angular-momentum
+// balance of a scene with a fixed base, as `impulse` closes the linear one.
+@group(0) @binding(17) var<storage, read_write> ang_impulse: array<vec4<f32>>;
 
 fn book_av(i: u32, vh: vec3<f32>, hdt: f32) {
     let w = hdt * dot(vh, f_av[i].xyz) / mass[i];
@@ -47,7 +50,9 @@ fn kick1(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     var v = vel[i].xyz + hdt * acc[i].xyz;
     if (pw_fixed(pword[i])) {
         v = vec3<f32>(0.0);
-        impulse[i] += vec4<f32>(hdt * mass[i] * acc[i].xyz, 0.0);
+        let j = hdt * mass[i] * acc[i].xyz;
+        impulse[i] += vec4<f32>(j, 0.0);
+        ang_impulse[i] += vec4<f32>(cross(pos[i].xyz, j), 0.0);
     }
     vel[i] = vec4<f32>(v, 0.0);
     book_av(i, v, hdt);
@@ -83,7 +88,9 @@ fn kick2(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     var v = vh + hdt * a;
     if (pw_fixed(w)) {
         v = vec3<f32>(0.0);
-        impulse[i] += vec4<f32>(hdt * mass[i] * a, 0.0);
+        let j = hdt * mass[i] * a;
+        impulse[i] += vec4<f32>(j, 0.0);
+        ang_impulse[i] += vec4<f32>(cross(pos[i].xyz, j), 0.0);
     }
     vel[i] = vec4<f32>(v, 0.0);
     let e = energy[i];

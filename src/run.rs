@@ -720,6 +720,7 @@ fn host_state_from_vtp(d: &crate::snapshot::VtpData) -> Result<HostState, String
             .map(|(m, b)| (m & pword::MATERIAL_MASK) | (b << pword::BODY_SHIFT))
             .collect(),
         impulse: vec![[0.0; 4]; n],
+        ang_impulse: vec![[0.0; 4]; n],
         energy2: vec![[0.0; 4]; n],
         stress: pressure
             .iter()

@@ -177,6 +177,7 @@ pub struct Totals {
     pub momentum: [f64; 3],
     /// Linear momentum of the particles alone, kg m/s.
     pub particle_momentum: [f64; 3],
+    /// Angular momentum about the origin plus the angular impulse absorbed by clamped particles, kg m^2/s.
     pub angular_momentum: [f64; 3],
     /// sum m |v|: the scale of momentum drift when the total momentum is near zero.
     pub momentum_scale: f64,
@@ -260,6 +261,8 @@ pub struct HostState {
     pub stress: Vec<[f32; 12]>,
     /// Impulse absorbed by clamped particles, N s.
     pub impulse: Vec<[f32; 4]>,
+    /// Angular impulse absorbed by clamped particles about the origin, N m s.
+    pub ang_impulse: Vec<[f32; 4]>,
     /// (hourglass work, -, -, -), J/kg.
     pub energy2: Vec<[f32; 4]>,
 }
@@ -410,6 +413,7 @@ impl Simulation {
             ),
             stress: e.field::<12>("stress")?,
             impulse: e.field::<4>("impulse")?,
+            ang_impulse: e.field::<4>("ang_impulse")?,
             energy2: e.field::<4>("energy2")?,
         })
     }
@@ -426,6 +430,7 @@ impl Simulation {
         let g = DVec3::from_array(self.scene.mechanics.gravity);
         let mut p = DVec3::ZERO;
         let mut clamp = DVec3::ZERO;
+        let mut clamp_l = DVec3::ZERO;
         let mut l = DVec3::ZERO;
         let mut f2m = 0.0;
         for i in 0..s.len() {
@@ -440,6 +445,11 @@ impl Simulation {
                 s.impulse[i][0] as f64,
                 s.impulse[i][1] as f64,
                 s.impulse[i][2] as f64,
+            );
+            clamp_l += DVec3::new(
+                s.ang_impulse[i][0] as f64,
+                s.ang_impulse[i][1] as f64,
+                s.ang_impulse[i][2] as f64,
             );
             l += m * x.cross(v);
             t.momentum_scale += m * v.length();
@@ -473,7 +483,7 @@ impl Simulation {
         t.spread_radius = spread_radius(s);
         t.momentum = (p + clamp).to_array();
         t.particle_momentum = p.to_array();
-        t.angular_momentum = l.to_array();
+        t.angular_momentum = (l + clamp_l).to_array();
         t.stored_integrated = t.internal - t.viscous - t.plastic - t.density_diffusion;
         t.total =
             t.kinetic + t.internal + t.artificial_viscosity + t.hourglass + t.body_force_potential;

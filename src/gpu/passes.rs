@@ -122,7 +122,7 @@ pub const PASSES: &[PassDef] = &[
         entries: &["kick1", "drift", "kick2", "step_advance"],
         bindings: &[
             Uniform, ReadWrite, Read, ReadWrite, ReadWrite, ReadWrite, Read, Read, Read, Read,
-            Read, Read, ReadWrite, ReadWrite, Read, ReadWrite, Read,
+            Read, Read, ReadWrite, ReadWrite, Read, ReadWrite, Read, ReadWrite,
         ],
     },
     PassDef {
