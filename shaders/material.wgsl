@@ -6,7 +6,7 @@
 // Density: rho *= exp(-dt/2 tr L) (multiplicative: never negative). Liquid: s = 2 mu D'. Solid: Jaumann rate
 // ds/dt = 2 G D' + Omega s - s Omega, radial return to sqrt(3/2 s:s) <= Y + H eps_p; the plastic work
 // (Y + H eps_p) d eps_p is booked as heat (paper eq. 16). Override constants drop what a scene does not need.
-// Twin: src/reference/mechanics.rs.
+// Twin: src/reference/mechanics.rs::{material_half1, material_half2} (tests/twin.rs).
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> materials: array<Material>;

@@ -234,3 +234,168 @@ fn cubic_spline_kernel_matches_twin() {
         }
     }
 }
+
+/// The material pass against its twin: half steps of solid (Jaumann, radial return with hardening) and liquid
+/// (viscous) particles with random velocity gradients and initial deviators.
+#[test]
+fn material_pass_matches_twin() {
+    use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
+    use splat::gpu::layout::{pword, GpuMaterial, GpuStep};
+    use splat::reference::mechanics::{material_half1, material_half2, MaterialState};
+    let n = 64;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let solid = GpuMaterial {
+        rho0: 1000.0,
+        bulk: 1e6,
+        shear: 5e5,
+        yield_stress: 2e4,
+        hardening: 1e5,
+        viscosity: 0.0,
+        eos: 0,
+        gamma: 7.0,
+        p_floor: -f32::MAX,
+        sound_speed: 41.0,
+        _pad: [0.0; 2],
+    };
+    let liquid = GpuMaterial {
+        shear: 0.0,
+        yield_stress: f32::MAX,
+        hardening: 0.0,
+        viscosity: 2.0,
+        eos: 1,
+        p_floor: -5e3,
+        ..solid
+    };
+    let pos: Vec<[f32; 3]> = (0..n).map(|i| [10.0 * i as f32, 0.0, 0.0]).collect();
+    let state = ParticleState {
+        pos,
+        vel: vec![[0.0; 3]; n],
+        mass: vec![1e-3; n],
+        rho: (0..n).map(|_| rng.gen_range(990.0..1010.0)).collect(),
+        pword: (0..n)
+            .map(|i| pword::pack((i % 2) as u32, false, i % 2 == 1, 0))
+            .collect(),
+    };
+    let cfg = config(1.2);
+    let features = Features {
+        elasticity: true,
+        plasticity: true,
+        viscosity: true,
+        ..Default::default()
+    };
+    let e = splat::gpu::Engine::with_state(
+        gpu(),
+        &cfg,
+        &PhysicsConfig::default(),
+        features,
+        &state,
+        &[solid, liquid],
+    )
+    .unwrap();
+    let mut e = e;
+    let dt = 2e-5;
+    let mut l = vec![0.0f32; 12 * n];
+    let mut dev = vec![0.0f32; 8 * n];
+    let mut twins = Vec::new();
+    for i in 0..n {
+        let mut li = [[0.0f64; 3]; 3];
+        for a in 0..3 {
+            for b in 0..3 {
+                let v: f32 = rng.gen_range(-100.0..100.0);
+                l[12 * i + 4 * a + b] = v;
+                li[a][b] = v as f64;
+            }
+        }
+        let liq = i % 2 == 1;
+        let mut s = [[0.0f64; 3]; 3];
+        if !liq {
+            let d: [f32; 6] = std::array::from_fn(|_| rng.gen_range(-5e3..5e3));
+            let tr = (d[0] + d[1] + d[2]) / 3.0;
+            let d = [d[0] - tr, d[1] - tr, d[2] - tr, d[3], d[4], d[5]];
+            dev[8 * i..8 * i + 6].copy_from_slice(&d);
+            let d = d.map(|x| x as f64);
+            s = [[d[0], d[3], d[4]], [d[3], d[1], d[5]], [d[4], d[5], d[2]]];
+        }
+        twins.push((
+            MaterialState {
+                rho: state.rho[i] as f64,
+                mass: 1e-3,
+                s,
+                eps_p: 0.0,
+                energy: [0.0; 4],
+                sigma: [[0.0; 3]; 3],
+                liquid: liq,
+            },
+            li,
+        ));
+    }
+    e.write_f32("velgrad", &l);
+    e.write_f32("dev", &dev);
+    e.write_step(&GpuStep {
+        dt: dt as f32,
+        ..Default::default()
+    });
+    let steps = 20;
+    e.run_repeated(&[Stage::MaterialHalf1, Stage::MaterialHalf2], steps)
+        .unwrap();
+    for (st, li) in twins.iter_mut() {
+        let m = if st.liquid { &liquid } else { &solid };
+        for _ in 0..steps {
+            material_half1(st, m, dt, li);
+            material_half2(st, m, dt, li);
+        }
+    }
+    let rho = e.field::<1>("rho").unwrap();
+    let g_dev = e.field::<8>("dev").unwrap();
+    let g_sig = e.field::<12>("stress").unwrap();
+    let g_en = e.field::<4>("energy").unwrap();
+    let mut plastic = 0;
+    for (i, (st, li)) in twins.iter().enumerate() {
+        assert_close("rho", i, rho[i][0] as f64, st.rho, 0.0, 1e-5);
+        // The pressure is K (rho/rho0 - 1)-like: an f32 rounding of rho/rho0 (~1e-7) becomes K 1e-7 in sigma,
+        // which is large next to the small stresses of this test; allow a few of those roundings.
+        let sscale = st
+            .sigma
+            .iter()
+            .flatten()
+            .fold(0.0f64, |m, v| m.max(v.abs()))
+            .max(1.0);
+        let p_round = 2e-6 * solid.bulk as f64;
+        for a in 0..3 {
+            for b in 0..3 {
+                let atol = 1e-4 * sscale + p_round;
+                assert_close(
+                    &format!("sigma[{a}][{b}]"),
+                    i,
+                    g_sig[i][4 * a + b] as f64,
+                    st.sigma[a][b],
+                    atol,
+                    1e-4,
+                );
+            }
+        }
+        assert_close("eps_p", i, g_dev[i][6] as f64, st.eps_p, 1e-7, 1e-3);
+        // The booked power inherits that rounding of sigma: p_round |L| dt / rho per step.
+        let escale = st
+            .energy
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()))
+            .max(1e-12);
+        let lnorm: f64 = li.iter().flatten().map(|v| v.abs()).sum();
+        let e_round = p_round * lnorm * dt * steps as f64 / st.rho;
+        for k in 0..3 {
+            let atol = 1e-4 * escale + e_round;
+            assert_close(
+                &format!("energy[{k}]"),
+                i,
+                g_en[i][k] as f64,
+                st.energy[k],
+                atol,
+                1e-4,
+            );
+        }
+        plastic += (st.eps_p > 0.0) as usize;
+    }
+    println!("material twin: {n} particles, {plastic} yielded, {steps} steps compared");
+    assert!(plastic > 0, "the test must exercise the radial return");
+}

@@ -5,6 +5,7 @@
 pub mod correction;
 pub mod grid;
 pub mod kernel;
+pub mod mechanics;
 pub mod operators;
 
 /// 4x4 matrix, row-major: m[row][col].
