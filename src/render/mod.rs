@@ -14,7 +14,7 @@
 //! full precision on the GPU.
 
 mod colour;
-mod font;
+pub(crate) mod font;
 mod overlay;
 
 use std::path::Path;

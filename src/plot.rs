@@ -1,0 +1,1 @@
+//! Line plots rendered to PNG for `splat study` (placeholder; being written).

@@ -1,0 +1,1 @@
+//! Splat analytics (placeholder; being written).
