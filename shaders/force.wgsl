@@ -80,7 +80,8 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     var f = vec3<f32>(0.0);
     var fav = vec3<f32>(0.0);
     var fhg = vec3<f32>(0.0);
-    let solid_i = !pw_liquid(wi);
+    // The restraint's reference configuration is the initial one: only particles that never melted have it.
+    let solid_i = !pw_liquid(wi) && (wi & PW_MELTED) == 0u;
     let body_i = wi >> PW_BODY_SHIFT;
     let gi = materials[pw_material(wi)].shear;
     var fi_def = mat3x3<f32>();
@@ -111,7 +112,7 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
         l2 += dv.z * g_ij;
         if (HAS_HOURGLASS && solid_i) {
             let wj = pword[j];
-            if (!pw_liquid(wj) && (wj >> PW_BODY_SHIFT) == body_i) {
+            if (!pw_liquid(wj) && (wj & PW_MELTED) == 0u && (wj >> PW_BODY_SHIFT) == body_i) {
                 let dref = refpos[j].xyz - xref_i;
                 let dcur = xj - xi;
                 let e = dcur - 0.5 * ((fi_def + load_f(j)) * dref);

@@ -166,7 +166,7 @@ fn run_cli(cli: Cli) -> Result<()> {
             print_scene_summary(&scene, &parts);
             let ctx = gpu(&cli.adapter)?;
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scene.name));
-            if !scene.mechanics.enabled || scene.run.t_end <= 0.0 {
+            if (!scene.mechanics.enabled && !scene.heat_enabled()) || scene.run.t_end <= 0.0 {
                 // Nothing to advance: evaluate the operators once and report them.
                 let mut eng = engine_for(&ctx, &scene, &parts)?;
                 eng.search_and_correct()?;

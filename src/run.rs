@@ -34,6 +34,9 @@ pub struct RunSummary {
     /// Fractions of the initial kinetic energy taken by each dissipation mechanism.
     pub dissipation: Dissipation,
     pub schedule: crate::gpu::engine::Features,
+    /// Splat analytics (scenes with a droplet and a substrate; definitions in `crate::splat` and README.md).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub splat: Option<SplatSummary>,
     pub final_totals: Totals,
     pub outputs: usize,
     /// Operator diagnostics at t = 0 (neighbours, conditioning, fallbacks, linear reproduction).
@@ -61,6 +64,132 @@ pub struct Conservation {
     pub shadow_error_rel_kinetic: f64,
     /// (integrated stored - closed-form stored) / KE0.
     pub stored_energy_gap_rel_kinetic: f64,
+    /// Error of the conducted heat (sum m H_c + heat absorbed by held particles) relative to sum m |H_c| at
+    /// t = 0: conduction moves heat and makes none.
+    pub heat_error_rel: f64,
+}
+
+/// The `splat` section of `run.json`: time series figures at the last readback plus their extremes.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct SplatSummary {
+    /// Volume-equivalent diameter of the droplet bodies at t = 0, D0 = (6 V / pi)^(1/3), m.
+    pub droplet_diameter_m: f64,
+    /// Connectivity distance of the fragment count, m.
+    pub link_distance_m: f64,
+    /// First contact: the droplet's lowest particle within one dx of the substrate's highest (interpolated
+    /// between readbacks), s.
+    pub first_contact_s: Option<f64>,
+    /// First solidification: the earliest time a droplet particle's liquid fraction fell to the rheology switch
+    /// (recorded on the GPU at the step), s.
+    pub first_solidification_s: Option<f64>,
+    /// first_solidification_s - first_contact_s, s.
+    pub solidification_onset_after_contact_s: Option<f64>,
+    pub figures: crate::splat::SplatFigures,
+    pub max_spread_factor: f64,
+    pub max_spread_factor_time_s: f64,
+    pub max_fragments: usize,
+    /// Peak temperature of the substrate over the run so far, deg C.
+    pub peak_substrate_temperature_c: Option<f64>,
+    /// Droplet particles that have solidified (liquid at some time, solid now).
+    pub solidified_particles: usize,
+}
+
+/// Tracks the splat figures over the readbacks of a run.
+pub struct SplatTracker {
+    pub summary: SplatSummary,
+    droplet: Vec<bool>,
+    substrate: Vec<bool>,
+    dx: f64,
+    last_gap: Option<(f64, f64)>,
+}
+
+impl SplatTracker {
+    /// None unless the scene has both a droplet and a substrate body.
+    pub fn new(sim: &Simulation, s: &HostState) -> Option<Self> {
+        let body_of = |i: usize| (s.pword[i] >> pword::BODY_SHIFT) as usize;
+        let droplet: Vec<bool> = (0..s.len())
+            .map(|i| sim.droplet_body.get(body_of(i)).copied().unwrap_or(false))
+            .collect();
+        let substrate: Vec<bool> = droplet.iter().map(|d| !d).collect();
+        if !droplet.iter().any(|d| *d) || !substrate.iter().any(|d| *d) {
+            return None;
+        }
+        let v: f64 = (0..s.len())
+            .filter(|&i| droplet[i])
+            .map(|i| s.vol[i] as f64)
+            .sum();
+        let dx = sim.scene.discretisation.dx;
+        Some(Self {
+            summary: SplatSummary {
+                droplet_diameter_m: (6.0 * v / std::f64::consts::PI).cbrt(),
+                link_distance_m: crate::splat::DEFAULT_LINK_DISTANCE_DX * dx,
+                ..Default::default()
+            },
+            droplet,
+            substrate,
+            dx,
+            last_gap: None,
+        })
+    }
+
+    /// Updates the figures from a readback.
+    pub fn update(&mut self, s: &HostState, th: &ThermalFields) {
+        let time = s.step.time();
+        let input = crate::splat::SplatInput {
+            pos: &s.pos,
+            mass: &s.mass,
+            vol: &s.vol,
+            droplet: &self.droplet,
+            substrate: &self.substrate,
+            liquid_fraction: &th.liquid_fraction,
+            temperature: &th.temperature,
+            dx: self.dx,
+            droplet_diameter: self.summary.droplet_diameter_m,
+            link_distance: self.summary.link_distance_m,
+        };
+        let f = crate::splat::splat_figures(&input);
+        let sm = &mut self.summary;
+        if sm.first_contact_s.is_none() && f.in_contact {
+            // Interpolate the gap linearly between the readbacks that bracket the contact.
+            sm.first_contact_s = Some(match self.last_gap {
+                Some((t0, g0)) if g0 > 0.0 && g0 - f.gap_m > 0.0 => {
+                    t0 + (time - t0) * g0 / (g0 - f.gap_m)
+                }
+                _ => time,
+            });
+        }
+        self.last_gap = Some((time, f.gap_m));
+        let mut first_solid: Option<f64> = None;
+        let mut solidified = 0;
+        for i in 0..s.len() {
+            if !self.droplet[i] {
+                continue;
+            }
+            let ts = s.heat[i][3];
+            if ts >= 0.0 {
+                first_solid = Some(first_solid.map_or(ts as f64, |t: f64| t.min(ts as f64)));
+            }
+            if crate::sim::phase_code(s.pword[i]) == crate::sim::PHASE_SOLIDIFIED {
+                solidified += 1;
+            }
+        }
+        sm.solidified_particles = solidified;
+        sm.first_solidification_s = first_solid;
+        sm.solidification_onset_after_contact_s = match (first_solid, sm.first_contact_s) {
+            (Some(a), Some(b)) => Some(a - b),
+            _ => None,
+        };
+        if f.spread_factor > sm.max_spread_factor {
+            sm.max_spread_factor = f.spread_factor;
+            sm.max_spread_factor_time_s = time;
+        }
+        sm.max_fragments = sm.max_fragments.max(f.fragments);
+        if f.max_substrate_temperature_c.is_finite() {
+            let p = sm.peak_substrate_temperature_c.unwrap_or(f64::MIN);
+            sm.peak_substrate_temperature_c = Some(p.max(f.max_substrate_temperature_c));
+        }
+        sm.figures = f;
+    }
 }
 
 #[derive(Debug, Clone, Default, serde::Serialize)]
@@ -111,6 +240,19 @@ pub const CSV_HEADER: &[&str] = &[
     "spread_factor",
     "fallback",
     "outside",
+    "heat_J",
+    "heat_absorbed_J",
+    "heat_error_rel",
+    "splat_gap_m",
+    "splat_in_contact",
+    "splat_spread_factor",
+    "splat_height_m",
+    "splat_thickness_m",
+    "splat_solidified_fraction",
+    "splat_solidified_particles",
+    "splat_fragments",
+    "splat_fragment_mass_fraction",
+    "substrate_max_temperature_C",
 ];
 
 fn conservation(sim: &Simulation, t: &Totals) -> Conservation {
@@ -123,6 +265,7 @@ fn conservation(sim: &Simulation, t: &Totals) -> Conservation {
         energy_error_rel_kinetic: d.energy_error_rel_kinetic.abs(),
         shadow_error_rel_kinetic: d.shadow_error_rel_kinetic.abs(),
         stored_energy_gap_rel_kinetic: d.stored_gap_rel_kinetic,
+        heat_error_rel: d.heat_error_rel.abs(),
     }
 }
 
@@ -139,7 +282,7 @@ fn dissipation(sim: &Simulation, t: &Totals) -> Dissipation {
     }
 }
 
-fn csv_row(sim: &Simulation, t: &Totals) -> Vec<f64> {
+fn csv_row(sim: &Simulation, t: &Totals, splat: Option<&SplatSummary>) -> Vec<f64> {
     let c = conservation(sim, t);
     let d = dissipation(sim, t);
     vec![
@@ -174,11 +317,57 @@ fn csv_row(sim: &Simulation, t: &Totals) -> Vec<f64> {
         d.spread_factor,
         t.fallback as f64,
         t.outside as f64,
+        t.heat,
+        t.heat_absorbed,
+        c.heat_error_rel,
     ]
+    .into_iter()
+    .chain(match splat {
+        Some(sp) => {
+            let f = &sp.figures;
+            vec![
+                f.gap_m,
+                f.in_contact as u8 as f64,
+                f.spread_factor,
+                f.height_m,
+                f.thickness_m,
+                f.solidified_fraction,
+                sp.solidified_particles as f64,
+                f.fragments as f64,
+                f.fragment_mass_fraction,
+                f.max_substrate_temperature_c,
+            ]
+        }
+        None => vec![f64::NAN; 10],
+    })
+    .collect()
+}
+
+/// Thermal fields of a state, derived on the host from the enthalpy (see [`HostState::phase`]).
+#[derive(Debug, Clone, Default)]
+pub struct ThermalFields {
+    /// deg C.
+    pub temperature: Vec<f32>,
+    pub liquid_fraction: Vec<f32>,
+}
+
+impl ThermalFields {
+    pub fn of(sim: &Simulation, s: &HostState) -> Self {
+        let (temperature, liquid_fraction) =
+            s.phase(&sim.materials, sim.features.dissipation_heating);
+        Self {
+            temperature,
+            liquid_fraction,
+        }
+    }
 }
 
 /// Writes one ParaView snapshot of a state.
-pub fn write_snapshot(path: &Path, s: &HostState) -> Result<(), crate::snapshot::SnapshotError> {
+pub fn write_snapshot(
+    path: &Path,
+    s: &HostState,
+    th: &ThermalFields,
+) -> Result<(), crate::snapshot::SnapshotError> {
     let pos: Vec<[f32; 3]> = s.pos.iter().map(|p| [p[0], p[1], p[2]]).collect();
     let vel: Vec<[f32; 3]> = s.vel.iter().map(|p| [p[0], p[1], p[2]]).collect();
     let pressure = s.pressure();
@@ -200,6 +389,9 @@ pub fn write_snapshot(path: &Path, s: &HostState) -> Result<(), crate::snapshot:
     let qv: Vec<f32> = s.energy.iter().map(|e| e[1]).collect();
     let qp: Vec<f32> = s.energy.iter().map(|e| e[2]).collect();
     let qa: Vec<f32> = s.energy.iter().map(|e| e[3]).collect();
+    let phase: Vec<u32> = s.pword.iter().map(|w| crate::sim::phase_code(*w)).collect();
+    let t_solid: Vec<f32> = s.heat.iter().map(|h| h[3]).collect();
+    let absorbed: Vec<f32> = s.heat.iter().map(|h| h[2]).collect();
     let snap = Snapshot::new(s.step.time(), s.step.steps as u64, &pos)
         .with_field("velocity", FieldData::Vec3(&vel))
         .with_field("density", FieldData::F32(&s.rho))
@@ -213,7 +405,12 @@ pub fn write_snapshot(path: &Path, s: &HostState) -> Result<(), crate::snapshot:
         .with_field("internal_energy", FieldData::F32(&e))
         .with_field("viscous_heat", FieldData::F32(&qv))
         .with_field("plastic_heat", FieldData::F32(&qp))
-        .with_field("av_heat", FieldData::F32(&qa));
+        .with_field("av_heat", FieldData::F32(&qa))
+        .with_field("temperature", FieldData::F32(&th.temperature))
+        .with_field("liquid_fraction", FieldData::F32(&th.liquid_fraction))
+        .with_field("phase", FieldData::U32(&phase))
+        .with_field("solidification_time", FieldData::F32(&t_solid))
+        .with_field("heat_absorbed", FieldData::F32(&absorbed));
     let _: &[Field] = &snap.fields;
     crate::snapshot::write_vtp(path, &snap)
 }
@@ -228,7 +425,76 @@ pub fn camera(name: &str) -> CameraPreset {
     }
 }
 
-/// Values and range of a frame field (scene `output.frame_field`); `speed_max` fixes the speed range.
+/// Colours of the paper's phase pictures: solidified droplet material dark grey, solid that never melted red,
+/// melt lime (indexed by [`crate::sim::phase_code`]).
+pub const PHASE_COLOURS: [[u8; 3]; 3] = [[0, 255, 0], [64, 64, 64], [220, 20, 20]];
+
+/// The colouring of a frame: per-particle values (mapped through the colour map) or explicit colours with a
+/// legend.
+pub struct FrameColouring {
+    pub values: Vec<f32>,
+    pub range: (f32, f32),
+    pub title: String,
+    pub explicit: Option<Vec<[u8; 3]>>,
+    pub legend: Vec<(String, [u8; 3])>,
+}
+
+/// The colouring of a frame field (scene `output.frame_field`); `speed_max` fixes the speed range.
+pub fn frame_colouring(
+    field: &str,
+    s: &HostState,
+    th: &ThermalFields,
+    speed_max: f32,
+) -> FrameColouring {
+    let plain = |(values, range, title): (Vec<f32>, (f32, f32), String)| FrameColouring {
+        values,
+        range,
+        title,
+        explicit: None,
+        legend: Vec::new(),
+    };
+    match field {
+        "phase" => FrameColouring {
+            values: Vec::new(),
+            range: (0.0, 1.0),
+            title: "phase".into(),
+            explicit: Some(
+                s.pword
+                    .iter()
+                    .map(|w| PHASE_COLOURS[crate::sim::phase_code(*w) as usize])
+                    .collect(),
+            ),
+            legend: vec![
+                ("solidified".into(), PHASE_COLOURS[1]),
+                ("never melted".into(), PHASE_COLOURS[2]),
+                ("melt".into(), PHASE_COLOURS[0]),
+            ],
+        },
+        "temperature" | "liquid_fraction" if th.temperature.len() == s.len() => {
+            let (v, title) = if field == "temperature" {
+                (th.temperature.clone(), "temperature C")
+            } else {
+                (th.liquid_fraction.clone(), "liquid fraction")
+            };
+            let (mut lo, mut hi) = (f32::MAX, f32::MIN);
+            for x in v.iter().filter(|x| x.is_finite()) {
+                lo = lo.min(*x);
+                hi = hi.max(*x);
+            }
+            let range = if field == "liquid_fraction" || lo > hi {
+                (0.0, 1.0)
+            } else if lo == hi {
+                (lo, lo + 1.0)
+            } else {
+                (lo, hi)
+            };
+            plain((v, range, title.into()))
+        }
+        _ => plain(frame_values(field, s, speed_max)),
+    }
+}
+
+/// Values and range of a mechanical frame field; `speed_max` fixes the speed range.
 pub fn frame_values(field: &str, s: &HostState, speed_max: f32) -> (Vec<f32>, (f32, f32), String) {
     let range_of = |v: &[f32]| {
         let (mut lo, mut hi) = (f32::MAX, f32::MIN);
@@ -317,7 +583,7 @@ pub fn frame_spec(
         extent: extent.max(dx),
         slab_half_width: dx,
         radius: 0.5 * dx,
-        colour_map: if scene.output.frame_field == "pressure" {
+        colour_map: if field_title.starts_with("pressure") || field_title.starts_with("temperature") {
             ColourMap::CoolWarm
         } else {
             ColourMap::Viridis
@@ -326,6 +592,7 @@ pub fn frame_spec(
         title: field_title,
         time_label: format!("t = {:.1} ns", time * 1e9),
         background: [255, 255, 255],
+        legend: Vec::new(),
     }
 }
 
@@ -339,6 +606,40 @@ pub fn bbox(pos: impl Iterator<Item = [f64; 3]>) -> ([f64; 3], [f64; 3]) {
         }
     }
     (lo, hi)
+}
+
+/// Everything one frame is drawn from.
+pub struct FrameInput<'a> {
+    pub scene: &'a Scene,
+    /// Bounding box of the initial particles (the frame geometry).
+    pub box0: ([f64; 3], [f64; 3]),
+    pub state: &'a HostState,
+    pub thermal: &'a ThermalFields,
+    pub field: &'a str,
+    pub speed_max: f32,
+    pub time: f64,
+}
+
+/// Renders one frame coloured by `frame.field` and writes it to `path` (whole or absent).
+pub fn render_frame(
+    r: &Renderer,
+    ctx: &GpuContext,
+    frame: &FrameInput,
+    path: &Path,
+) -> Result<(), String> {
+    let s = frame.state;
+    let pos: Vec<[f32; 3]> = s.pos.iter().map(|p| [p[0], p[1], p[2]]).collect();
+    let fc = frame_colouring(frame.field, s, frame.thermal, frame.speed_max);
+    let mut spec = frame_spec(frame.scene, frame.box0, fc.title, fc.range, frame.time);
+    spec.legend = fc.legend;
+    let colours = ParticleColours {
+        values: &fc.values,
+        explicit: fc.explicit.as_deref(),
+    };
+    let img = r
+        .render(&ctx.device, &ctx.queue, &pos, &colours, &spec)
+        .map_err(|e| e.to_string())?;
+    crate::render::save_png(&img, path).map_err(|e| e.to_string())
 }
 
 struct Outputs {
@@ -401,6 +702,7 @@ pub fn run_scene(
         conservation: Conservation::default(),
         dissipation: Dissipation::default(),
         schedule: sim.features,
+        splat: None,
         final_totals: sim.initial.clone(),
         outputs: 0,
         operators: Some(crate::diagnostics::evaluate(&mut sim.engine)?),
@@ -411,6 +713,7 @@ pub fn run_scene(
     let emit = |sim: &Simulation,
                 outs: &mut Outputs,
                 s: &HostState,
+                th: &ThermalFields,
                 t: &Totals,
                 summary: &mut RunSummary|
      -> Result<(), SimError> {
@@ -418,24 +721,33 @@ pub fn run_scene(
         let snap_err = |e: crate::snapshot::SnapshotError| SimError::Output(e.to_string());
         if scene.output.snapshots {
             let name = snapshot_name(outs.index);
-            write_snapshot(&outs.dir.join("particles").join(&name), s).map_err(snap_err)?;
+            write_snapshot(&outs.dir.join("particles").join(&name), s, th).map_err(snap_err)?;
             outs.pvd
                 .add(t.time, &format!("particles/{name}"))
                 .map_err(io)?;
         }
         if let Some(r) = &outs.renderer {
-            let pos: Vec<[f32; 3]> = s.pos.iter().map(|p| [p[0], p[1], p[2]]).collect();
-            let (values, range, title) = frame_values(&scene.output.frame_field, s, speed_max);
-            let spec = frame_spec(&scene, box0, title, range, t.time);
-            let colours = ParticleColours {
-                values: &values,
-                explicit: None,
-            };
-            let img = r
-                .render(&ctx.device, &ctx.queue, &pos, &colours, &spec)
-                .map_err(|e| SimError::Output(e.to_string()))?;
-            crate::render::save_png(&img, &outs.dir.join("frames").join(frame_name(outs.index)))
-                .map_err(|e| SimError::Output(e.to_string()))?;
+            let fields = std::iter::once(&scene.output.frame_field)
+                .chain(&scene.output.extra_frame_fields)
+                .enumerate();
+            for (k, field) in fields {
+                let dir = if k == 0 {
+                    outs.dir.join("frames")
+                } else {
+                    outs.dir.join(format!("frames_{field}"))
+                };
+                let frame = FrameInput {
+                    scene: &scene,
+                    box0,
+                    state: s,
+                    thermal: th,
+                    field,
+                    speed_max,
+                    time: t.time,
+                };
+                render_frame(r, &ctx, &frame, &dir.join(frame_name(outs.index)))
+                    .map_err(SimError::Output)?;
+            }
         }
         outs.index += 1;
         summary.outputs = outs.index;
@@ -448,10 +760,19 @@ pub fn run_scene(
         Ok(())
     };
     let t_init = sim.initial.clone();
+    let th0 = ThermalFields::of(&sim, &state0);
+    let mut tracker = SplatTracker::new(&sim, &state0);
+    if let Some(tr) = tracker.as_mut() {
+        tr.update(&state0, &th0);
+        summary.splat = Some(tr.summary.clone());
+    }
     outs.csv
-        .push(&csv_row(&sim, &t_init))
+        .push(&csv_row(&sim, &t_init, summary.splat.as_ref()))
         .map_err(|e| SimError::Output(e.to_string()))?;
-    emit(&sim, &mut outs, &state0, &t_init, &mut summary)?;
+    emit(&sim, &mut outs, &state0, &th0, &t_init, &mut summary)?;
+    // Output times after the first contact, scheduled once it is known.
+    let mut after_contact: Vec<f64> = Vec::new();
+    let mut contact_scheduled = false;
     let t_end = scene.run.t_end;
     let interval = if scene.run.output_interval > 0.0 {
         scene.run.output_interval
@@ -467,8 +788,18 @@ pub fn run_scene(
             break Ok(());
         }
         let steps_before = summary.steps;
-        let t_stop = (k as f64 * interval).min(t_end);
-        k += 1;
+        let regular = (k as f64 * interval).min(t_end);
+        let extra = after_contact.first().copied().filter(|t| *t < regular);
+        let t_stop = match extra {
+            Some(t) => {
+                after_contact.remove(0);
+                t
+            }
+            None => {
+                k += 1;
+                regular
+            }
+        };
         // Batches of readback_interval steps up to the next output: a diagnostics row and the conservation
         // checks after every batch, the snapshot and frame at the output time.
         let batch_result: Result<(), SimError> = loop {
@@ -481,6 +812,24 @@ pub fn run_scene(
                 Err(e) => break Err(e.into()),
             };
             let t = sim.totals(&s);
+            let th = ThermalFields::of(&sim, &s);
+            if let Some(tr) = tracker.as_mut() {
+                tr.update(&s, &th);
+                if !contact_scheduled {
+                    if let Some(tc) = tr.summary.first_contact_s {
+                        contact_scheduled = true;
+                        after_contact = scene
+                            .output
+                            .after_contact
+                            .iter()
+                            .map(|d| tc + d)
+                            .filter(|t| *t > step.time() && *t < t_end)
+                            .collect();
+                        after_contact.sort_by(|a, b| a.total_cmp(b));
+                    }
+                }
+                summary.splat = Some(tr.summary.clone());
+            }
             let c = conservation(&sim, &t);
             let tol = &scene.conservation;
             if opts.progress {
@@ -556,11 +905,11 @@ pub fn run_scene(
                     t.outside, t.time
                 ));
             }
-            if let Err(e) = outs.csv.push(&csv_row(&sim, &t)) {
+            if let Err(e) = outs.csv.push(&csv_row(&sim, &t, summary.splat.as_ref())) {
                 break Err(SimError::Output(e.to_string()));
             }
             if reached {
-                if let Err(e) = emit(&sim, &mut outs, &s, &t, &mut summary) {
+                if let Err(e) = emit(&sim, &mut outs, &s, &th, &t, &mut summary) {
                     break Err(e);
                 }
                 last_good = s;
@@ -594,7 +943,8 @@ pub fn run_scene(
         Err(e) => {
             // The last good state is written as its own snapshot, then the run stops with the reason.
             let name = format!("last_good_{}", snapshot_name(outs.index));
-            write_snapshot(&out.join("particles").join(&name), &last_good)
+            let th = ThermalFields::of(&sim, &last_good);
+            write_snapshot(&out.join("particles").join(&name), &last_good, &th)
                 .map_err(|e| SimError::Output(e.to_string()))?;
             summary.status = format!("stopped: {e}");
             crate::output::write_json(&out.join("run.json"), &summary).map_err(io)?;
@@ -644,7 +994,7 @@ pub fn render_dir(
     for (k, (time, file)) in entries.iter().enumerate() {
         let data =
             crate::snapshot::read_vtp(&dir.join(file)).map_err(|e| format!("{file}: {e}"))?;
-        let s = host_state_from_vtp(&data).map_err(|e| format!("{file}: {e}"))?;
+        let (s, th) = host_state_from_vtp(&data).map_err(|e| format!("{file}: {e}"))?;
         if box0.is_none() {
             box0 = Some(bbox(
                 s.pos
@@ -657,23 +1007,23 @@ pub fn render_dir(
                 .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
                 .fold(0.0, f32::max);
         }
-        let pos: Vec<[f32; 3]> = s.pos.iter().map(|p| [p[0], p[1], p[2]]).collect();
-        let (values, range, title) = frame_values(&scene.output.frame_field, &s, speed_max);
-        let spec = frame_spec(&scene, box0.unwrap_or_default(), title, range, *time);
-        let colours = ParticleColours {
-            values: &values,
-            explicit: None,
+        let frame = FrameInput {
+            scene: &scene,
+            box0: box0.unwrap_or_default(),
+            state: &s,
+            thermal: &th,
+            field: &scene.output.frame_field,
+            speed_max,
+            time: *time,
         };
-        let img = renderer
-            .render(&ctx.device, &ctx.queue, &pos, &colours, &spec)
-            .map_err(|e| e.to_string())?;
-        crate::render::save_png(&img, &dir.join("frames").join(frame_name(k)))
-            .map_err(|e| e.to_string())?;
+        render_frame(&renderer, ctx, &frame, &dir.join("frames").join(frame_name(k)))?;
     }
     Ok(entries.len())
 }
 
-fn host_state_from_vtp(d: &crate::snapshot::VtpData) -> Result<HostState, String> {
+fn host_state_from_vtp(
+    d: &crate::snapshot::VtpData,
+) -> Result<(HostState, ThermalFields), String> {
     use crate::snapshot::ArrayData;
     let n = d.points.len();
     let f32s = |name: &str, comps: usize| -> Result<Vec<f32>, String> {
@@ -699,7 +1049,18 @@ fn host_state_from_vtp(d: &crate::snapshot::VtpData) -> Result<HostState, String
     let eps = f32s("plastic_strain", 1)?;
     let material = u32s("material")?;
     let body = u32s("body")?;
-    Ok(HostState {
+    // Thermal fields and the phase history (absent in snapshots of runs without them).
+    let phase = u32s("phase").unwrap_or_else(|_| vec![crate::sim::PHASE_NEVER_MELTED; n]);
+    let th = ThermalFields {
+        temperature: f32s("temperature", 1).unwrap_or_default(),
+        liquid_fraction: f32s("liquid_fraction", 1).unwrap_or_default(),
+    };
+    let phase_bits = |p: u32| match p {
+        crate::sim::PHASE_MELT => pword::LIQUID | pword::MELTED,
+        crate::sim::PHASE_SOLIDIFIED => pword::MELTED,
+        _ => 0,
+    };
+    let state = HostState {
         step: Default::default(),
         pos: d.points.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect(),
         vel: vel.chunks(3).map(|v| [v[0], v[1], v[2], 0.0]).collect(),
@@ -717,8 +1078,10 @@ fn host_state_from_vtp(d: &crate::snapshot::VtpData) -> Result<HostState, String
         pword: material
             .iter()
             .zip(&body)
-            .map(|(m, b)| (m & pword::MATERIAL_MASK) | (b << pword::BODY_SHIFT))
+            .zip(&phase)
+            .map(|((m, b), p)| (m & pword::MATERIAL_MASK) | (b << pword::BODY_SHIFT) | phase_bits(*p))
             .collect(),
+        heat: vec![[0.0, 0.0, 0.0, -1.0]; n],
         impulse: vec![[0.0; 4]; n],
         ang_impulse: vec![[0.0; 4]; n],
         energy2: vec![[0.0; 4]; n],
@@ -726,5 +1089,6 @@ fn host_state_from_vtp(d: &crate::snapshot::VtpData) -> Result<HostState, String
             .iter()
             .map(|p| [-p, 0.0, 0.0, 0.0, 0.0, -p, 0.0, 0.0, 0.0, 0.0, -p, 0.0])
             .collect(),
-    })
+    };
+    Ok((state, th))
 }

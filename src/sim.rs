@@ -5,7 +5,9 @@ use std::sync::Arc;
 
 use glam::DVec3;
 
-use crate::gpu::engine::{Features, ParticleState, PhysicsConfig, INITIAL, STEP};
+use crate::gpu::engine::{
+    Features, ParticleState, PhysicsConfig, Stage, HEAT_INITIAL, HEAT_STEP, INITIAL, STEP,
+};
 use crate::gpu::layout::{pword, GpuMaterial, GpuStep};
 use crate::gpu::{Engine, GpuContext, GpuError, OperatorConfig, StatusError};
 use crate::scene::{generate_particles, EosKind, Material, ParticleSet, Scene, SceneError};
@@ -80,6 +82,10 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
         gamma: m.tait_exponent as f32,
         p_floor: m.tension_cutoff.map(|p| -p as f32).unwrap_or(-f32::MAX),
         sound_speed: m.sound_speed() as f32,
+        conductivity: m.conductivity as f32,
+        heat_capacity: m.heat_capacity as f32,
+        melting_temperature: m.melting_temperature as f32,
+        latent_heat: m.latent_heat as f32,
         _pad: [0.0; 2],
     }
 }
@@ -129,8 +135,49 @@ pub fn eos_energy(m: &Material, rho: f64) -> f64 {
     }
 }
 
+/// Initial specific enthalpy of conduction of a particle at temperature `t` (deg C) of material `m`, J/kg,
+/// measured from the solid at 0 deg C (numerics.md section 3): c_p T, plus L at or above the melting point.
+pub fn initial_enthalpy(m: &Material, t: f64) -> f64 {
+    if t >= m.melting_temperature {
+        m.heat_capacity * t + m.latent_heat
+    } else {
+        m.heat_capacity * t
+    }
+}
+
+/// Temperature (deg C) and liquid fraction of specific enthalpy `h` (J/kg): the host form of WGSL `phase_of`.
+pub fn phase_of(m: &Material, h: f64) -> (f64, f64) {
+    let hs = m.heat_capacity * m.melting_temperature;
+    if h <= hs {
+        (h / m.heat_capacity, 0.0)
+    } else if h < hs + m.latent_heat {
+        (m.melting_temperature, (h - hs) / m.latent_heat)
+    } else {
+        ((h - m.latent_heat) / m.heat_capacity, 1.0)
+    }
+}
+
+/// Phase history codes (snapshot field `phase`): melt now.
+pub const PHASE_MELT: u32 = 0;
+/// Material that was liquid and has solidified (the droplet's splat).
+pub const PHASE_SOLIDIFIED: u32 = 1;
+/// Solid that never melted (the substrate).
+pub const PHASE_NEVER_MELTED: u32 = 2;
+
+/// The phase history code of a particle word.
+pub fn phase_code(w: u32) -> u32 {
+    if w & pword::LIQUID != 0 {
+        PHASE_MELT
+    } else if w & pword::MELTED != 0 {
+        PHASE_SOLIDIFIED
+    } else {
+        PHASE_NEVER_MELTED
+    }
+}
+
 /// The optional physics a scene needs (the schedule's feature switches), from its bodies: a body whose initial
-/// temperature is at or above its material's melting point is liquid.
+/// temperature is at or above its material's melting point is liquid. With heat on, any body may change phase,
+/// so both rheologies of its material are compiled.
 pub fn features(scene: &Scene) -> Features {
     let mut f = Features {
         elasticity: false,
@@ -141,12 +188,19 @@ pub fn features(scene: &Scene) -> Features {
         density_diffusion: 0.0,
         shifting: 0.0,
         av_switch: scene.mechanics.av_switch,
+        heat: scene.heat_enabled(),
+        conduction: scene.heat.conduction,
+        residual: scene.heat.residual_coefficient as f32,
+        pairwise_eta2: scene.heat.pairwise_eta2 as f32,
+        dissipation_heating: scene.heat.dissipation_heating,
     };
     for b in &scene.bodies {
         let m = &scene.materials[&b.material];
-        if b.temperature >= m.melting_temperature {
+        let liquid = b.temperature >= m.melting_temperature;
+        if liquid || f.heat {
             f.viscosity |= m.viscosity > 0.0;
-        } else {
+        }
+        if !liquid || f.heat {
             f.elasticity |= m.shear_modulus > 0.0;
             f.plasticity |= m.shear_modulus > 0.0 && m.yield_stress.is_some();
         }
@@ -196,13 +250,26 @@ pub struct Totals {
     pub hourglass: f64,
     /// Stored energy removed by density diffusion, booked as heat (a part of `internal`).
     pub density_diffusion: f64,
+    /// Heat content of conduction sum m H_c (the enthalpy less the dissipated heat, which `internal` and the
+    /// stabilisation terms already count), J; measured from the solid at 0 deg C.
+    pub heat: f64,
+    /// Heat taken by particles whose temperature is held, J.
+    pub heat_absorbed: f64,
+    /// sum m |H_c|: the scale of the heat error, J.
+    pub heat_scale: f64,
+    /// Mass of the droplet bodies and its liquid fraction (mass-weighted).
+    pub droplet_mass: f64,
+    pub droplet_liquid_fraction: f64,
+    /// Largest temperature of a substrate particle, deg C (NaN: no substrate or no heat).
+    pub max_substrate_temperature: f64,
     /// Stored mechanical energy, integrated: internal - viscous - plastic.
     pub stored_integrated: f64,
     /// Stored mechanical energy in closed form: sum m e_eos(rho) + sum V s:s / (4G) over solids.
     pub stored_closed_form: f64,
     /// Potential energy of the body force, -sum m b . x.
     pub body_force_potential: f64,
-    /// kinetic + internal + artificial viscosity heat + body-force potential.
+    /// kinetic + internal + artificial viscosity heat + hourglass work + body-force potential + heat + heat
+    /// absorbed.
     pub total: f64,
     /// total - dt^2/8 sum |F|^2 / m (conserved to rounding at fixed dt; numerics.md section 5).
     pub shadow: f64,
@@ -263,8 +330,10 @@ pub struct HostState {
     pub impulse: Vec<[f32; 4]>,
     /// Angular impulse absorbed by clamped particles about the origin, N m s.
     pub ang_impulse: Vec<[f32; 4]>,
-    /// (hourglass work, -, -, -), J/kg.
+    /// (hourglass work, density-diffusion heat, -, -), J/kg.
     pub energy2: Vec<[f32; 4]>,
+    /// (H_c, Kahan remainder, heat absorbed if held, time of first solidification or -1), J/kg, s.
+    pub heat: Vec<[f32; 4]>,
 }
 
 impl HostState {
@@ -282,6 +351,29 @@ impl HostState {
             .iter()
             .map(|s| -(s[0] + s[5] + s[10]) / 3.0)
             .collect()
+    }
+
+    /// Specific enthalpy H = H_c + dissipated heat, J/kg (numerics.md section 3; WGSL `enthalpy`).
+    pub fn enthalpy(&self, i: usize, dissipation_heating: bool) -> f64 {
+        let h = &self.heat[i];
+        let mut e = h[0] as f64 + h[1] as f64;
+        if dissipation_heating {
+            let a = &self.energy[i];
+            let b = &self.energy2[i];
+            e += (a[1] + a[2] + a[3] + b[0] + b[1]) as f64;
+        }
+        e
+    }
+
+    /// Temperature (deg C) and liquid fraction of every particle; `materials` indexed by the material id.
+    pub fn phase(&self, materials: &[Material], dissipation_heating: bool) -> (Vec<f32>, Vec<f32>) {
+        (0..self.len())
+            .map(|i| {
+                let m = &materials[(self.pword[i] & pword::MATERIAL_MASK) as usize];
+                let (t, f) = phase_of(m, self.enthalpy(i, dissipation_heating));
+                (t as f32, f as f32)
+            })
+            .unzip()
     }
 
     /// Von Mises stress sqrt(3/2 s:s), Pa.
@@ -313,6 +405,10 @@ pub struct Simulation {
     pub last_fallback: u32,
     /// Step of the last re-referencing of the hourglass restraint.
     last_reset: u64,
+    /// The stages of one time step (mechanics and heat, or heat alone).
+    pub step_stages: &'static [Stage],
+    /// Per body: a droplet in the splat analytics.
+    pub droplet_body: Vec<bool>,
 }
 
 /// Region of interest around the initial particles: their bounding box grown by this many times its size on each
@@ -331,11 +427,16 @@ impl Simulation {
             mass: Vec::with_capacity(n),
             rho: Vec::with_capacity(n),
             pword: Vec::with_capacity(n),
+            heat: Vec::with_capacity(n),
         };
         let features = features(&scene);
         for i in 0..n {
             let m = &materials[particles.material[i] as usize];
             let liquid = particles.temperature[i] >= m.melting_temperature;
+            state
+                .heat
+                .push(initial_enthalpy(m, particles.temperature[i]) as f32);
+            let hold = scene.bodies[particles.body[i] as usize].hold_temperature;
             state.pos.push(particles.pos[i].map(|x| x as f32));
             state.vel.push(particles.vel[i].map(|x| x as f32));
             state.mass.push(particles.mass[i] as f32);
@@ -345,10 +446,11 @@ impl Simulation {
                 particles.fixed[i],
                 liquid,
                 particles.body[i],
-            ));
+            ) | if hold { pword::HOLD_T } else { 0 });
         }
         let cfg = OperatorConfig::from_scene(&scene);
-        let physics = PhysicsConfig::from_sections(&scene.mechanics, &scene.time);
+        let physics =
+            PhysicsConfig::from_sections(&scene.mechanics, &scene.time).with_heat(&scene.heat);
         let mut engine = Engine::with_state(ctx, &cfg, &physics, features, &state, &gm)?;
         let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
         for p in &particles.pos {
@@ -367,7 +469,15 @@ impl Simulation {
             }
             (a, b)
         };
-        engine.run_repeated(INITIAL, 1)?;
+        let (initial, step_stages) = if scene.mechanics.enabled {
+            (INITIAL, STEP)
+        } else {
+            (HEAT_INITIAL, HEAT_STEP)
+        };
+        engine.run_repeated(initial, 1)?;
+        let droplet_body = (0..scene.bodies.len())
+            .map(|b| scene.is_droplet(b))
+            .collect();
         let mut sim = Self {
             scene,
             engine,
@@ -378,6 +488,8 @@ impl Simulation {
             region,
             last_fallback: 0,
             last_reset: 0,
+            step_stages,
+            droplet_body,
         };
         let st = sim.engine.read_status()?;
         sim.last_fallback = st.fallback;
@@ -415,6 +527,7 @@ impl Simulation {
             impulse: e.field::<4>("impulse")?,
             ang_impulse: e.field::<4>("ang_impulse")?,
             energy2: e.field::<4>("energy2")?,
+            heat: e.field::<4>("heat")?,
         })
     }
 
@@ -433,7 +546,24 @@ impl Simulation {
         let mut clamp_l = DVec3::ZERO;
         let mut l = DVec3::ZERO;
         let mut f2m = 0.0;
+        let (temp, liq) = s.phase(&self.materials, self.features.dissipation_heating);
+        let mut droplet_liquid = 0.0;
+        t.max_substrate_temperature = f64::NAN;
         for i in 0..s.len() {
+            let body = (s.pword[i] >> pword::BODY_SHIFT) as usize;
+            let m_i = s.mass[i] as f64;
+            t.heat += m_i * (s.heat[i][0] as f64 + s.heat[i][1] as f64);
+            t.heat_absorbed += m_i * s.heat[i][2] as f64;
+            t.heat_scale += m_i * (s.heat[i][0] as f64).abs();
+            if self.droplet_body.get(body).copied().unwrap_or(false) {
+                t.droplet_mass += m_i;
+                droplet_liquid += m_i * liq[i] as f64;
+            } else if self.features.heat {
+                let ti = temp[i] as f64;
+                if !(ti <= t.max_substrate_temperature) {
+                    t.max_substrate_temperature = ti;
+                }
+            }
             let m = s.mass[i] as f64;
             let x = DVec3::new(s.pos[i][0] as f64, s.pos[i][1] as f64, s.pos[i][2] as f64);
             let v = DVec3::new(s.vel[i][0] as f64, s.vel[i][1] as f64, s.vel[i][2] as f64);
@@ -485,8 +615,14 @@ impl Simulation {
         t.particle_momentum = p.to_array();
         t.angular_momentum = (l + clamp_l).to_array();
         t.stored_integrated = t.internal - t.viscous - t.plastic - t.density_diffusion;
-        t.total =
-            t.kinetic + t.internal + t.artificial_viscosity + t.hourglass + t.body_force_potential;
+        t.droplet_liquid_fraction = droplet_liquid / t.droplet_mass.max(f64::MIN_POSITIVE);
+        t.total = t.kinetic
+            + t.internal
+            + t.artificial_viscosity
+            + t.hourglass
+            + t.body_force_potential
+            + t.heat
+            + t.heat_absorbed;
         let dt = s.step.dt_last as f64;
         t.shadow = t.total - dt * dt / 8.0 * f2m;
         t
@@ -498,7 +634,7 @@ impl Simulation {
         self.engine.set_stop_time(t_stop)?;
         let batch = self.scene.run.readback_interval as usize;
         self.engine.reset_status();
-        self.engine.run_repeated(STEP, batch)?;
+        self.engine.run_repeated(self.step_stages, batch)?;
         let step = self.engine.read_step()?;
         let st = self.engine.read_status()?;
         // Every encoded step ran the correction, also the no-op ones after the stop.
@@ -556,6 +692,17 @@ impl Simulation {
     }
 
     /// Relative drifts against the initial totals: (momentum, angular momentum, energy / KE0, energy / E0 scale).
+    /// The energy that relative energy errors are measured against: the initial kinetic energy, or in a scene
+    /// without motion the heat content sum m |H_c|, J.
+    pub fn energy_scale(&self) -> f64 {
+        let i = &self.initial;
+        if i.kinetic > 0.0 {
+            i.kinetic
+        } else {
+            i.heat_scale.max(f64::MIN_POSITIVE)
+        }
+    }
+
     pub fn drifts(&self, t: &Totals) -> Drifts {
         let i = &self.initial;
         let dp = (DVec3::from_array(t.momentum) - DVec3::from_array(i.momentum)).length();
@@ -566,8 +713,10 @@ impl Simulation {
             .length()
             .max(i.angular_momentum_scale)
             .max(f64::MIN_POSITIVE);
-        let ke0 = i.kinetic.max(f64::MIN_POSITIVE);
+        let ke0 = self.energy_scale();
+        let heat_scale = i.heat_scale.max(f64::MIN_POSITIVE);
         Drifts {
+            heat_error_rel: ((t.heat + t.heat_absorbed) - (i.heat + i.heat_absorbed)) / heat_scale,
             momentum_drift_rel: dp / p_scale.max(f64::MIN_POSITIVE),
             angular_momentum_drift_rel: dl / l_scale,
             energy_error_rel_kinetic: (t.total - i.total) / ke0,
@@ -580,6 +729,9 @@ impl Simulation {
 /// Conservation figures relative to the initial state.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct Drifts {
+    /// Error of the conducted heat sum m H_c + absorbed, relative to sum m |H_c| at t = 0 (conduction moves heat
+    /// and makes none: rounding only).
+    pub heat_error_rel: f64,
     pub momentum_drift_rel: f64,
     pub angular_momentum_drift_rel: f64,
     pub energy_error_rel_kinetic: f64,

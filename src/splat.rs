@@ -1,1 +1,877 @@
-//! Splat analytics (placeholder; being written).
+//! Splat analytics of a droplet impact: contact gap, spread, height, thickness,
+//! solidification and fragmentation, computed on the host in `f64` from one
+//! particle snapshot.
+//!
+//! # Definitions
+//!
+//! Only particles with finite positions take part in the geometry; `dx` is the
+//! lattice spacing and `L` the link distance (the caller normally passes
+//! [`DEFAULT_LINK_DISTANCE_DX`]` * dx`).
+//!
+//! - **Components**: the connected components of the droplet particles, two
+//!   droplet particles being linked when their distance is at most `L`. A
+//!   droplet particle with a non-finite position is a component of its own.
+//!   A non-positive or non-finite `L` links nothing.
+//! - **Attached**: a component is attached to the substrate when any of its
+//!   particles lies within `L` of any substrate particle.
+//! - **Splat**: the union of the attached components. When no component is
+//!   attached (before contact, or after a full rebound), the splat is the single
+//!   component of finite particles with the largest mass (the first one on a
+//!   tie). Every other component is a **fragment**.
+//! - **Gap** `gap_m`: lowest droplet `z` minus highest substrate `z` minus `dx`
+//!   (the distance between the particles' surfaces on the lattice); `+inf`
+//!   when either set has no finite particle. `in_contact` is `gap_m <= 0`.
+//! - **Spread diameter**: `2 (r_max + dx/2)`, where `r_max` is the largest
+//!   horizontal distance of a splat particle from the splat's vertical
+//!   centroid axis (through the mass-weighted mean `x`, `y` of the splat; the
+//!   plain mean when the splat has no mass). The **spread factor** is the
+//!   spread diameter over the initial droplet diameter `D0`.
+//! - **Height**: the [`HEIGHT_PERCENTILE`] percentile (linear interpolation
+//!   between order statistics) of `z - z_top` over the splat particles, plus
+//!   `dx/2`; `z_top` is the highest substrate `z`, or, without substrate, the
+//!   lowest droplet `z` minus `dx/2`.
+//! - **Thickness**: the disc-equivalent thickness, splat volume over
+//!   `pi (spread diameter / 2)^2`.
+//! - **Solidified fraction**: `sum m (1 - f) / sum m` over all droplet
+//!   particles (`f` is the liquid fraction).
+//! - **Fragment mass fraction**: the fragments' mass over the droplet mass.
+//! - **Maximum substrate temperature**: the largest temperature over the
+//!   substrate particles (NaN temperatures ignored); NaN when there is none.
+//!
+//! Degenerate inputs do not panic: with no droplet particle (or no finite one)
+//! the splat is empty and its spread diameter, spread factor, height and
+//! thickness are 0; ratios whose denominator is zero (solidified fraction
+//! without droplet mass, spread factor with `D0 <= 0`) are NaN, and the
+//! fragment mass fraction is 0 when the droplet has no mass.
+//!
+//! Neighbour search uses a uniform hash grid with cells of size `L` and a
+//! union-find with path compression and union by size, so that snapshots of
+//! several 100 000 particles are analysed well within a second.
+
+use std::collections::HashMap;
+
+/// Default link distance for fragment connectivity, in units of the lattice
+/// spacing `dx`. Linked lattice neighbours are 1 dx apart and face diagonals
+/// 1.41 dx, so 1.5 dx links a lattice and its face diagonals but not two
+/// particles separated by a one-particle gap (2 dx).
+pub const DEFAULT_LINK_DISTANCE_DX: f64 = 1.5;
+
+/// Percentile (as a fraction in [0, 1]) of the particle heights above the
+/// substrate that defines the splat height; below 1 so that a few particles
+/// sticking up (spray, a lone particle on the rim) do not set the height.
+pub const HEIGHT_PERCENTILE: f64 = 0.98;
+
+/// Per-particle inputs, all slices of equal length n (caller order).
+pub struct SplatInput<'a> {
+    /// Positions, m (w unused).
+    pub pos: &'a [[f32; 4]],
+    /// Masses, kg.
+    pub mass: &'a [f32],
+    /// Volumes, m^3.
+    pub vol: &'a [f32],
+    /// The particle belongs to a droplet body.
+    pub droplet: &'a [bool],
+    /// The particle belongs to a substrate body.
+    pub substrate: &'a [bool],
+    /// Liquid fraction f in [0, 1].
+    pub liquid_fraction: &'a [f32],
+    /// Temperature, deg C.
+    pub temperature: &'a [f32],
+    /// Lattice spacing, m.
+    pub dx: f64,
+    /// Initial droplet diameter D0, m.
+    pub droplet_diameter: f64,
+    /// Connectivity distance for fragments, m (the caller passes a multiple of dx).
+    pub link_distance: f64,
+}
+
+/// Splat figures of one snapshot; see the [module documentation](self) for the
+/// definitions.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct SplatFigures {
+    /// Lowest droplet z - highest substrate z - dx, m (<= 0: in contact); +inf
+    /// if either set is empty.
+    pub gap_m: f64,
+    /// `gap_m <= 0`.
+    pub in_contact: bool,
+    /// 2 (r_max + dx/2), m, r_max = largest horizontal distance of a splat
+    /// particle from the splat's mass-weighted vertical centroid axis.
+    pub spread_diameter_m: f64,
+    /// `spread_diameter_m / droplet_diameter`.
+    pub spread_factor: f64,
+    /// [`HEIGHT_PERCENTILE`] percentile of (z - substrate top) over the splat
+    /// particles, + dx/2, m.
+    pub height_m: f64,
+    /// Disc-equivalent thickness, m: splat volume / (pi (spread_diameter/2)^2).
+    pub thickness_m: f64,
+    /// Droplet mass-weighted solid fraction, sum m (1-f) / sum m over all
+    /// droplet particles.
+    pub solidified_fraction: f64,
+    /// Number of connected groups of droplet particles not in the splat.
+    pub fragments: usize,
+    /// The fragments' mass / droplet mass.
+    pub fragment_mass_fraction: f64,
+    /// Number of particles in the splat.
+    pub splat_particles: usize,
+    /// Highest temperature over the substrate particles, deg C (NaN if none).
+    pub max_substrate_temperature_c: f64,
+}
+
+/// Integer cell coordinates of the hash grid.
+type Cell = (i64, i64, i64);
+
+/// Hash grid: cell -> indices of the particles in it.
+type Grid = HashMap<Cell, Vec<usize>>;
+
+/// Disjoint sets with path compression and union by size.
+struct DisjointSets {
+    parent: Vec<usize>,
+    size: Vec<usize>,
+}
+
+impl DisjointSets {
+    fn new(n: usize) -> Self {
+        Self {
+            parent: (0..n).collect(),
+            size: vec![1; n],
+        }
+    }
+
+    fn find(&mut self, i: usize) -> usize {
+        let mut root = i;
+        while self.parent[root] != root {
+            root = self.parent[root];
+        }
+        let mut j = i;
+        while self.parent[j] != root {
+            let next = self.parent[j];
+            self.parent[j] = root;
+            j = next;
+        }
+        root
+    }
+
+    fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra == rb {
+            return;
+        }
+        let (big, small) = if self.size[ra] >= self.size[rb] {
+            (ra, rb)
+        } else {
+            (rb, ra)
+        };
+        self.parent[small] = big;
+        self.size[big] += self.size[small];
+    }
+}
+
+fn is_finite3(p: &[f64; 3]) -> bool {
+    p.iter().all(|c| c.is_finite())
+}
+
+fn cell_of(p: &[f64; 3], inv_cell: f64) -> Cell {
+    // `as` saturates, so far-away particles land in boundary cells, which only
+    // costs distance checks, never correctness.
+    (
+        (p[0] * inv_cell).floor() as i64,
+        (p[1] * inv_cell).floor() as i64,
+        (p[2] * inv_cell).floor() as i64,
+    )
+}
+
+fn offset(c: Cell, o: Cell) -> Cell {
+    (
+        c.0.saturating_add(o.0),
+        c.1.saturating_add(o.1),
+        c.2.saturating_add(o.2),
+    )
+}
+
+/// The 27 cell offsets of the 3x3x3 neighbourhood.
+fn neighbourhood() -> impl Iterator<Item = Cell> {
+    (-1..=1).flat_map(|a| (-1..=1).flat_map(move |b| (-1..=1).map(move |c| (a, b, c))))
+}
+
+fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
+}
+
+/// Hash grid (cells of size `1 / inv_cell`) of the finite points, by index.
+fn build_grid(points: &[[f64; 3]], inv_cell: f64) -> Grid {
+    let mut grid: Grid = HashMap::new();
+    for (i, p) in points.iter().enumerate() {
+        if is_finite3(p) {
+            grid.entry(cell_of(p, inv_cell)).or_default().push(i);
+        }
+    }
+    grid
+}
+
+/// Percentile `q` in [0, 1] of the ascending `sorted` values, interpolated
+/// linearly between order statistics; NaN for an empty slice.
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    match sorted.len() {
+        0 => f64::NAN,
+        1 => sorted[0],
+        n => {
+            let pos = q.clamp(0.0, 1.0) * (n - 1) as f64;
+            let lo = pos.floor() as usize;
+            let hi = (lo + 1).min(n - 1);
+            let t = pos - lo as f64;
+            sorted[lo] + t * (sorted[hi] - sorted[lo])
+        }
+    }
+}
+
+/// Computes the splat figures of one snapshot (see the module documentation).
+///
+/// # Panics
+///
+/// When the per-particle slices do not all have the same length.
+pub fn splat_figures(input: &SplatInput) -> SplatFigures {
+    let n = input.pos.len();
+    let lengths = [
+        input.mass.len(),
+        input.vol.len(),
+        input.droplet.len(),
+        input.substrate.len(),
+        input.liquid_fraction.len(),
+        input.temperature.len(),
+    ];
+    assert!(
+        lengths.iter().all(|&l| l == n),
+        "splat_figures: per-particle slices differ in length (pos {n}, others {lengths:?})"
+    );
+    let dx = input.dx;
+    let half_dx = 0.5 * dx;
+    let to_f64 = |p: &[f32; 4]| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
+
+    // Droplet particles, in local numbering 0..nd.
+    let d_idx: Vec<usize> = (0..n).filter(|&i| input.droplet[i]).collect();
+    let d_pos: Vec<[f64; 3]> = d_idx.iter().map(|&i| to_f64(&input.pos[i])).collect();
+    let d_mass: Vec<f64> = d_idx.iter().map(|&i| f64::from(input.mass[i])).collect();
+    let nd = d_idx.len();
+    let s_pos: Vec<[f64; 3]> = (0..n)
+        .filter(|&i| input.substrate[i])
+        .map(|i| to_f64(&input.pos[i]))
+        .filter(is_finite3)
+        .collect();
+
+    let mut figures = SplatFigures {
+        max_substrate_temperature_c: max_substrate_temperature(input),
+        ..SplatFigures::default()
+    };
+
+    // Gap between the droplet and the substrate.
+    let d_zmin = d_pos
+        .iter()
+        .filter(|p| is_finite3(p))
+        .map(|p| p[2])
+        .fold(f64::INFINITY, f64::min);
+    let s_zmax = s_pos.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max);
+    figures.gap_m = if d_zmin.is_finite() && s_zmax.is_finite() {
+        d_zmin - s_zmax - dx
+    } else {
+        f64::INFINITY
+    };
+    figures.in_contact = figures.gap_m <= 0.0;
+
+    // Solidified fraction over all droplet particles.
+    let d_total_mass: f64 = d_mass.iter().sum();
+    let d_solid_mass: f64 = d_idx
+        .iter()
+        .zip(&d_mass)
+        .map(|(&i, m)| m * (1.0 - f64::from(input.liquid_fraction[i])))
+        .sum();
+    figures.solidified_fraction = if d_total_mass > 0.0 {
+        d_solid_mass / d_total_mass
+    } else {
+        f64::NAN
+    };
+
+    // Components and attachment.
+    let link = input.link_distance;
+    let linking = link > 0.0 && link.is_finite();
+    let mut sets = DisjointSets::new(nd);
+    let mut attached_root = vec![false; nd];
+    if linking {
+        let inv_cell = 1.0 / link;
+        let link2 = link * link;
+        let d_grid = build_grid(&d_pos, inv_cell);
+        link_components(&d_grid, &d_pos, link2, &mut sets);
+        let s_grid = build_grid(&s_pos, inv_cell);
+        if !s_grid.is_empty() {
+            for (&cell, members) in &d_grid {
+                let near: Vec<&Vec<usize>> = neighbourhood()
+                    .filter_map(|o| s_grid.get(&offset(cell, o)))
+                    .collect();
+                if near.is_empty() {
+                    continue;
+                }
+                for &i in members {
+                    let root = sets.find(i);
+                    if attached_root[root] {
+                        continue;
+                    }
+                    let touches = near
+                        .iter()
+                        .any(|list| list.iter().any(|&j| dist2(&d_pos[i], &s_pos[j]) <= link2));
+                    if touches {
+                        attached_root[root] = true;
+                    }
+                }
+            }
+        }
+    }
+    let root: Vec<usize> = (0..nd).map(|i| sets.find(i)).collect();
+
+    // Splat selection.
+    let mut in_splat_root = vec![false; nd];
+    if attached_root.iter().any(|&a| a) {
+        in_splat_root.clone_from(&attached_root);
+    } else {
+        let mut comp_mass = vec![0.0f64; nd];
+        for (i, &r) in root.iter().enumerate() {
+            comp_mass[r] += d_mass[i];
+        }
+        let mut best: Option<usize> = None;
+        for r in (0..nd).filter(|&r| root[r] == r && is_finite3(&d_pos[r])) {
+            if best.is_none_or(|b| comp_mass[r] > comp_mass[b]) {
+                best = Some(r);
+            }
+        }
+        if let Some(b) = best {
+            in_splat_root[b] = true;
+        }
+    }
+    figures.fragments = (0..nd)
+        .filter(|&r| root[r] == r && !in_splat_root[r])
+        .count();
+    let fragment_mass: f64 = (0..nd)
+        .filter(|&i| !in_splat_root[root[i]])
+        .map(|i| d_mass[i])
+        .sum();
+    figures.fragment_mass_fraction = if d_total_mass > 0.0 {
+        fragment_mass / d_total_mass
+    } else {
+        0.0
+    };
+
+    // Splat geometry.
+    let splat: Vec<usize> = (0..nd).filter(|&i| in_splat_root[root[i]]).collect();
+    figures.splat_particles = splat.len();
+    if splat.is_empty() {
+        figures.spread_factor = if input.droplet_diameter > 0.0 {
+            0.0
+        } else {
+            f64::NAN
+        };
+        return figures;
+    }
+    let splat_mass: f64 = splat.iter().map(|&i| d_mass[i]).sum();
+    let (cx, cy) = if splat_mass > 0.0 {
+        let sx: f64 = splat.iter().map(|&i| d_mass[i] * d_pos[i][0]).sum();
+        let sy: f64 = splat.iter().map(|&i| d_mass[i] * d_pos[i][1]).sum();
+        (sx / splat_mass, sy / splat_mass)
+    } else {
+        let k = splat.len() as f64;
+        let sx: f64 = splat.iter().map(|&i| d_pos[i][0]).sum();
+        let sy: f64 = splat.iter().map(|&i| d_pos[i][1]).sum();
+        (sx / k, sy / k)
+    };
+    let r_max = splat
+        .iter()
+        .map(|&i| (d_pos[i][0] - cx).hypot(d_pos[i][1] - cy))
+        .fold(0.0f64, f64::max);
+    let spread = 2.0 * (r_max + half_dx);
+    figures.spread_diameter_m = spread;
+    figures.spread_factor = if input.droplet_diameter > 0.0 {
+        spread / input.droplet_diameter
+    } else {
+        f64::NAN
+    };
+
+    let z_top = if s_zmax.is_finite() {
+        s_zmax
+    } else {
+        d_zmin - half_dx
+    };
+    let mut heights: Vec<f64> = splat.iter().map(|&i| d_pos[i][2] - z_top).collect();
+    heights.sort_by(f64::total_cmp);
+    figures.height_m = percentile(&heights, HEIGHT_PERCENTILE) + half_dx;
+
+    let splat_volume: f64 = splat.iter().map(|&i| f64::from(input.vol[d_idx[i]])).sum();
+    let area = std::f64::consts::PI * (0.5 * spread).powi(2);
+    figures.thickness_m = if area > 0.0 {
+        splat_volume / area
+    } else {
+        0.0
+    };
+    figures
+}
+
+/// Unites every pair of grid points closer than `sqrt(link2)`, visiting each
+/// pair of neighbouring cells once (the cell itself plus the 13 offsets that
+/// are lexicographically positive).
+fn link_components(grid: &Grid, pos: &[[f64; 3]], link2: f64, sets: &mut DisjointSets) {
+    let forward: Vec<Cell> = neighbourhood().filter(|&o| o > (0, 0, 0)).collect();
+    for (&cell, members) in grid {
+        for (a, &i) in members.iter().enumerate() {
+            for &j in &members[a + 1..] {
+                if dist2(&pos[i], &pos[j]) <= link2 {
+                    sets.union(i, j);
+                }
+            }
+        }
+        for &o in &forward {
+            let other_cell = offset(cell, o);
+            if other_cell == cell {
+                // Saturated coordinates: the "neighbour" is this very cell.
+                continue;
+            }
+            let Some(others) = grid.get(&other_cell) else {
+                continue;
+            };
+            for &i in members {
+                for &j in others {
+                    if dist2(&pos[i], &pos[j]) <= link2 {
+                        sets.union(i, j);
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn max_substrate_temperature(input: &SplatInput) -> f64 {
+    let t = input
+        .substrate
+        .iter()
+        .zip(input.temperature)
+        .filter(|(s, _)| **s)
+        .map(|(_, t)| f64::from(*t))
+        .fold(f64::NEG_INFINITY, f64::max);
+    if t == f64::NEG_INFINITY {
+        f64::NAN
+    } else {
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Lattice spacing of the test scenes, m.
+    const DX: f64 = 2.0e-6;
+    /// Sphere radius of the test scenes, in lattice spacings.
+    const R_CELLS: i64 = 10;
+    /// Half-width of the test substrate slab, in lattice spacings.
+    const SLAB_HALF_CELLS: i64 = 15;
+    /// Number of particle layers of the test substrate slab.
+    const SLAB_LAYERS: i64 = 3;
+    /// Offset of the scene from the origin, m (exercises non-zero centroids
+    /// and negative cell coordinates).
+    const ORIGIN: [f64; 3] = [-3.1e-5, 4.7e-5, -1.3e-5];
+
+    /// A particle cloud under construction.
+    #[derive(Default)]
+    struct Scene {
+        pos: Vec<[f32; 4]>,
+        mass: Vec<f32>,
+        vol: Vec<f32>,
+        droplet: Vec<bool>,
+        substrate: Vec<bool>,
+        f: Vec<f32>,
+        t: Vec<f32>,
+    }
+
+    impl Scene {
+        fn push(&mut self, p: [f64; 3], mass: f64, droplet: bool, f: f32, t: f32) {
+            self.pos.push([p[0] as f32, p[1] as f32, p[2] as f32, 0.0]);
+            self.mass.push(mass as f32);
+            self.vol.push(DX.powi(3) as f32);
+            self.droplet.push(droplet);
+            self.substrate.push(!droplet);
+            self.f.push(f);
+            self.t.push(t);
+        }
+
+        fn figures(&self) -> SplatFigures {
+            self.figures_with_link(DEFAULT_LINK_DISTANCE_DX * DX)
+        }
+
+        fn figures_with_link(&self, link: f64) -> SplatFigures {
+            splat_figures(&SplatInput {
+                pos: &self.pos,
+                mass: &self.mass,
+                vol: &self.vol,
+                droplet: &self.droplet,
+                substrate: &self.substrate,
+                liquid_fraction: &self.f,
+                temperature: &self.t,
+                dx: DX,
+                droplet_diameter: 2.0 * R_CELLS as f64 * DX,
+                link_distance: link,
+            })
+        }
+
+        /// Position of droplet particle `i` as stored (f32 rounded), in f64.
+        fn p(&self, i: usize) -> [f64; 3] {
+            let p = self.pos[i];
+            [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]
+        }
+    }
+
+    /// Lattice offsets (in cells) of a sphere of radius `R_CELLS`.
+    fn sphere_cells() -> Vec<[i64; 3]> {
+        let r = R_CELLS;
+        let mut out = Vec::new();
+        for i in -r..=r {
+            for j in -r..=r {
+                for k in -r..=r {
+                    if i * i + j * j + k * k <= r * r {
+                        out.push([i, j, k]);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn at(cells: [i64; 3], shift: [f64; 3]) -> [f64; 3] {
+        [
+            ORIGIN[0] + shift[0] + cells[0] as f64 * DX,
+            ORIGIN[1] + shift[1] + cells[1] as f64 * DX,
+            ORIGIN[2] + shift[2] + cells[2] as f64 * DX,
+        ]
+    }
+
+    /// Substrate slab whose top layer is at z = ORIGIN z + `top_cells` dx.
+    fn add_slab(scene: &mut Scene, top_cells: i64) {
+        let h = SLAB_HALF_CELLS;
+        for i in -h..=h {
+            for j in -h..=h {
+                for k in 0..SLAB_LAYERS {
+                    let t = 20.0 + (i + j + k) as f32;
+                    scene.push(at([i, j, top_cells - k], [0.0; 3]), 1.0e-12, false, 0.0, t);
+                }
+            }
+        }
+    }
+
+    /// Particle mass of the sphere particle number `k`, kg (varied so that
+    /// mass fractions are not particle-count fractions).
+    fn sphere_mass(k: usize) -> f64 {
+        7.9e-14 * (1.0 + 0.01 * (k % 7) as f64)
+    }
+
+    #[test]
+    fn sphere_above_slab_is_not_in_contact() {
+        let mut scene = Scene::default();
+        let cells = sphere_cells();
+        for (k, c) in cells.iter().enumerate() {
+            scene.push(at(*c, [0.0; 3]), sphere_mass(k), true, 1.0, 1500.0);
+        }
+        let nd = cells.len();
+        // Sphere bottom at -R dx, slab top 3 dx below it.
+        let top = -R_CELLS - 3;
+        add_slab(&mut scene, top);
+        let fig = scene.figures();
+
+        let d_zmin = (0..nd).map(|i| scene.p(i)[2]).fold(f64::INFINITY, f64::min);
+        let s_zmax = (nd..scene.pos.len())
+            .map(|i| scene.p(i)[2])
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!((fig.gap_m - (d_zmin - s_zmax - DX)).abs() < 1e-12);
+        assert!((fig.gap_m - 2.0 * DX).abs() < 1e-3 * DX, "gap {}", fig.gap_m);
+        assert!(!fig.in_contact);
+        assert_eq!(fig.fragments, 0);
+        assert_eq!(fig.fragment_mass_fraction, 0.0);
+        assert_eq!(fig.splat_particles, nd);
+
+        let d0 = 2.0 * R_CELLS as f64 * DX;
+        assert!((fig.spread_factor - 1.0).abs() <= DX / d0 + 1e-3);
+        // Spread from the definition: mass-weighted axis, farthest particle.
+        let m: Vec<f64> = (0..nd).map(|i| f64::from(scene.mass[i])).collect();
+        let m_sum: f64 = m.iter().sum();
+        let cx = (0..nd).map(|i| m[i] * scene.p(i)[0]).sum::<f64>() / m_sum;
+        let cy = (0..nd).map(|i| m[i] * scene.p(i)[1]).sum::<f64>() / m_sum;
+        let r_max = (0..nd)
+            .map(|i| (scene.p(i)[0] - cx).hypot(scene.p(i)[1] - cy))
+            .fold(0.0, f64::max);
+        let expect_spread = 2.0 * (r_max + 0.5 * DX);
+        assert!((fig.spread_diameter_m - expect_spread).abs() < 1e-9 * DX);
+        assert!((fig.spread_factor - expect_spread / d0).abs() < 1e-12);
+        // The extreme particles are at +-R on the lattice axes.
+        assert!((expect_spread - (d0 + DX)).abs() < 0.05 * DX);
+
+        let r = R_CELLS as f64 * DX;
+        let volume = nd as f64 * DX.powi(3);
+        let expect_thickness = volume / (std::f64::consts::PI * (0.5 * expect_spread).powi(2));
+        assert!((fig.thickness_m - expect_thickness).abs() < 1e-3 * expect_thickness);
+        assert!(
+            (fig.thickness_m - 4.0 / 3.0 * r).abs() < 0.2 * 4.0 / 3.0 * r,
+            "thickness {} vs 4R/3 {}",
+            fig.thickness_m,
+            4.0 / 3.0 * r
+        );
+
+        // Height: 98th percentile of z - slab top, + dx/2. The sphere spans
+        // 3 dx .. 3 dx + 2R above the slab top.
+        let mut h: Vec<f64> = (0..nd).map(|i| scene.p(i)[2] - s_zmax).collect();
+        h.sort_by(f64::total_cmp);
+        let pos = HEIGHT_PERCENTILE * (nd - 1) as f64;
+        let (lo, t) = (pos.floor() as usize, pos.fract());
+        let expect_h = h[lo] + t * (h[lo + 1] - h[lo]) + 0.5 * DX;
+        assert!((fig.height_m - expect_h).abs() < 1e-12);
+        assert!(fig.height_m > 3.0 * DX + 1.6 * r && fig.height_m < 3.5 * DX + 2.0 * r);
+
+        assert_eq!(fig.solidified_fraction, 0.0);
+        let t_max = scene.t[nd..].iter().fold(f32::MIN, |a, &b| a.max(b));
+        assert_eq!(fig.max_substrate_temperature_c, f64::from(t_max));
+    }
+
+    #[test]
+    fn detached_clusters_are_fragments_with_exact_mass_fraction() {
+        let mut scene = Scene::default();
+        let cells = sphere_cells();
+        // Caps of the sphere beyond +-(R - 2) in x are moved far away (in
+        // opposite directions, and up) to become two fragments.
+        let cap = R_CELLS - 2;
+        let far = 100.0 * DX;
+        let mut cap_mass = 0.0;
+        let mut total = 0.0;
+        let mut main_count = 0;
+        for (k, c) in cells.iter().enumerate() {
+            let m = f64::from(sphere_mass(k) as f32);
+            total += m;
+            let shift = if c[0] > cap {
+                cap_mass += m;
+                [far, 0.0, far]
+            } else if c[0] < -cap {
+                cap_mass += m;
+                [-far, 0.0, far]
+            } else {
+                main_count += 1;
+                [0.0; 3]
+            };
+            scene.push(at(*c, shift), m, true, 1.0, 1500.0);
+        }
+        // Sphere bottom 1 dx above the slab top: touching.
+        add_slab(&mut scene, -R_CELLS - 1);
+        let fig = scene.figures();
+        assert!(fig.in_contact);
+        assert!(fig.gap_m.abs() < 1e-3 * DX);
+        assert_eq!(fig.fragments, 2);
+        assert_eq!(fig.splat_particles, main_count);
+        let expect = cap_mass / total;
+        assert!(
+            (fig.fragment_mass_fraction - expect).abs() < 1e-12 * expect,
+            "{} vs {expect}",
+            fig.fragment_mass_fraction
+        );
+        // The main part keeps its full width in y: spread as the sphere's.
+        let expect_spread = 2.0 * (R_CELLS as f64 * DX + 0.5 * DX);
+        assert!((fig.spread_diameter_m - expect_spread).abs() < 0.05 * DX);
+    }
+
+    #[test]
+    fn all_attached_components_form_the_splat() {
+        let mut scene = Scene::default();
+        // Two separate 3x3x2 blocks resting on the slab, 6 dx apart, and one
+        // lone particle high above.
+        for (bx, n_layers) in [(-6i64, 2i64), (3, 2)] {
+            for i in 0..3 {
+                for j in 0..3 {
+                    for k in 0..n_layers {
+                        scene.push(at([bx + i, j, 1 + k], [0.0; 3]), 1.0e-13, true, 1.0, 1500.0);
+                    }
+                }
+            }
+        }
+        scene.push(at([0, 0, 40], [0.0; 3]), 1.0e-13, true, 1.0, 1500.0);
+        add_slab(&mut scene, 0);
+        let fig = scene.figures();
+        assert_eq!(fig.splat_particles, 36);
+        assert_eq!(fig.fragments, 1);
+        assert!((fig.fragment_mass_fraction - 1.0 / 37.0).abs() < 1e-6);
+        // Heights above the slab top are 1 dx and 2 dx.
+        assert!((fig.height_m - 2.5 * DX).abs() < 1e-3 * DX);
+    }
+
+    #[test]
+    fn solidified_fraction_is_mass_weighted() {
+        let mut scene = Scene::default();
+        // Solid: 3 kg-units; liquid: 1 + 2 kg-units; substrate solid (ignored).
+        scene.push([0.0, 0.0, 0.0], 3.0e-13, true, 0.0, 900.0);
+        scene.push([DX, 0.0, 0.0], 1.0e-13, true, 1.0, 1500.0);
+        scene.push([2.0 * DX, 0.0, 0.0], 2.0e-13, true, 1.0, 1500.0);
+        scene.push([0.0, 0.0, -5.0 * DX], 9.0e-13, false, 0.0, 25.0);
+        let fig = scene.figures();
+        assert!((fig.solidified_fraction - 0.5).abs() < 1e-7);
+
+        // General formula with partial liquid fractions.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut scene = Scene::default();
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in 0..500 {
+            let m = rng.gen_range(0.5..2.0) * 1.0e-13;
+            let f: f32 = rng.gen_range(0.0..=1.0);
+            let m32 = f64::from(m as f32);
+            num += m32 * (1.0 - f64::from(f));
+            den += m32;
+            scene.push([i as f64 * DX, 0.0, 0.0], m, true, f, 1000.0);
+        }
+        let fig = scene.figures();
+        assert!((fig.solidified_fraction - num / den).abs() < 1e-12);
+        assert!(fig.max_substrate_temperature_c.is_nan());
+        assert_eq!(fig.gap_m, f64::INFINITY);
+    }
+
+    /// A line of `n` droplet particles `spacing` dx apart along `dir`
+    /// (normalised here), starting at ORIGIN; no substrate.
+    fn line(n: usize, spacing: f64, dir: [f64; 3]) -> SplatFigures {
+        let norm = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+        let mut scene = Scene::default();
+        for k in 0..n {
+            let s = k as f64 * spacing * DX / norm;
+            let p = [
+                ORIGIN[0] + s * dir[0],
+                ORIGIN[1] + s * dir[1],
+                ORIGIN[2] + s * dir[2],
+            ];
+            scene.push(p, 1.0e-13, true, 1.0, 1500.0);
+        }
+        scene.figures()
+    }
+
+    #[test]
+    fn line_connectivity_follows_link_distance() {
+        let n = 60;
+        for dir in [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [1.0, 1.0, 1.0], [-0.3, 0.5, -0.8]] {
+            let joined = line(n, 1.4, dir);
+            assert_eq!(joined.fragments, 0, "dir {dir:?}");
+            assert_eq!(joined.splat_particles, n);
+            let split = line(n, 1.6, dir);
+            assert_eq!(split.fragments, n - 1, "dir {dir:?}");
+            assert_eq!(split.splat_particles, 1);
+            assert!((split.fragment_mass_fraction - (n - 1) as f64 / n as f64).abs() < 1e-12);
+        }
+        // Without substrate the reference is the lowest droplet z - dx/2: a
+        // horizontal line has height dx.
+        let flat = line(n, 1.0, [1.0, 0.0, 0.0]);
+        assert!((flat.height_m - DX).abs() < 1e-3 * DX);
+        assert!((flat.spread_diameter_m - ((n - 1) as f64 * DX + DX)).abs() < 1e-3 * DX);
+    }
+
+    #[test]
+    fn non_finite_particles_are_fragments_and_ignored_by_geometry() {
+        let mut scene = Scene::default();
+        for k in 0..10 {
+            scene.push([k as f64 * DX, 0.0, DX], 1.0e-13, true, 1.0, 1500.0);
+        }
+        scene.push([f64::NAN, 0.0, 0.0], 1.0e-13, true, 1.0, 1500.0);
+        scene.push([0.0, f64::INFINITY, -1.0], 1.0e-13, true, 1.0, 1500.0);
+        scene.push([0.0, 0.0, 0.0], 1.0e-13, false, 0.0, 30.0);
+        scene.push([0.0, 0.0, f64::NAN], 1.0e-13, false, 0.0, 40.0);
+        let fig = scene.figures();
+        assert_eq!(fig.fragments, 2);
+        assert_eq!(fig.splat_particles, 10);
+        assert!(fig.in_contact);
+        assert!(fig.gap_m.abs() < 1e-3 * DX);
+        assert!(fig.spread_diameter_m.is_finite());
+        assert_eq!(fig.max_substrate_temperature_c, 40.0);
+    }
+
+    #[test]
+    fn empty_and_degenerate_inputs_do_not_panic() {
+        let scene = Scene::default();
+        let fig = scene.figures();
+        assert_eq!(fig.splat_particles, 0);
+        assert_eq!(fig.fragments, 0);
+        assert_eq!(fig.gap_m, f64::INFINITY);
+        assert!(!fig.in_contact);
+        assert!(fig.solidified_fraction.is_nan());
+        assert!(fig.max_substrate_temperature_c.is_nan());
+        assert_eq!(fig.spread_diameter_m, 0.0);
+
+        // Only substrate.
+        let mut scene = Scene::default();
+        add_slab(&mut scene, 0);
+        let fig = scene.figures();
+        assert_eq!(fig.splat_particles, 0);
+        assert_eq!(fig.gap_m, f64::INFINITY);
+        assert!(fig.max_substrate_temperature_c.is_finite());
+
+        // Massless droplet, zero link distance.
+        let mut scene = Scene::default();
+        scene.push([0.0; 3], 0.0, true, 1.0, 1500.0);
+        scene.push([DX, 0.0, 0.0], 0.0, true, 1.0, 1500.0);
+        let fig = scene.figures_with_link(0.0);
+        assert_eq!(fig.fragments, 1);
+        assert_eq!(fig.splat_particles, 1);
+        assert_eq!(fig.fragment_mass_fraction, 0.0);
+        assert!(fig.solidified_fraction.is_nan());
+    }
+
+    /// Components by brute force (all pairs) for cross-checking.
+    fn brute_force_components(pos: &[[f64; 3]], link: f64) -> usize {
+        let mut sets = DisjointSets::new(pos.len());
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                if dist2(&pos[i], &pos[j]) <= link * link {
+                    sets.union(i, j);
+                }
+            }
+        }
+        (0..pos.len()).filter(|&i| sets.find(i) == i).count()
+    }
+
+    #[test]
+    fn grid_components_match_brute_force() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let n = 1500;
+        let side = 20.0 * DX;
+        let mut scene = Scene::default();
+        for _ in 0..n {
+            let p = [
+                ORIGIN[0] + rng.gen_range(0.0..side),
+                ORIGIN[1] + rng.gen_range(0.0..side),
+                ORIGIN[2] + rng.gen_range(0.0..side),
+            ];
+            scene.push(p, 1.0e-13, true, 1.0, 1500.0);
+        }
+        let link = DEFAULT_LINK_DISTANCE_DX * DX;
+        let pos: Vec<[f64; 3]> = (0..n).map(|i| scene.p(i)).collect();
+        let expect = brute_force_components(&pos, link);
+        assert!(expect > 1, "test scene should have several components");
+        let fig = scene.figures_with_link(link);
+        assert_eq!(fig.fragments + 1, expect);
+    }
+
+    #[test]
+    fn many_random_particles_run() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let n = 200_000;
+        // About one particle per dx^3.
+        let side = (n as f64).cbrt() * DX;
+        let mut scene = Scene::default();
+        for k in 0..n {
+            let p = [
+                ORIGIN[0] + rng.gen_range(0.0..side),
+                ORIGIN[1] + rng.gen_range(0.0..side),
+                ORIGIN[2] + rng.gen_range(0.0..side),
+            ];
+            let droplet = k % 4 != 0;
+            scene.push(p, 1.0e-13, droplet, 0.5, 1000.0);
+        }
+        let fig = scene.figures();
+        assert!(fig.splat_particles > 0);
+        assert!(fig.splat_particles <= n);
+        assert!(fig.in_contact);
+        assert!((fig.solidified_fraction - 0.5).abs() < 1e-6);
+    }
+}

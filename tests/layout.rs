@@ -56,7 +56,11 @@ fn params_struct_matches_wgsl() {
             "cfl_viscous",
             "dt_growth",
             "dt_fixed",
+            "cfl_thermal",
+            "liquid_switch",
             "_pad1",
+            "_pad2",
+            "_pad3",
         ],
         "member order of Params (mirrored by GpuParams)"
     );

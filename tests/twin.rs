@@ -255,6 +255,10 @@ fn material_pass_matches_twin() {
         gamma: 7.0,
         p_floor: -f32::MAX,
         sound_speed: 41.0,
+        conductivity: 0.0,
+        heat_capacity: 1.0,
+        melting_temperature: 0.0,
+        latent_heat: 0.0,
         _pad: [0.0; 2],
     };
     let liquid = GpuMaterial {
@@ -275,6 +279,7 @@ fn material_pass_matches_twin() {
         pword: (0..n)
             .map(|i| pword::pack((i % 2) as u32, false, i % 2 == 1, 0))
             .collect(),
+        heat: Vec::new(),
     };
     let cfg = config(1.2);
     let features = Features {

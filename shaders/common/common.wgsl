@@ -28,7 +28,11 @@ struct Params {
     cfl_viscous: f32,
     dt_growth: f32,
     dt_fixed: f32,   // > 0: fixed time step, s
+    cfl_thermal: f32, // thermal time-step constant: dt <= C rho c_p h^2 / lambda
+    liquid_switch: f32, // liquid-fraction threshold of the rheology (liquid above it)
     _pad1: f32,
+    _pad2: f32,
+    _pad3: f32,
 }
 
 const PARAM_AV_COMPRESSION_ONLY: u32 = 1u;
@@ -45,6 +49,10 @@ struct Material {
     gamma: f32,      // Tait exponent
     p_floor: f32,    // pressure floor (tension cutoff), Pa (-3.4e38: none)
     sound_speed: f32, // sqrt((K + 4G/3) / rho0), m/s
+    conductivity: f32, // lambda, W/(m K)
+    heat_capacity: f32, // c_p, J/(kg K)
+    melting_temperature: f32, // T_m, deg C
+    latent_heat: f32, // L, J/kg
     _pad0: f32,
     _pad1: f32,
 }
@@ -68,6 +76,8 @@ struct Step {
 const PW_MATERIAL_MASK: u32 = 0xffu;
 const PW_FIXED: u32 = 0x100u;
 const PW_LIQUID: u32 = 0x200u;
+const PW_MELTED: u32 = 0x400u;   // has been liquid (phase history)
+const PW_HOLD_T: u32 = 0x800u;   // temperature held (isothermal wall)
 const PW_BODY_SHIFT: u32 = 16u;
 
 fn pw_material(w: u32) -> u32 {
@@ -80,6 +90,19 @@ fn pw_fixed(w: u32) -> bool {
 
 fn pw_liquid(w: u32) -> bool {
     return (w & PW_LIQUID) != 0u;
+}
+
+// Temperature (deg C) and liquid fraction from the specific enthalpy H (J/kg, zero at 0 deg C solid) of the
+// enthalpy method (numerics.md section 3): solid H <= c_p T_m; mushy at T_m up to c_p T_m + L; liquid above.
+fn phase_of(m: Material, h: f32) -> vec2<f32> {
+    let hs = m.heat_capacity * m.melting_temperature;
+    if (h <= hs) {
+        return vec2<f32>(h / m.heat_capacity, 0.0);
+    }
+    if (h < hs + m.latent_heat) {
+        return vec2<f32>(m.melting_temperature, (h - hs) / m.latent_heat);
+    }
+    return vec2<f32>((h - m.latent_heat) / m.heat_capacity, 1.0);
 }
 
 // Pressure from the equation of state, with the tension cutoff (numerics.md section 2).
@@ -114,6 +137,7 @@ const BAD_ACCELERATION: u32 = 4u;
 const BAD_DENSITY: u32 = 8u;
 const BAD_STRESS: u32 = 16u;
 const BAD_ENERGY: u32 = 32u;
+const BAD_HEAT: u32 = 64u;
 const FLT_MAX_BITS: u32 = 0x7f7fffffu;
 
 const FLAG_NAN: u32 = 1u;

@@ -12,7 +12,7 @@ use super::layout::{
 };
 use super::passes::{groups_for, split_groups, CompiledPass, PASSES, SCAN_BLOCK};
 use super::status::Status;
-use crate::scene::{KernelKind, Mechanics, Scene, TimeStepping};
+use crate::scene::{ConductionForm, Heat, KernelKind, Mechanics, Scene, TimeStepping};
 
 /// Parameters of the operators, resolved from a scene (`[discretisation]`, `[correction]`, `[neighbours]`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,7 +80,11 @@ impl OperatorConfig {
             cfl_viscous: ph.cfl_viscous as f32,
             dt_growth: ph.dt_growth as f32,
             dt_fixed: ph.dt_fixed.unwrap_or(0.0) as f32,
+            cfl_thermal: ph.cfl_thermal as f32,
+            liquid_switch: ph.liquid_switch as f32,
             _pad1: 0.0,
+            _pad2: 0.0,
+            _pad3: 0.0,
         }
     }
 }
@@ -98,6 +102,8 @@ pub struct PhysicsConfig {
     pub cfl_viscous: f64,
     pub dt_growth: f64,
     pub dt_fixed: Option<f64>,
+    pub cfl_thermal: f64,
+    pub liquid_switch: f64,
 }
 
 impl Default for PhysicsConfig {
@@ -119,7 +125,15 @@ impl PhysicsConfig {
             cfl_viscous: t.cfl_viscous,
             dt_growth: t.dt_growth,
             dt_fixed: t.dt_fixed,
+            cfl_thermal: t.cfl_thermal,
+            liquid_switch: Heat::default().liquid_fraction_switch,
         }
+    }
+
+    /// With the `[heat]` section's settings.
+    pub fn with_heat(mut self, h: &Heat) -> Self {
+        self.liquid_switch = h.liquid_fraction_switch;
+        self
     }
 }
 
@@ -138,6 +152,16 @@ pub struct Features {
     pub shifting: f32,
     /// Balsara switch on the artificial viscosity.
     pub av_switch: bool,
+    /// Heat conduction and phase change.
+    pub heat: bool,
+    /// Conduction operator.
+    pub conduction: ConductionForm,
+    /// Coefficient of the residual term of the adjoint-residual form.
+    pub residual: f32,
+    /// Guard eta^2 of the pairwise weights.
+    pub pairwise_eta2: f32,
+    /// Dissipated energy heats the material.
+    pub dissipation_heating: bool,
 }
 
 impl Default for Features {
@@ -151,6 +175,11 @@ impl Default for Features {
             density_diffusion: 0.0,
             shifting: 0.0,
             av_switch: false,
+            heat: false,
+            conduction: ConductionForm::default(),
+            residual: 0.3,
+            pairwise_eta2: 0.01,
+            dissipation_heating: true,
         }
     }
 }
@@ -168,6 +197,8 @@ pub struct ParticleState {
     pub rho: Vec<f32>,
     /// Packed particle words ([`super::layout::pword`]).
     pub pword: Vec<u32>,
+    /// Specific enthalpy of conduction H_c, J/kg (empty: all zero).
+    pub heat: Vec<f32>,
 }
 
 /// GPU memory of every buffer for n particles, (label, bytes). Used by `splat check` without a GPU.
@@ -232,6 +263,11 @@ pub fn buffer_sizes(cfg: &OperatorConfig, n: usize) -> Vec<(&'static str, u64)> 
         ("shift", 16 * n),
         ("energy2", 16 * n),
         ("energy2_tmp", 16 * n),
+        ("heat", 16 * n),
+        ("heat_tmp", 16 * n),
+        ("temp", 4 * n),
+        ("tgrad", 16 * n),
+        ("heat_rate", 4 * n),
     ]
 }
 
@@ -251,6 +287,7 @@ const REORDERED: &[(&str, &str, u32)] = &[
     ("refpos", "refpos_tmp", 4),
     ("defgrad", "defgrad_tmp", 12),
     ("energy2", "energy2_tmp", 4),
+    ("heat", "heat_tmp", 4),
 ];
 
 /// Per-pass encoding: which passes run, for the benchmark's per-pass timing.
@@ -278,6 +315,8 @@ pub enum Stage {
     DensityDiffusion,
     /// Particle-shifting displacement of the melt, applied by the next drift.
     Shift,
+    /// Conduction and phase change: T from H, (G T), the conduction rate, H += dt rate / m and the phase switch.
+    Heat,
 }
 
 /// One time step (numerics.md section 5).
@@ -290,6 +329,7 @@ pub const STEP: &[Stage] = &[
     Stage::Search,
     Stage::Correction,
     Stage::DensityDiffusion,
+    Stage::Heat,
     Stage::VelocityGradient,
     Stage::MaterialHalf2,
     Stage::Force,
@@ -305,6 +345,17 @@ pub const INITIAL: &[Stage] = &[
     Stage::MaterialHalf2,
     Stage::Force,
     Stage::Kick2,
+    Stage::StepAdvance,
+];
+
+/// One time step of a heat-only scene (`[mechanics] enabled = false`): static particles, conduction alone.
+pub const HEAT_STEP: &[Stage] = &[Stage::Heat, Stage::StepAdvance];
+
+/// The initial evaluation of a heat-only scene: neighbours, correction, the first thermal dt.
+pub const HEAT_INITIAL: &[Stage] = &[
+    Stage::Search,
+    Stage::Correction,
+    Stage::Heat,
     Stage::StepAdvance,
 ];
 
@@ -341,6 +392,7 @@ impl Engine {
             mass: vol.to_vec(),
             rho: vec![1.0; pos.len()],
             pword: vec![0; pos.len()],
+            heat: Vec::new(),
         };
         let material = GpuMaterial {
             rho0: 1.0,
@@ -353,6 +405,10 @@ impl Engine {
             gamma: 7.0,
             p_floor: -f32::MAX,
             sound_speed: 1.0,
+            conductivity: 0.0,
+            heat_capacity: 1.0,
+            melting_temperature: f32::MAX,
+            latent_heat: 0.0,
             _pad: [0.0; 2],
         };
         Self::with_state(
@@ -436,6 +492,12 @@ impl Engine {
                         vec![("DIFFUSION_DELTA", features.density_diffusion as f64)]
                     }
                     "shifting" => vec![("SHIFT_COEFF", features.shifting as f64)],
+                    "thermal" => vec![
+                        ("CONDUCTION", features.conduction.gpu_id() as f64),
+                        ("RESIDUAL_COEFF", features.residual as f64),
+                        ("PAIRWISE_ETA2", features.pairwise_eta2 as f64),
+                        ("DISSIPATION_HEATING", b(features.dissipation_heating)),
+                    ],
                     _ => vec![],
                 };
                 (d.name, CompiledPass::new(device, d, &constants))
@@ -482,6 +544,11 @@ impl Engine {
         q.write_buffer(&eng.bufs["mass"], 0, bytemuck::cast_slice(&state.mass));
         q.write_buffer(&eng.bufs["rho"], 0, bytemuck::cast_slice(&state.rho));
         q.write_buffer(&eng.bufs["pword"], 0, bytemuck::cast_slice(&state.pword));
+        // Heat record (H_c, Kahan remainder, absorbed, first solidification time = -1: never).
+        let heat: Vec<[f32; 4]> = (0..n)
+            .map(|i| [state.heat.get(i).copied().unwrap_or(0.0), 0.0, 0.0, -1.0])
+            .collect();
+        q.write_buffer(&eng.bufs["heat"], 0, bytemuck::cast_slice(&heat));
         // Reference configuration of the hourglass restraint: the initial positions, F = I.
         q.write_buffer(&eng.bufs["refpos"], 0, bytemuck::cast_slice(&pos4));
         let ident: Vec<[f32; 12]> =
@@ -589,6 +656,21 @@ impl Engine {
                     "out_s",
                     "vel",
                     "velgrad",
+                ],
+            ),
+            (
+                "grad_temp",
+                "gradient",
+                &[
+                    "pos",
+                    "vol",
+                    "nbr_count",
+                    "nbr_list",
+                    "bmat",
+                    "temp",
+                    "tgrad",
+                    "in_v",
+                    "out_v",
                 ],
             ),
             (
@@ -735,7 +817,33 @@ impl Engine {
                 "energy2",
             ],
         );
-        for (key, pass, names) in physics.iter().chain(std::iter::once(&diffusion)) {
+        let thermal: (&'static str, &str, &[&str]) = (
+            "thermal",
+            "thermal",
+            &[
+                "pos",
+                "vol",
+                "nbr_count",
+                "nbr_list",
+                "bmat",
+                "mass",
+                "rho",
+                "pword",
+                "energy",
+                "energy2",
+                "heat",
+                "temp",
+                "tgrad",
+                "heat_rate",
+                "dev",
+                "ids",
+            ],
+        );
+        for (key, pass, names) in physics
+            .iter()
+            .chain(std::iter::once(&diffusion))
+            .chain(std::iter::once(&thermal))
+        {
             // Bindings 2 and 3 are the materials and the step record.
             let mut list: Vec<&wgpu::Buffer> =
                 vec![&self.uniform, &self.status, &self.materials, &self.step];
@@ -864,6 +972,13 @@ impl Engine {
                 ),
             ],
             Stage::DensityDiffusion => vec![],
+            Stage::Heat if f.heat => vec![
+                ("thermal", "temperature", "thermal", true),
+                ("gradient", "grad_scalar", "grad_temp", true),
+                ("thermal", "heat_rate", "thermal", true),
+                ("thermal", "heat_apply", "thermal", true),
+            ],
+            Stage::Heat => vec![],
             Stage::Force => vec![("force", "force", "force", true)],
             Stage::Kick1 => vec![("integrate", "kick1", "integrate", true)],
             Stage::Drift => vec![("integrate", "drift", "integrate", true)],

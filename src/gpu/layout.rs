@@ -49,13 +49,19 @@ pub struct GpuParams {
     pub dt_growth: f32,
     /// Fixed dt (s) when > 0.
     pub dt_fixed: f32,
+    /// Thermal time-step constant C_t: dt <= C_t rho c_p h^2 / lambda.
+    pub cfl_thermal: f32,
+    /// Liquid-fraction threshold of the rheology: liquid above it, solid at or below.
+    pub liquid_switch: f32,
     pub _pad1: f32,
+    pub _pad2: f32,
+    pub _pad3: f32,
 }
 
 /// WGSL `PARAM_AV_COMPRESSION_ONLY`.
 pub const PARAM_AV_COMPRESSION_ONLY: u32 = 1;
 
-/// Mirrors WGSL `Material` (storage array element, 48 bytes).
+/// Mirrors WGSL `Material` (storage array element, 64 bytes).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable, PartialEq)]
 pub struct GpuMaterial {
@@ -72,6 +78,14 @@ pub struct GpuMaterial {
     /// Pressure floor, Pa (`-f32::MAX`: no tension cutoff).
     pub p_floor: f32,
     pub sound_speed: f32,
+    /// Thermal conductivity lambda, W/(m K).
+    pub conductivity: f32,
+    /// Specific heat capacity c_p, J/(kg K).
+    pub heat_capacity: f32,
+    /// Melting temperature T_m, deg C.
+    pub melting_temperature: f32,
+    /// Latent heat of fusion L, J/kg.
+    pub latent_heat: f32,
     pub _pad: [f32; 2],
 }
 
@@ -102,12 +116,17 @@ pub mod pword {
     pub const MATERIAL_MASK: u32 = 0xff;
     pub const FIXED: u32 = 0x100;
     pub const LIQUID: u32 = 0x200;
+    /// The particle has been liquid at some time (droplet material, or solid that melted): phase history.
+    pub const MELTED: u32 = 0x400;
+    /// The particle's temperature is held at its initial value (an isothermal wall); the heat it would take is
+    /// booked as absorbed.
+    pub const HOLD_T: u32 = 0x800;
     pub const BODY_SHIFT: u32 = 16;
 
     pub fn pack(material: u32, fixed: bool, liquid: bool, body: u32) -> u32 {
         (material & MATERIAL_MASK)
             | if fixed { FIXED } else { 0 }
-            | if liquid { LIQUID } else { 0 }
+            | if liquid { LIQUID | MELTED } else { 0 }
             | (body << BODY_SHIFT)
     }
 }
@@ -145,6 +164,7 @@ pub const BAD_FIELDS: &[(u32, &str)] = &[
     (8, "density"),
     (16, "stress"),
     (32, "energy"),
+    (64, "enthalpy"),
 ];
 
 /// Bits of the `FLAGS` slot (WGSL `FLAG_*`).

@@ -142,6 +142,15 @@ pub const PASSES: &[PassDef] = &[
             Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, Read, ReadWrite,
         ],
     },
+    PassDef {
+        name: "thermal",
+        source: include_str!("../../shaders/thermal.wgsl"),
+        entries: &["temperature", "heat_rate", "heat_apply"],
+        bindings: &[
+            Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, Read, Read, Read, ReadWrite,
+            ReadWrite, Read, ReadWrite, ReadWrite, Read, ReadWrite, ReadWrite, Read,
+        ],
+    },
 ];
 
 /// Looks a pass up by name.

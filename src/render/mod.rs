@@ -76,6 +76,8 @@ pub struct FrameSpec {
     /// Time stamp drawn at the top left, e.g. "t = 70.0 ns".
     pub time_label: String,
     pub background: [u8; 3],
+    /// Categorical legend (label, colour) drawn instead of the colour bar when not empty (explicit colours).
+    pub legend: Vec<(String, [u8; 3])>,
 }
 
 impl Default for FrameSpec {
@@ -93,6 +95,7 @@ impl Default for FrameSpec {
             title: String::new(),
             time_label: String::new(),
             background: [255, 255, 255],
+            legend: Vec::new(),
         }
     }
 }

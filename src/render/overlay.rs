@@ -225,7 +225,17 @@ pub(crate) fn draw(img: &mut image::RgbaImage, spec: &FrameSpec) {
         font::draw_text(img, i64::from(lay.bar_x0), i64::from(y), line, s, fg);
     }
 
-    if lay.bar_is_drawable() {
+    if !spec.legend.is_empty() {
+        // Swatch and label per category, from the top of the bar area down.
+        let sw = GLYPH_H * s;
+        for (k, (label, c)) in spec.legend.iter().enumerate() {
+            let y = lay.bar_y0 + k as u32 * 2 * LINE_H * s;
+            fill_rect(img, lay.bar_x0, y, lay.bar_x0 + sw, y + sw, fg);
+            fill_rect(img, lay.bar_x0 + 1, y + 1, lay.bar_x0 + sw - 1, y + sw - 1, *c);
+            let x = i64::from(lay.bar_x0 + sw + 2 * s);
+            font::draw_text(img, x, i64::from(y), label, s, fg);
+        }
+    } else if lay.bar_is_drawable() {
         // Frame one pixel outside the bar, then the gradient.
         fill_rect(
             img,

@@ -75,6 +75,7 @@ fn base_spec(camera: CameraPreset) -> FrameSpec {
         title: "height z m".into(),
         time_label: "t = 70.0 ns".into(),
         background: [255, 255, 255],
+        legend: Vec::new(),
     }
 }
 

@@ -28,7 +28,7 @@ mod validate;
 
 pub use fill::{generate_particles, material_index, ParticleSet, MAX_PARTICLES};
 pub use schema::{
-    Body, Conservation, Correction, Discretisation, EosKind, KernelKind, Material, Mechanics,
+    Body, BodyRole, ConductionForm, Heat, Conservation, Correction, Discretisation, EosKind, KernelKind, Material, Mechanics,
     Neighbours, Output, Run, Scene, Shape, TimeStepping, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS,
 };
 
@@ -292,6 +292,33 @@ impl Scene {
     /// Checks every rule of the schema; the error names the offending key.
     pub fn validate(&self) -> Result<(), SceneError> {
         validate::validate(self)
+    }
+
+    /// Whether heat conduction and phase change run: `heat.enabled`, or by default whether the bodies' initial
+    /// temperatures differ.
+    pub fn heat_enabled(&self) -> bool {
+        self.heat.enabled.unwrap_or_else(|| {
+            let t0 = self.bodies.first().map(|b| b.temperature);
+            self.bodies.iter().any(|b| Some(b.temperature) != t0)
+        })
+    }
+
+    /// Whether body `b` is a droplet in the splat analytics (`role`, or by default: it starts moving or at or
+    /// above its melting point).
+    pub fn is_droplet(&self, b: usize) -> bool {
+        let body = &self.bodies[b];
+        match body.role {
+            BodyRole::Droplet => true,
+            BodyRole::Substrate => false,
+            BodyRole::Auto => {
+                let moving = body.velocity.iter().chain(&body.angular_velocity).any(|v| *v != 0.0);
+                let molten = self
+                    .materials
+                    .get(&body.material)
+                    .is_some_and(|m| body.temperature >= m.melting_temperature);
+                moving || molten
+            }
+        }
     }
 
     /// Smoothing length h, m.

@@ -32,6 +32,8 @@ pub struct Scene {
     pub mechanics: Mechanics,
     /// Time-step control (`[time]`, optional).
     pub time: TimeStepping,
+    /// Heat conduction and phase change (`[heat]`, optional).
+    pub heat: Heat,
     /// Conservation tolerances (`[conservation]`, optional).
     pub conservation: Conservation,
     /// Snapshots and frames (`[output]`, optional).
@@ -254,6 +256,67 @@ impl Default for Mechanics {
     }
 }
 
+/// Form of the conduction operator (`heat.conduction`); numerics.md section 3, measured in docs/heat.md.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ConductionForm {
+    /// The paper's: m dH/dt = -(A q), q = -lambda (G T). Accurate, but blind to checkerboard modes.
+    Adjoint,
+    /// Cleary & Monaghan (1999) pairwise form with the harmonic-mean conductivity.
+    Pairwise,
+    /// The adjoint form plus a pairwise term on the residual of the linear temperature fit (default).
+    #[default]
+    AdjointResidual,
+}
+
+impl ConductionForm {
+    /// The WGSL `CONDUCTION_*` id.
+    pub fn gpu_id(self) -> u32 {
+        match self {
+            ConductionForm::Adjoint => 0,
+            ConductionForm::Pairwise => 1,
+            ConductionForm::AdjointResidual => 2,
+        }
+    }
+}
+
+/// Heat conduction and phase change (`[heat]`, optional): the enthalpy method of numerics.md section 3.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Heat {
+    /// Conduct heat and change phase. Default: on when the bodies' initial temperatures differ (heat flows),
+    /// off when they are all equal (nothing to conduct; a scene models only what it needs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub enabled: Option<bool>,
+    /// Conduction operator: "adjoint_residual" (default), "adjoint" or "pairwise".
+    pub conduction: ConductionForm,
+    /// Coefficient of the residual term of "adjoint_residual", dimensionless, in [0, 2]; default 0.3
+    /// (numerics.md section 3: second order, kills the checkerboard, 7 % of the stable step).
+    pub residual_coefficient: f64,
+    /// Singularity guard eta^2 of the pairwise weights r^2 / (r^2 + eta^2 h^2), dimensionless, > 0; default 0.01
+    /// (Cleary & Monaghan 1999).
+    pub pairwise_eta2: f64,
+    /// Liquid-fraction threshold of the rheology: a particle is liquid (viscous) above it and an
+    /// elastic-plastic solid at or below it, in [0, 1); default 0.5.
+    pub liquid_fraction_switch: f64,
+    /// Heat the material with the energy that viscosity, plasticity and the stabilisation dissipate
+    /// (numerics.md section 4); default true.
+    pub dissipation_heating: bool,
+}
+
+impl Default for Heat {
+    fn default() -> Self {
+        Heat {
+            enabled: None,
+            conduction: ConductionForm::default(),
+            residual_coefficient: 0.3,
+            pairwise_eta2: 0.01,
+            liquid_fraction_switch: 0.5,
+            dissipation_heating: true,
+        }
+    }
+}
+
 /// Time stepping (`[time]`, optional). dt = min of the acoustic limit C_a h / (c + |v|), the force limit
 /// C_f sqrt(h / |a|) and the viscous limit C_v rho h^2 / mu (numerics.md section 5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -275,6 +338,9 @@ pub struct TimeStepping {
     pub dt_collapse_ratio: f64,
     /// Upper bound on the number of steps of a run, >= 1; default 10 000 000.
     pub max_steps: u64,
+    /// Thermal constant C_t of the conduction limit dt <= C_t rho c_p h^2 / lambda, dimensionless, > 0;
+    /// default 0.15 (the adjoint form measured stable to about 0.6, the pairwise form to about 0.3).
+    pub cfl_thermal: f64,
 }
 
 impl Default for TimeStepping {
@@ -287,6 +353,7 @@ impl Default for TimeStepping {
             dt_fixed: None,
             dt_collapse_ratio: 1e-3,
             max_steps: 10_000_000,
+            cfl_thermal: 0.15,
         }
     }
 }
@@ -300,13 +367,20 @@ pub struct Output {
     /// Render `frames/frame_NNNNNN.png` at every output time; default true.
     pub frames: bool,
     /// Field that colours the frames: "speed" (|v|, default), "pressure", "von_mises", "plastic_strain",
-    /// "density", "material", "body".
+    /// "density", "material", "body", "temperature", "liquid_fraction", "phase" (the paper's colours:
+    /// solidified droplet material dark grey, solid that never melted red, melt lime).
     pub frame_field: String,
     /// Camera preset: "oblique" (default), "side", "top", "cross_section" (slab through the impact axis).
     pub camera: String,
     /// Frame size, pixels; default 960 x 720.
     pub width: u32,
     pub height: u32,
+    /// Further frame fields, each rendered at every output into `frames_<field>/frame_NNNNNN.png`; default none.
+    pub extra_frame_fields: Vec<String>,
+    /// Further output times measured from the droplet's first contact with the substrate, s (e.g. the paper's
+    /// 70 ns and 140 ns): a snapshot and frames at each, named by their output index like the others;
+    /// default none.
+    pub after_contact: Vec<f64>,
 }
 
 impl Default for Output {
@@ -318,6 +392,8 @@ impl Default for Output {
             camera: "oblique".into(),
             width: 960,
             height: 720,
+            extra_frame_fields: Vec::new(),
+            after_contact: Vec::new(),
         }
     }
 }
@@ -331,6 +407,9 @@ pub const FRAME_FIELDS: &[&str] = &[
     "density",
     "material",
     "body",
+    "temperature",
+    "phase",
+    "liquid_fraction",
 ];
 
 /// Cameras accepted by `output.camera`.
@@ -437,6 +516,22 @@ pub struct Body {
     /// are clamped in place (e.g. the base of a substrate); default none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fixed_below: Option<f64>,
+    /// Hold this body's temperature at its initial value (an isothermal wall, e.g. the cold wall of a Stefan
+    /// problem); the heat it takes is booked as absorbed. Default false.
+    pub hold_temperature: bool,
+    /// Role in the splat analytics: "droplet", "substrate" or "auto" (default: a body that starts moving or
+    /// at or above its melting point is a droplet, any other a substrate).
+    pub role: BodyRole,
+}
+
+/// Role of a body in the splat analytics (`bodies[].role`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum BodyRole {
+    #[default]
+    Auto,
+    Droplet,
+    Substrate,
 }
 
 /// Run control (`[run]`).
@@ -500,6 +595,10 @@ pub(crate) struct RawBody {
     temperature: f64,
     #[serde(default)]
     fixed_below: Option<f64>,
+    #[serde(default)]
+    hold_temperature: bool,
+    #[serde(default)]
+    role: BodyRole,
 }
 
 impl RawBody {
@@ -557,6 +656,8 @@ impl RawBody {
             angular_velocity: self.angular_velocity,
             temperature: self.temperature,
             fixed_below: self.fixed_below,
+            hold_temperature: self.hold_temperature,
+            role: self.role,
         })
     }
 }
@@ -583,6 +684,8 @@ pub(crate) struct RawScene {
     mechanics: Mechanics,
     #[serde(default)]
     time: TimeStepping,
+    #[serde(default)]
+    heat: Heat,
     #[serde(default)]
     conservation: Conservation,
     #[serde(default)]
@@ -613,6 +716,7 @@ impl RawScene {
             run,
             mechanics: self.mechanics,
             time: self.time,
+            heat: self.heat,
             conservation: self.conservation,
             output: self.output,
         })

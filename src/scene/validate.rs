@@ -106,7 +106,18 @@ fn validate_mechanics(scene: &Scene) -> Check {
     in_range("mechanics.hourglass", m.hourglass, 0.0, 10.0)?;
     in_range("mechanics.density_diffusion", m.density_diffusion, 0.0, 1.0)?;
     in_range("mechanics.shifting", m.shifting, 0.0, 10.0)?;
+    let hs = &scene.heat;
+    in_range("heat.residual_coefficient", hs.residual_coefficient, 0.0, 2.0)?;
+    positive("heat.pairwise_eta2", hs.pairwise_eta2)?;
+    in_range("heat.liquid_fraction_switch", hs.liquid_fraction_switch, 0.0, 0.999_999)?;
+    if !m.enabled && scene.heat.enabled == Some(false) && scene.run.t_end > 0.0 {
+        return Err(SceneError::invalid(
+            "mechanics.enabled",
+            "false together with heat.enabled = false leaves nothing to advance in time (t_end > 0)",
+        ));
+    }
     let t = &scene.time;
+    positive("time.cfl_thermal", t.cfl_thermal)?;
     positive("time.cfl_acoustic", t.cfl_acoustic)?;
     positive("time.cfl_force", t.cfl_force)?;
     positive("time.cfl_viscous", t.cfl_viscous)?;
@@ -137,6 +148,20 @@ fn validate_mechanics(scene: &Scene) -> Check {
                 crate::scene::schema::FRAME_FIELDS.join(", ")
             ),
         ));
+    }
+    for (k, f) in o.extra_frame_fields.iter().enumerate() {
+        if !crate::scene::schema::FRAME_FIELDS.contains(&f.as_str()) {
+            return Err(SceneError::invalid(
+                format!("output.extra_frame_fields[{k}]"),
+                format!(
+                    "unknown field {f:?}; one of {}",
+                    crate::scene::schema::FRAME_FIELDS.join(", ")
+                ),
+            ));
+        }
+    }
+    for (k, t) in o.after_contact.iter().enumerate() {
+        positive(&format!("output.after_contact[{k}]"), *t)?;
     }
     if !crate::scene::schema::CAMERAS.contains(&o.camera.as_str()) {
         return Err(SceneError::invalid(

@@ -1,0 +1,178 @@
+// thermal: heat conduction and phase change with the enthalpy method (numerics.md sections 1, 3 and 4).
+// Each particle carries the specific enthalpy of conduction H_c (J/kg, a Kahan pair heat.x + heat.y); its
+// enthalpy is H = H_c + Q, Q the heat dissipated into it so far (viscous, plastic, artificial viscosity,
+// hourglass restraint and density diffusion: the energy categories booked by the mechanics passes), so the
+// dissipation heats the material while the energy balance keeps each joule in one place.
+//   temperature: T_i from H_i (phase_of), into `temp` (the gradient pass then writes (G T)_i into `tgrad`).
+//   heat_rate:   m_i dH_i/dt (W) from conduction, in the form CONDUCTION selects:
+//     CONDUCTION_ADJOINT (the paper's): m_i dH_i/dt = -(A q)_i, q = -lambda (G T):
+//         sum_j V_i lambda_i (G T)_i . g_ij - V_j lambda_j (G T)_j . g_ji
+//     CONDUCTION_PAIRWISE (Cleary & Monaghan 1999, harmonic-mean conductivity lambda_ij = 4 l_i l_j / (l_i + l_j)):
+//         sum_j V_i V_j lambda_ij (T_i - T_j) F_ij r^2 / (r^2 + eta^2 h^2),  F_ij = (dW/dr) / r <= 0
+//     CONDUCTION_ADJOINT_RESIDUAL: the adjoint form plus RESIDUAL_COEFF times the pairwise term on the residual
+//         (T_j - T_i) - ((G T)_i + (G T)_j) . (x_j - x_i) / 2, which is zero for every linear temperature field:
+//         it acts only on the modes G cannot see (the checkerboard) and leaves the adjoint form's accuracy.
+//     Every form is a sum of pair terms antisymmetric in (i, j): conduction moves heat and never makes any.
+//   heat_apply:  H_c += dt rate / m (held particles book it as absorbed heat instead), then the phase switch:
+//     a liquid whose liquid fraction falls to liquid_switch or below becomes solid with s = 0 (its first such
+//     time is kept in heat.w); a solid above it melts (its elastic energy s:s / (4 G rho) is released as heat,
+//     booked with the plastic heat). The thermal step limit C_t rho c_p h^2 / lambda is a dt candidate.
+// Twin: src/reference/thermal.rs::{temperature, heat_rate, heat_apply} (tests/thermal.rs).
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
+@group(0) @binding(2) var<storage, read> materials: array<Material>;
+@group(0) @binding(3) var<storage, read> step: Step;
+@group(0) @binding(4) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read> vol: array<f32>;
+@group(0) @binding(6) var<storage, read> nbr_count: array<u32>;
+@group(0) @binding(7) var<storage, read> nbr_list: array<u32>;
+@group(0) @binding(8) var<storage, read> bmat: array<mat4x4<f32>>;
+@group(0) @binding(9) var<storage, read> mass: array<f32>;
+@group(0) @binding(10) var<storage, read> rho: array<f32>;
+@group(0) @binding(11) var<storage, read_write> pword: array<u32>;
+@group(0) @binding(12) var<storage, read_write> energy: array<vec4<f32>>;
+@group(0) @binding(13) var<storage, read> energy2: array<vec4<f32>>;
+// (H_c hi, H_c lo, heat absorbed by a held particle, time of first solidification or -1), J/kg, s.
+@group(0) @binding(14) var<storage, read_write> heat: array<vec4<f32>>;
+@group(0) @binding(15) var<storage, read_write> temp: array<f32>;
+// (T~, (G T)) from the gradient pass.
+@group(0) @binding(16) var<storage, read> tgrad: array<vec4<f32>>;
+@group(0) @binding(17) var<storage, read_write> heat_rate: array<f32>;
+@group(0) @binding(18) var<storage, read_write> dev: array<vec4<f32>>;
+@group(0) @binding(19) var<storage, read> ids: array<u32>;
+
+const CONDUCTION_ADJOINT: u32 = 0u;
+const CONDUCTION_PAIRWISE: u32 = 1u;
+const CONDUCTION_ADJOINT_RESIDUAL: u32 = 2u;
+override CONDUCTION: u32 = 2u;
+override RESIDUAL_COEFF: f32 = 0.3;
+// Singularity guard eta^2 of the pairwise form's r^2 / (r^2 + eta^2 h^2) (Cleary & Monaghan 1999 use 0.01).
+override PAIRWISE_ETA2: f32 = 0.01;
+// Heat the material with the dissipated energy Q (numerics.md section 4); false: Q stays out of the enthalpy.
+override DISSIPATION_HEATING: bool = true;
+
+fn dissipated(i: u32) -> f32 {
+    if (!DISSIPATION_HEATING) {
+        return 0.0;
+    }
+    let e = energy[i];
+    let e2 = energy2[i];
+    return e.y + e.z + e.w + e2.x + e2.y;
+}
+
+fn enthalpy(i: u32) -> f32 {
+    let hc = heat[i];
+    return hc.x + hc.y + dissipated(i);
+}
+
+@compute @workgroup_size(256)
+fn temperature(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    temp[i] = phase_of(materials[pw_material(pword[i])], enthalpy(i)).x;
+}
+
+// Cleary-Monaghan pair weight V_i V_j lambda_ij F_ij r^2 / (r^2 + eta^2 h^2): symmetric in (i, j).
+fn pair_conductance(vi: f32, vj: f32, li: f32, lj: f32, d: vec3<f32>) -> f32 {
+    let ls = li + lj;
+    if (!(ls > 0.0)) {
+        return 0.0;
+    }
+    let lij = 4.0 * li * lj / ls;
+    let r2 = dot(d, d);
+    let f = kernel_wf(sqrt(r2), P.h, P.kernel).y;
+    return vi * vj * lij * f * r2 / (r2 + PAIRWISE_ETA2 * P.h * P.h);
+}
+
+@compute @workgroup_size(256)
+fn heat_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    let xi = pos[i].xyz;
+    let vi = vol[i];
+    let bi = bmat[i];
+    let ti = temp[i];
+    let gi = tgrad[i].yzw;
+    let li = materials[pw_material(pword[i])].conductivity;
+    var rate = 0.0;
+    let cnt = nbr_count[i];
+    let base = i * P.max_nbr;
+    for (var k = 0u; k < cnt; k++) {
+        let j = nbr_list[base + k];
+        let xj = pos[j].xyz;
+        let vj = vol[j];
+        let lj = materials[pw_material(pword[j])].conductivity;
+        let gj = tgrad[j].yzw;
+        if (CONDUCTION != CONDUCTION_PAIRWISE) {
+            let pw = pair_weights(bi, bmat[j], vi, vj, xi, xj, P.h, P.kernel);
+            rate += vi * li * dot(gi, pw.g_ij) - vj * lj * dot(gj, pw.g_ji);
+        }
+        if (CONDUCTION == CONDUCTION_PAIRWISE) {
+            rate += pair_conductance(vi, vj, li, lj, xj - xi) * (ti - temp[j]);
+        }
+        if (CONDUCTION == CONDUCTION_ADJOINT_RESIDUAL) {
+            let d = xj - xi;
+            let resid = (temp[j] - ti) - 0.5 * dot(gi + gj, d);
+            rate -= RESIDUAL_COEFF * pair_conductance(vi, vj, li, lj, d) * resid;
+        }
+    }
+    heat_rate[i] = rate;
+}
+
+@compute @workgroup_size(256)
+fn heat_apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    let w = pword[i];
+    let m = materials[pw_material(w)];
+    var hc = heat[i];
+    let dq = step.dt * heat_rate[i] / mass[i];
+    if ((w & PW_HOLD_T) != 0u) {
+        hc.z += dq;
+    } else {
+        // Kahan-compensated H_c += dq: increments are ~1e-7 of H_c at small dt.
+        let y = dq - hc.y;
+        let t = hc.x + y;
+        hc.y = (t - hc.x) - y;
+        hc.x = t;
+        let f = phase_of(m, hc.x + hc.y + dissipated(i)).y;
+        let liquid = pw_liquid(w);
+        if (liquid && f <= P.liquid_switch) {
+            pword[i] = w & ~PW_LIQUID;
+            dev[2u * i] = vec4<f32>(0.0);
+            dev[2u * i + 1u] = vec4<f32>(0.0);
+            if (hc.w < 0.0) {
+                hc.w = step.t_hi + step.t_lo + step.dt;
+            }
+        } else if (!liquid && f > P.liquid_switch) {
+            pword[i] = w | PW_LIQUID | PW_MELTED;
+            if (m.shear > 0.0) {
+                let a = dev[2u * i];
+                let b = dev[2u * i + 1u];
+                let ss = dot(a.xyz, a.xyz) + 2.0 * (a.w * a.w + b.x * b.x + b.y * b.y);
+                energy[i].z += ss / (4.0 * m.shear * rho[i]);
+            }
+            dev[2u * i] = vec4<f32>(0.0);
+            dev[2u * i + 1u] = vec4<f32>(0.0);
+        }
+    }
+    heat[i] = hc;
+    if (!is_finite_f(hc.x) || !is_finite_f(hc.z)) {
+        atomicOr(&status[ST_FLAGS], FLAG_NAN);
+        atomicAdd(&status[ST_NAN], 1u);
+        atomicOr(&status[ST_BAD_FIELD], BAD_HEAT);
+        atomicMin(&status[ST_BAD_ID], ids[i]);
+    }
+    if (m.conductivity > 0.0) {
+        let dt_i = P.cfl_thermal * rho[i] * m.heat_capacity * P.h * P.h / m.conductivity;
+        if (dt_i > 0.0 && is_finite_f(dt_i)) {
+            atomicMin(&status[ST_DT_CAND], bitcast<u32>(dt_i));
+        }
+    }
+}
