@@ -37,7 +37,7 @@
 @group(0) @binding(15) var<storage, read_write> temp: array<f32>;
 // (T~, (G T)) from the gradient pass.
 @group(0) @binding(16) var<storage, read> tgrad: array<vec4<f32>>;
-@group(0) @binding(17) var<storage, read_write> heat_rate: array<f32>;
+@group(0) @binding(17) var<storage, read_write> rate_w: array<f32>;  // m dH/dt, W (buffer `heat_rate`)
 @group(0) @binding(18) var<storage, read_write> dev: array<vec4<f32>>;
 @group(0) @binding(19) var<storage, read> ids: array<u32>;
 
@@ -74,7 +74,9 @@ fn temperature(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     temp[i] = phase_of(materials[pw_material(pword[i])], enthalpy(i)).x;
 }
 
-// Cleary-Monaghan pair weight V_i V_j lambda_ij F_ij r^2 / (r^2 + eta^2 h^2): symmetric in (i, j).
+// Cleary-Monaghan pair weight V_i V_j lambda_ij F_ij r^2 / (r^2 + eta^2 h^2), symmetric in (i, j) bit for bit
+// (min/max order the factors; V_i V_j alone would underflow f32 below dx ~ 0.3 um, so each volume multiplies an
+// O(1/V) factor first).
 fn pair_conductance(vi: f32, vj: f32, li: f32, lj: f32, d: vec3<f32>) -> f32 {
     let ls = li + lj;
     if (!(ls > 0.0)) {
@@ -83,7 +85,9 @@ fn pair_conductance(vi: f32, vj: f32, li: f32, lj: f32, d: vec3<f32>) -> f32 {
     let lij = 4.0 * li * lj / ls;
     let r2 = dot(d, d);
     let f = kernel_wf(sqrt(r2), P.h, P.kernel).y;
-    return vi * vj * lij * f * r2 / (r2 + PAIRWISE_ETA2 * P.h * P.h);
+    let v_lo = min(vi, vj);
+    let v_hi = max(vi, vj);
+    return (v_lo * f) * (v_hi * lij) * (r2 / (r2 + PAIRWISE_ETA2 * P.h * P.h));
 }
 
 @compute @workgroup_size(256)
@@ -120,7 +124,7 @@ fn heat_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
             rate -= RESIDUAL_COEFF * pair_conductance(vi, vj, li, lj, d) * resid;
         }
     }
-    heat_rate[i] = rate;
+    rate_w[i] = rate;
 }
 
 @compute @workgroup_size(256)
@@ -132,7 +136,7 @@ fn heat_apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     let w = pword[i];
     let m = materials[pw_material(w)];
     var hc = heat[i];
-    let dq = step.dt * heat_rate[i] / mass[i];
+    let dq = step.dt * rate_w[i] / mass[i];
     if ((w & PW_HOLD_T) != 0u) {
         hc.z += dq;
     } else {

@@ -34,6 +34,9 @@ pub const EMPTY_LINEAR_RANGE: (f64, f64) = (0.0, 1.0);
 pub const EMPTY_LOG_RANGE: (f64, f64) = (1.0, 10.0);
 /// Most tick labels on an axis (more would overlap at the font size).
 pub const MAX_TICKS: usize = 6;
+/// Tolerance on tick indices `value / step` at the ends of a linear axis, so
+/// that a tick on the range end is kept despite f64 rounding of the quotient.
+pub const TICK_INDEX_TOLERANCE: f64 = 1e-9;
 /// Fewest ticks from decades and 1-2-5 mantissas on a log axis before falling
 /// back to linear 1-2-5 steps (a narrow log range, e.g. within one decade).
 pub const MIN_LOG_TICKS: usize = 3;
@@ -333,7 +336,11 @@ fn axis_range(values: &[f64], log: bool) -> (f64, f64) {
         }
     }
     if lo > hi {
-        return if log { EMPTY_LOG_RANGE } else { EMPTY_LINEAR_RANGE };
+        return if log {
+            EMPTY_LOG_RANGE
+        } else {
+            EMPTY_LINEAR_RANGE
+        };
     }
     let magnitude = lo.abs().max(hi.abs());
     if hi - lo <= MIN_RELATIVE_SPAN * magnitude {
@@ -394,23 +401,30 @@ fn use_scientific(values: &[f64]) -> bool {
 /// [`MAX_TICKS`] ticks in `[lo, hi]`.
 fn linear_ticks(lo: f64, hi: f64) -> Vec<Tick> {
     let span = hi - lo;
-    if !(span > 0.0) || !span.is_finite() {
+    if !span.is_finite() || span <= 0.0 {
         return Vec::new();
     }
+    let index_range = |step: f64| {
+        (
+            (lo / step - TICK_INDEX_TOLERANCE).ceil(),
+            (hi / step + TICK_INDEX_TOLERANCE).floor(),
+        )
+    };
     let mut exp = span.log10().floor() as i32 - 1;
-    let (step, digit_exp) = 'search: loop {
+    let (mantissa, digit_exp) = 'search: loop {
         for m in [1.0, 2.0, 5.0] {
-            let step = mantissa_pow10(m, exp);
-            let count = (hi / step).floor() - (lo / step).ceil() + 1.0;
-            if count <= MAX_TICKS as f64 {
-                break 'search (step, exp);
+            let (first, last) = index_range(mantissa_pow10(m, exp));
+            if last - first + 1.0 <= MAX_TICKS as f64 {
+                break 'search (m, exp);
             }
         }
         exp += 1;
     };
-    let first = (lo / step).ceil() as i64;
-    let last = (hi / step).floor() as i64;
-    let values: Vec<f64> = (first..=last).map(|i| i as f64 * step).collect();
+    let (first, last) = index_range(mantissa_pow10(mantissa, digit_exp));
+    // i * m is an exact integer, so each value is correctly rounded.
+    let values: Vec<f64> = (first as i64..=last as i64)
+        .map(|i| mantissa_pow10(i as f64 * mantissa, digit_exp))
+        .collect();
     let scientific = use_scientific(&values);
     values
         .iter()
@@ -425,7 +439,7 @@ fn linear_ticks(lo: f64, hi: f64) -> Vec<Tick> {
 /// each decade when the range is under [`LOG_SUBTICK_MAX_DECADES`]; linear
 /// 1-2-5 ticks when that gives fewer than [`MIN_LOG_TICKS`].
 fn log_ticks(lo: f64, hi: f64) -> Vec<Tick> {
-    if !(lo > 0.0 && hi > lo && hi.is_finite()) {
+    if !(lo.is_finite() && hi.is_finite()) || lo <= 0.0 || hi <= lo {
         return Vec::new();
     }
     let (llo, lhi) = (lo.log10(), hi.log10());
@@ -657,7 +671,10 @@ fn draw_panel(img: &mut RgbaImage, panel: &Panel, ox: i64, oy: i64, panel_w: u32
         },
     };
     for series in &panel.series {
-        let with_line = matches!(series.style, Style::Line | Style::LineMarkers | Style::Dashed);
+        let with_line = matches!(
+            series.style,
+            Style::Line | Style::LineMarkers | Style::Dashed
+        );
         let with_markers = matches!(series.style, Style::Markers | Style::LineMarkers);
         let dashed = series.style == Style::Dashed;
         let mut prev: Option<(i64, i64)> = None;
@@ -688,11 +705,17 @@ fn draw_panel(img: &mut RgbaImage, panel: &Panel, ox: i64, oy: i64, panel_w: u32
         clip: panel_rect,
     };
     canvas.outline(plot, INK);
-    drop(canvas);
     for t in &lay.x_ticks {
         let (px, _) = lay.to_px(t.value, lay.y_range.0, panel);
         let w = i64::from(text_width(&t.label, scale));
-        draw_text(img, px - w / 2, plot.y1 + TICK_LEN + TEXT_GAP, &t.label, scale, INK);
+        draw_text(
+            img,
+            px - w / 2,
+            plot.y1 + TICK_LEN + TEXT_GAP,
+            &t.label,
+            scale,
+            INK,
+        );
     }
     for t in &lay.y_ticks {
         let (_, py) = lay.to_px(lay.x_range.0, t.value, panel);
@@ -762,14 +785,7 @@ fn draw_panel(img: &mut RgbaImage, panel: &Panel, ox: i64, oy: i64, panel_w: u32
                 }
             }
             let label = fit_text(&display_text(&series.label), label_max_w, scale);
-            draw_text(
-                canvas.img,
-                sx1 + 1 + TEXT_GAP,
-                ty,
-                &label,
-                scale,
-                INK,
-            );
+            draw_text(canvas.img, sx1 + 1 + TEXT_GAP, ty, &label, scale, INK);
         }
     }
 }
@@ -820,7 +836,9 @@ mod tests {
             vec![
                 series(
                     "spread error",
-                    dx.iter().map(|&h| (h, 3e3 * h * h * (1.0 + 1e5 * h))).collect(),
+                    dx.iter()
+                        .map(|&h| (h, 3e3 * h * h * (1.0 + 1e5 * h)))
+                        .collect(),
                     RED,
                     Style::LineMarkers,
                 ),
@@ -841,7 +859,9 @@ mod tests {
             vec![
                 series(
                     "xi(t)",
-                    (0..50).map(|i| (i as f64 * 0.1, 1.0 + (i as f64 * 0.1).sqrt())).collect(),
+                    (0..50)
+                        .map(|i| (i as f64 * 0.1, 1.0 + (i as f64 * 0.1).sqrt()))
+                        .collect(),
                     GREEN,
                     Style::Line,
                 ),
@@ -917,7 +937,12 @@ mod tests {
         let dashed = panel("d", false, vec![series("a", pts, RED, Style::Dashed)]);
         let lay = layout(&solid, 0, 0, W, H);
         let n_solid = count(&render_panels(&[solid], 1, W, H), lay.plot, lay.legend, RED);
-        let n_dashed = count(&render_panels(&[dashed], 1, W, H), lay.plot, lay.legend, RED);
+        let n_dashed = count(
+            &render_panels(&[dashed], 1, W, H),
+            lay.plot,
+            lay.legend,
+            RED,
+        );
         let expect = f64::from(DASH_ON) / f64::from(DASH_ON + DASH_OFF);
         let ratio = n_dashed as f64 / n_solid as f64;
         assert!(n_solid > 100, "{n_solid}");
@@ -940,7 +965,12 @@ mod tests {
         let non_positive_log = panel(
             "log",
             true,
-            vec![series("neg", vec![(-1.0, 2.0), (0.0, 3.0)], BLUE, Style::Line)],
+            vec![series(
+                "neg",
+                vec![(-1.0, 2.0), (0.0, 3.0)],
+                BLUE,
+                Style::Line,
+            )],
         );
         let single = panel(
             "one",
@@ -950,7 +980,12 @@ mod tests {
         let flat = panel(
             "flat",
             false,
-            vec![series("f", vec![(0.0, 0.0), (0.0, 0.0)], ORANGE, Style::LineMarkers)],
+            vec![series(
+                "f",
+                vec![(0.0, 0.0), (0.0, 0.0)],
+                ORANGE,
+                Style::LineMarkers,
+            )],
         );
         let panels = [empty, nan, non_positive_log, single, flat];
         let img = render_panels(&panels, 3, W, H);
@@ -964,7 +999,10 @@ mod tests {
         for (k, c) in [(3usize, GREEN), (4, ORANGE)] {
             let (ox, oy) = (i64::from(W) * (k % 3) as i64, i64::from(H) * (k / 3) as i64);
             let lay = layout(&panels[k], ox, oy, W, H);
-            let (cx, cy) = ((lay.plot.x0 + lay.plot.x1) / 2, (lay.plot.y0 + lay.plot.y1) / 2);
+            let (cx, cy) = (
+                (lay.plot.x0 + lay.plot.x1) / 2,
+                (lay.plot.y0 + lay.plot.y1) / 2,
+            );
             let centre = Rect {
                 x0: cx - 3,
                 y0: cy - 3,
@@ -987,7 +1025,11 @@ mod tests {
     fn assert_readable(t: &[Tick], lo: f64, hi: f64) {
         let question = glyph('?');
         for (k, tick) in t.iter().enumerate() {
-            assert!(tick.value >= lo && tick.value <= hi, "{tick:?} outside");
+            let tol = 1e-9 * (hi - lo);
+            assert!(
+                tick.value >= lo - tol && tick.value <= hi + tol,
+                "{tick:?} outside"
+            );
             assert!(tick.label.chars().all(|c| glyph(c) != question), "{tick:?}");
             assert!(tick.label.len() <= 8, "{tick:?} too long");
             if k > 0 {
@@ -1021,10 +1063,19 @@ mod tests {
         assert!(t.len() >= 2 && t.len() <= MAX_TICKS, "{:?}", labels(&t));
         assert_readable(&t, 1e-12, 1e3);
 
-        for (lo, hi) in [(-0.05, 1.05), (1.2e-5, 4.7e-5), (-3.0, 250.0), (1450.0, 1530.0), (0.97, 1.03)]
-        {
+        for (lo, hi) in [
+            (-0.05, 1.05),
+            (1.2e-5, 4.7e-5),
+            (-3.0, 250.0),
+            (1450.0, 1530.0),
+            (0.97, 1.03),
+        ] {
             let t = axis_ticks(lo, hi, false);
-            assert!(t.len() >= 3 && t.len() <= MAX_TICKS, "{lo}..{hi}: {:?}", labels(&t));
+            assert!(
+                t.len() >= 3 && t.len() <= MAX_TICKS,
+                "{lo}..{hi}: {:?}",
+                labels(&t)
+            );
             assert_readable(&t, lo, hi);
         }
         let t = axis_ticks(1.2e-5, 4.7e-5, false);

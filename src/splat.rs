@@ -403,11 +403,7 @@ pub fn splat_figures(input: &SplatInput) -> SplatFigures {
 
     let splat_volume: f64 = splat.iter().map(|&i| f64::from(input.vol[d_idx[i]])).sum();
     let area = std::f64::consts::PI * (0.5 * spread).powi(2);
-    figures.thickness_m = if area > 0.0 {
-        splat_volume / area
-    } else {
-        0.0
-    };
+    figures.thickness_m = if area > 0.0 { splat_volume / area } else { 0.0 };
     figures
 }
 
@@ -475,6 +471,10 @@ mod tests {
     /// Offset of the scene from the origin, m (exercises non-zero centroids
     /// and negative cell coordinates).
     const ORIGIN: [f64; 3] = [-3.1e-5, 4.7e-5, -1.3e-5];
+
+    /// How far (in dx) touching test bodies are moved closer than the lattice
+    /// spacing, so that contact does not hinge on f32 rounding of exactly 1 dx.
+    const OVERLAP: f64 = 0.1;
 
     /// A particle cloud under construction.
     #[derive(Default)]
@@ -586,7 +586,11 @@ mod tests {
             .map(|i| scene.p(i)[2])
             .fold(f64::NEG_INFINITY, f64::max);
         assert!((fig.gap_m - (d_zmin - s_zmax - DX)).abs() < 1e-12);
-        assert!((fig.gap_m - 2.0 * DX).abs() < 1e-3 * DX, "gap {}", fig.gap_m);
+        assert!(
+            (fig.gap_m - 2.0 * DX).abs() < 1e-3 * DX,
+            "gap {}",
+            fig.gap_m
+        );
         assert!(!fig.in_contact);
         assert_eq!(fig.fragments, 0);
         assert_eq!(fig.fragment_mass_fraction, 0.0);
@@ -656,15 +660,15 @@ mod tests {
                 [-far, 0.0, far]
             } else {
                 main_count += 1;
-                [0.0; 3]
+                [0.0, 0.0, -OVERLAP * DX]
             };
             scene.push(at(*c, shift), m, true, 1.0, 1500.0);
         }
-        // Sphere bottom 1 dx above the slab top: touching.
+        // Sphere bottom (1 - OVERLAP) dx above the slab top: touching.
         add_slab(&mut scene, -R_CELLS - 1);
         let fig = scene.figures();
         assert!(fig.in_contact);
-        assert!(fig.gap_m.abs() < 1e-3 * DX);
+        assert!((fig.gap_m + OVERLAP * DX).abs() < 1e-3 * DX);
         assert_eq!(fig.fragments, 2);
         assert_eq!(fig.splat_particles, main_count);
         let expect = cap_mass / total;
@@ -751,7 +755,12 @@ mod tests {
     #[test]
     fn line_connectivity_follows_link_distance() {
         let n = 60;
-        for dir in [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [1.0, 1.0, 1.0], [-0.3, 0.5, -0.8]] {
+        for dir in [
+            [1.0, 0.0, 0.0],
+            [0.0, -1.0, 0.0],
+            [1.0, 1.0, 1.0],
+            [-0.3, 0.5, -0.8],
+        ] {
             let joined = line(n, 1.4, dir);
             assert_eq!(joined.fragments, 0, "dir {dir:?}");
             assert_eq!(joined.splat_particles, n);
@@ -771,7 +780,13 @@ mod tests {
     fn non_finite_particles_are_fragments_and_ignored_by_geometry() {
         let mut scene = Scene::default();
         for k in 0..10 {
-            scene.push([k as f64 * DX, 0.0, DX], 1.0e-13, true, 1.0, 1500.0);
+            scene.push(
+                [k as f64 * DX, 0.0, (1.0 - OVERLAP) * DX],
+                1.0e-13,
+                true,
+                1.0,
+                1500.0,
+            );
         }
         scene.push([f64::NAN, 0.0, 0.0], 1.0e-13, true, 1.0, 1500.0);
         scene.push([0.0, f64::INFINITY, -1.0], 1.0e-13, true, 1.0, 1500.0);
@@ -781,7 +796,7 @@ mod tests {
         assert_eq!(fig.fragments, 2);
         assert_eq!(fig.splat_particles, 10);
         assert!(fig.in_contact);
-        assert!(fig.gap_m.abs() < 1e-3 * DX);
+        assert!((fig.gap_m + OVERLAP * DX).abs() < 1e-3 * DX);
         assert!(fig.spread_diameter_m.is_finite());
         assert_eq!(fig.max_substrate_temperature_c, 40.0);
     }

@@ -138,6 +138,59 @@ impl Schedule {
                 "v = v_h + dt/2 a; next dt".into(),
             ));
         }
+        if f.heat && scene.run.t_end > 0.0 {
+            let heat = vec![
+                p(
+                    "thermal",
+                    &["temperature"],
+                    "T from the enthalpy H = H_c + dissipated heat".into(),
+                ),
+                p("gradient", &["grad_scalar"], "(G T)".into()),
+                p(
+                    "thermal",
+                    &["heat_rate"],
+                    format!(
+                        "conduction m dH/dt ({:?}{})",
+                        f.conduction,
+                        if f.conduction == crate::scene::ConductionForm::AdjointResidual {
+                            format!(", residual coefficient {}", f.residual)
+                        } else {
+                            String::new()
+                        }
+                    ),
+                ),
+                p(
+                    "thermal",
+                    &["heat_apply"],
+                    format!(
+                        "H_c += dt rate / m, phase switch at liquid fraction {}, thermal dt limit{}",
+                        scene.heat.liquid_fraction_switch,
+                        if f.dissipation_heating {
+                            "; dissipation heats"
+                        } else {
+                            ""
+                        }
+                    ),
+                ),
+            ];
+            if scene.mechanics.enabled {
+                // After the correction at the new positions, before the second material half step.
+                let at = passes
+                    .iter()
+                    .position(|q| q.pass == "correction")
+                    .map_or(passes.len(), |k| k + 1);
+                for (k, q) in heat.into_iter().enumerate() {
+                    passes.insert(at + k, q);
+                }
+            } else {
+                passes.extend(heat);
+                passes.push(p(
+                    "integrate",
+                    &["step_advance"],
+                    "next dt (heat only: static particles)".into(),
+                ));
+            }
+        }
         Self { passes }
     }
 }

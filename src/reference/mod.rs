@@ -7,6 +7,7 @@ pub mod grid;
 pub mod kernel;
 pub mod mechanics;
 pub mod operators;
+pub mod thermal;
 
 /// 4x4 matrix, row-major: m[row][col].
 pub type Mat4 = [[f64; 4]; 4];

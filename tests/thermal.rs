@@ -1,0 +1,643 @@
+//! Heat conduction and phase change (numerics.md section 3) on the fallback adapter: the thermal passes against
+//! their f64 twins, conservation of heat, the contact temperature of two bodies (erf solution) at three spacings,
+//! checkerboard damping of the three conduction forms, the one-phase Stefan and two-phase Neumann problems, and
+//! the energy balance of a hot droplet freezing on a cold block with dissipation heating on.
+// Index loops mirror the twins; `!(a <= b)` is deliberate where NaN must fail.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+mod common;
+use common::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
+use splat::gpu::layout::{pword, GpuMaterial, GpuStep};
+use splat::reference::mat4_from_gpu;
+use splat::reference::operators::{grad_scalar, OperatorInputs};
+use splat::reference::thermal::{heat_apply, heat_rate, phase_of, Conduction, HeatState, HeatStep};
+use splat::scene::ConductionForm;
+use splat::sim::{HostState, Simulation};
+
+/// Conduction moves heat and makes none: the conducted heat sum m H_c (+ absorbed) may change by f32 rounding
+/// of the per-particle increments only, relative to sum m |H_c|.
+const HEAT_CONSERVATION_TOL: f64 = 1e-6;
+/// validation.md: the contact problem within 1 % of the temperature jump.
+const CONTACT_TOL: f64 = 0.01;
+/// validation.md: the freezing front within 5 % of the analytic one by 20 dx from the wall.
+const FRONT_TOL: f64 = 0.05;
+/// validation.md / numerics.md section 4: total energy error <= 0.1 % of the initial kinetic energy.
+const ENERGY_TOL: f64 = 1e-3;
+
+// ---------------------------------------------------------------------------------------------------------------
+// Reference functions (validation.md), computed here from their formulas.
+
+/// erf by its Taylor series (|x| <= 4; the cancellation costs < 1e-10) and the asymptotic erfc beyond.
+fn erf(x: f64) -> f64 {
+    let a = x.abs();
+    let v = if a <= 4.0 {
+        let mut term = a;
+        let mut sum = a;
+        let mut n = 0.0;
+        loop {
+            n += 1.0;
+            term *= -a * a / n;
+            let add = term / (2.0 * n + 1.0);
+            sum += add;
+            if add.abs() < 1e-17 * sum.abs() {
+                break;
+            }
+        }
+        2.0 / std::f64::consts::PI.sqrt() * sum
+    } else {
+        let z = 1.0 / (2.0 * a * a);
+        1.0 - (-a * a).exp() / (a * std::f64::consts::PI.sqrt()) * (1.0 - z + 3.0 * z * z - 15.0 * z * z * z)
+    };
+    v.copysign(x)
+}
+
+fn bisect(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+    assert!(f(lo) * f(hi) < 0.0, "bisection bracket");
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if f(lo) * f(mid) <= 0.0 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// One-phase Stefan: lambda e^(lambda^2) erf(lambda) = Ste / sqrt(pi).
+fn stefan_lambda(ste: f64) -> f64 {
+    let sp = std::f64::consts::PI.sqrt();
+    bisect(|l| l * (l * l).exp() * erf(l) - ste / sp, 1e-9, 5.0)
+}
+
+/// Two-phase Neumann (equal properties): e^(-l^2)/erf(l) - r e^(-l^2)/erfc(l) = l sqrt(pi) / Ste,
+/// r = (T_l - T_m) / (T_m - T_0).
+fn neumann_lambda(ste: f64, r: f64) -> f64 {
+    let sp = std::f64::consts::PI.sqrt();
+    bisect(
+        |l| (-l * l).exp() / erf(l) - r * (-l * l).exp() / (1.0 - erf(l)) - l * sp / ste,
+        1e-9,
+        5.0,
+    )
+}
+
+#[test]
+fn reference_functions_reproduce_validation_values() {
+    // validation.md: lambda = 0.2200 at Ste = 0.1, 0.6201 at Ste = 1.
+    assert!((stefan_lambda(0.1) - 0.2200).abs() < 1e-4, "{}", stefan_lambda(0.1));
+    assert!((stefan_lambda(1.0) - 0.6201).abs() < 1e-4, "{}", stefan_lambda(1.0));
+    // Without superheat the Neumann problem is the Stefan one.
+    assert!((neumann_lambda(1.0, 0.0) - stefan_lambda(1.0)).abs() < 1e-9);
+    assert!((erf(0.5) - 0.520_499_877_813_046_5).abs() < 1e-13);
+    assert!((erf(3.0) - 0.999_977_909_503_001_4).abs() < 1e-13);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Scenes.
+
+/// Steel of the paper (numerics.md section 7) with a chosen latent heat and melting point.
+fn steel(name: &str, latent: f64, t_melt: f64) -> String {
+    format!(
+        "[materials.{name}]\ndensity = 7870\nyoungs_modulus = 200e9\nshear_modulus = 70e9\nyield_stress = 1.2e6\n\
+         viscosity = 5.4e-3\nconductivity = 28\nheat_capacity = 560\nmelting_temperature = {t_melt}\n\
+         latent_heat = {latent:e}\n"
+    )
+}
+
+const RHO: f64 = 7870.0;
+const CP: f64 = 560.0;
+const LAMBDA: f64 = 28.0;
+const LATENT: f64 = 84e3;
+const T_MELT: f64 = 1280.0;
+
+fn alpha() -> f64 {
+    LAMBDA / (RHO * CP)
+}
+
+/// A heat-only column along x of `nyz` x `nyz` particles: body "a" on x in [-la, 0] at `ta`, body "b" on
+/// [0, lb] at `tb`; `hold_a` holds a's temperature (an isothermal wall).
+#[allow(clippy::too_many_arguments)]
+fn column(
+    dx: f64,
+    nyz: usize,
+    la: f64,
+    lb: f64,
+    ta: f64,
+    tb: f64,
+    hold_a: bool,
+    material: &str,
+    extra: &str,
+) -> splat::scene::Scene {
+    let w = nyz as f64 * dx;
+    scene_from(&format!(
+        "name = \"column\"\n[discretisation]\ndx = {dx:e}\n[mechanics]\nenabled = false\n[run]\nreadback_interval = 50\n\
+         [output]\nframes = false\nsnapshots = false\n{material}\n\
+         [[bodies]]\nname = \"a\"\nshape = \"box\"\nmin = [{xa:e}, 0.0, 0.0]\nmax = [0.0, {w:e}, {w:e}]\nmaterial = \"steel\"\n\
+         temperature = {ta}\nhold_temperature = {hold_a}\n\
+         [[bodies]]\nname = \"b\"\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [{lb:e}, {w:e}, {w:e}]\nmaterial = \"steel\"\n\
+         temperature = {tb}\n{extra}",
+        xa = -la,
+    ))
+}
+
+fn temperatures(sim: &Simulation, s: &HostState) -> (Vec<f32>, Vec<f32>) {
+    s.phase(&sim.materials, sim.features.dissipation_heating)
+}
+
+fn heat_error(sim: &Simulation, s: &HostState) -> f64 {
+    sim.drifts(&sim.totals(s)).heat_error_rel.abs()
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// GPU against the f64 twins.
+
+#[test]
+fn thermal_passes_match_twin() {
+    let ctx = gpu();
+    let dx = 1e-6;
+    let mut pos = lattice([7, 7, 7], dx, [0.0; 3]);
+    jitter(&mut pos, 0.2 * dx, 5);
+    let pf = to_f32(&pos);
+    let p64 = as_f64(&pf);
+    let n = pos.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    // Two materials (conductivity jump 4), both with a phase change; temperatures around the melting point so
+    // that both switches occur.
+    let base = GpuMaterial {
+        rho0: 7870.0,
+        bulk: 1e11,
+        shear: 7e10,
+        yield_stress: 1.2e6,
+        hardening: 0.0,
+        viscosity: 5.4e-3,
+        eos: 0,
+        gamma: 7.0,
+        p_floor: -f32::MAX,
+        sound_speed: 5000.0,
+        conductivity: 28.0,
+        heat_capacity: 560.0,
+        melting_temperature: 1280.0,
+        latent_heat: 84e3,
+        _pad: [0.0; 2],
+    };
+    let mats = [
+        base,
+        GpuMaterial {
+            conductivity: 7.0,
+            heat_capacity: 700.0,
+            ..base
+        },
+    ];
+    let material: Vec<u32> = (0..n).map(|i| (i % 3 == 0) as u32).collect();
+    let hs = |m: u32| mats[m as usize].heat_capacity as f64 * mats[m as usize].melting_temperature as f64;
+    // Enthalpies straddling the mushy range: a smooth gradient plus noise.
+    let h0: Vec<f64> = (0..n)
+        .map(|i| {
+            let m = material[i];
+            hs(m) + 4.2e4 + 3e4 * (pos[i][0] / dx - 3.0) + rng.gen_range(-3e4..3e4)
+        })
+        .collect();
+    let liquid0: Vec<bool> = (0..n)
+        .map(|i| phase_of(&mats[material[i] as usize], h0[i]).1 > 0.5)
+        .collect();
+    // Flip the initial phase of some particles so the switch is exercised in both directions.
+    let liquid0: Vec<bool> = liquid0
+        .iter()
+        .enumerate()
+        .map(|(i, l)| if i % 5 == 0 { !l } else { *l })
+        .collect();
+    let hold: Vec<bool> = (0..n).map(|i| i % 11 == 0).collect();
+    let dev0: Vec<[f32; 8]> = (0..n)
+        .map(|_| {
+            let mut d = [0.0f32; 8];
+            for k in 0..6 {
+                d[k] = rng.gen_range(-1e5..1e5);
+            }
+            d[2] = -d[0] - d[1];
+            d
+        })
+        .collect();
+    let mass: Vec<f32> = (0..n)
+        .map(|_| (7870.0 * dx * dx * dx * rng.gen_range(0.9..1.1)) as f32)
+        .collect();
+    for form in [
+        ConductionForm::Adjoint,
+        ConductionForm::Pairwise,
+        ConductionForm::AdjointResidual,
+    ] {
+        let state = ParticleState {
+            pos: pf.clone(),
+            vel: vec![[0.0; 3]; n],
+            mass: mass.clone(),
+            rho: vec![7870.0; n],
+            pword: (0..n)
+                .map(|i| {
+                    pword::pack(material[i], false, liquid0[i], 0)
+                        | if hold[i] { pword::HOLD_T } else { 0 }
+                })
+                .collect(),
+            heat: h0.iter().map(|h| *h as f32).collect(),
+        };
+        let features = Features {
+            heat: true,
+            conduction: form,
+            residual: 0.3,
+            pairwise_eta2: 0.01,
+            dissipation_heating: true,
+            ..Default::default()
+        };
+        let physics = PhysicsConfig::default();
+        let cfg = config(1.2 * dx);
+        let mut e =
+            splat::gpu::Engine::with_state(ctx.clone(), &cfg, &physics, features, &state, &mats).unwrap();
+        e.run(&[Stage::Search, Stage::Correction]).unwrap();
+        // Deviators in slot order, and a step of dt at time t.
+        let order = e.order().to_vec();
+        let mut dev_slot = vec![0.0f32; 8 * n];
+        for (slot, id) in order.iter().enumerate() {
+            dev_slot[8 * slot..8 * slot + 8].copy_from_slice(&dev0[*id as usize]);
+        }
+        e.write_f32("dev", &dev_slot);
+        let dt = 2e-9;
+        let time = 1e-7;
+        e.write_step(&GpuStep {
+            dt: dt as f32,
+            t_hi: time as f32,
+            ..Default::default()
+        });
+        e.reset_status();
+        e.run(&[Stage::Heat]).unwrap();
+        // Twin, from the GPU's own B and neighbour lists.
+        let nb = e.neighbour_lists().unwrap();
+        let b: Vec<_> = e.bmat().unwrap().iter().map(mat4_from_gpu).collect();
+        let vol: Vec<f64> = e.field::<1>("vol").unwrap().iter().map(|v| v[0] as f64).collect();
+        let inp = OperatorInputs {
+            pos: &p64,
+            vol: &vol,
+            nbrs: &nb,
+            b: &b,
+            h: cfg.h,
+            kernel: cfg.kernel,
+        };
+        let h_in: Vec<f64> = h0.iter().map(|h| *h as f32 as f64).collect();
+        let t_twin = splat::reference::thermal::temperature(&mats, &material, &h_in);
+        let gt_twin: Vec<[f64; 3]> = grad_scalar(&inp, &t_twin)
+            .iter()
+            .map(|g| [g[1], g[2], g[3]])
+            .collect();
+        let lam: Vec<f64> = material.iter().map(|m| mats[*m as usize].conductivity as f64).collect();
+        let c = Conduction {
+            form,
+            residual_coeff: 0.3,
+            pairwise_eta2: 0.01,
+        };
+        let rate_twin = heat_rate(&inp, &c, &lam, &t_twin, &gt_twin);
+        let t_gpu = e.field::<1>("temp").unwrap();
+        let rate_gpu = e.field::<1>("heat_rate").unwrap();
+        let heat_gpu = e.field::<4>("heat").unwrap();
+        let dev_gpu = e.field::<8>("dev").unwrap();
+        let pw_gpu: Vec<u32> = {
+            let raw = e.read_u32("pword", n).unwrap();
+            let mut out = vec![0; n];
+            for (slot, id) in order.iter().enumerate() {
+                out[*id as usize] = raw[slot];
+            }
+            out
+        };
+        let rate_scale = rate_twin.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+        let mut worst_rate: f64 = 0.0;
+        let (mut froze, mut melted) = (0, 0);
+        for i in 0..n {
+            assert_close("temp", i, t_gpu[i][0] as f64, t_twin[i], 1e-3, 1e-6);
+            // The rate is a sum of pair terms that largely cancel: compare against the largest rate.
+            let err = (rate_gpu[i][0] as f64 - rate_twin[i]).abs() / rate_scale;
+            worst_rate = worst_rate.max(err);
+            assert!(
+                err < 1e-4,
+                "{form:?}: heat_rate[{i}] gpu {} twin {} ({err:.2e} of the largest)",
+                rate_gpu[i][0],
+                rate_twin[i]
+            );
+            let mut st = HeatState {
+                h_c: h_in[i],
+                absorbed: 0.0,
+                t_solid: -1.0,
+                liquid: liquid0[i],
+                melted: liquid0[i],
+                hold: hold[i],
+                dev: std::array::from_fn(|k| dev0[i][k] as f64),
+                eps_p: 0.0,
+                q_plastic: 0.0,
+            };
+            let m = &mats[material[i] as usize];
+            let step = HeatStep {
+                dt,
+                time,
+                rate: rate_gpu[i][0] as f64,
+                mass: mass[i] as f64,
+                rho: 7870.0,
+                dissipated: 0.0,
+                liquid_switch: physics.liquid_switch,
+                cfl_thermal: physics.cfl_thermal,
+                h: cfg.h,
+            };
+            heat_apply(&mut st, m, &step);
+            let hg = heat_gpu[i][0] as f64 + heat_gpu[i][1] as f64;
+            assert_close("heat.h_c", i, hg, st.h_c, 1e-3, 1e-7);
+            assert_close("heat.absorbed", i, heat_gpu[i][2] as f64, st.absorbed, 1e-3, 1e-5);
+            assert_close("heat.t_solid", i, heat_gpu[i][3] as f64, st.t_solid, 1e-15, 1e-6);
+            let liquid_gpu = pw_gpu[i] & pword::LIQUID != 0;
+            assert_eq!(liquid_gpu, st.liquid, "{form:?}: phase of particle {i}");
+            assert_eq!(pw_gpu[i] & pword::MELTED != 0, st.melted, "{form:?}: history of {i}");
+            for k in 0..6 {
+                assert_close("dev", i, dev_gpu[i][k] as f64, st.dev[k], 1e-3, 1e-6);
+            }
+            if liquid0[i] && !st.liquid {
+                froze += 1;
+            }
+            if !liquid0[i] && st.liquid {
+                melted += 1;
+            }
+        }
+        println!(
+            "{form:?}: {n} particles, worst heat-rate error {worst_rate:.2e} of the largest; {froze} froze, {melted} melted"
+        );
+        assert!(froze > 0 && melted > 0, "both phase switches exercised");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Contact of two bodies (Carslaw & Jaeger): T_c = (e1 T1 + e2 T2) / (e1 + e2), erf profiles.
+
+/// Result of one contact run: (max error / jump, L2 error / jump, contact-temperature error / jump, heat error).
+fn contact_run(dx: f64, form: &str, t_end: f64, half_length: f64) -> (f64, f64, f64, f64) {
+    let (t1, t2) = (1380.0, 0.0);
+    let scene = column(
+        dx,
+        4,
+        half_length,
+        half_length,
+        t1,
+        t2,
+        false,
+        // No latent heat and a melting point out of reach: pure conduction.
+        &steel("steel", 0.0, 1e4),
+        &format!("[heat]\nconduction = \"{form}\"\n"),
+    );
+    let mut sim = Simulation::new(gpu(), scene).unwrap();
+    let s = sim.advance_to(t_end, |_| {}).unwrap();
+    let t = s.step.time();
+    let (temp, _) = temperatures(&sim, &s);
+    // Equal effusivities: T_c is the mean; each side T_c + (T_i - T_c) erf(|x| / (2 sqrt(alpha t))).
+    let e = (LAMBDA * RHO * CP).sqrt();
+    let tc = (e * t1 + e * t2) / (e + e);
+    let jump = t1 - t2;
+    let (mut worst, mut sum2, mut nsum) = (0.0f64, 0.0, 0.0);
+    let (mut near_sum, mut near_n) = (0.0, 0.0);
+    for i in 0..s.len() {
+        let x = s.pos[i][0] as f64;
+        let ti = if x < 0.0 { t1 } else { t2 };
+        let exact = tc + (ti - tc) * erf(x.abs() / (2.0 * (alpha() * t).sqrt()));
+        let err = (temp[i] as f64 - exact).abs() / jump;
+        worst = worst.max(err);
+        sum2 += err * err;
+        nsum += 1.0;
+        // The interface value from the two layers beside it (their mean estimates T at x = 0).
+        if x.abs() < dx {
+            near_sum += temp[i] as f64 - (exact - tc);
+            near_n += 1.0;
+        }
+    }
+    let contact_err = (near_sum / near_n - tc).abs() / jump;
+    (worst, (sum2 / nsum).sqrt(), contact_err, heat_error(&sim, &s))
+}
+
+#[test]
+fn contact_temperature_matches_erf_solution_and_converges() {
+    // Diffusion length 2 sqrt(alpha t) = 8 dx0 at the end; each block 4 diffusion lengths long.
+    let dx0: f64 = 1e-6;
+    let t_end = (4.0 * dx0).powi(2) / alpha();
+    let half = 32.0 * dx0;
+    let mut errs = Vec::new();
+    for form in ["adjoint_residual", "adjoint", "pairwise"] {
+        for k in 0..3 {
+            let dx = dx0 / 2f64.powi(k);
+            let (worst, l2, contact, heat) = contact_run(dx, form, t_end, half);
+            println!(
+                "contact {form:<16} dx = {:.3} um: max error {:.3e}, L2 {:.3e}, contact temperature {:.3e} of the \
+                 jump; heat error {heat:.1e}",
+                dx * 1e6,
+                worst,
+                l2,
+                contact
+            );
+            assert!(heat < HEAT_CONSERVATION_TOL, "{form}: heat error {heat:e}");
+            errs.push((form, k, worst, l2));
+        }
+    }
+    let default: Vec<_> = errs.iter().filter(|e| e.0 == "adjoint_residual").collect();
+    for w in default.windows(2) {
+        println!(
+            "adjoint_residual observed order (L2) {:.2}",
+            (w[0].3 / w[1].3).log2()
+        );
+        assert!(w[1].3 < w[0].3, "L2 error must fall when dx halves: {:?}", default);
+    }
+    for e in &default {
+        assert!(e.2 < CONTACT_TOL, "max error {:.3e} of the jump at dx level {}", e.2, e.1);
+    }
+}
+
+/// A checkerboard temperature perturbation on a lattice block: the amplitude left after t = dx^2 / alpha under
+/// each form (numerics.md section 3: the adjoint form cannot see it, the residual term damps it).
+#[test]
+fn checkerboard_modes_are_damped_by_the_residual_term() {
+    let dx = 1e-6;
+    let n = 10;
+    let mut amps = Vec::new();
+    for form in ["adjoint", "adjoint_residual", "pairwise"] {
+        let l = n as f64 * dx;
+        let scene = scene_from(&format!(
+            "name = \"checker\"\n[discretisation]\ndx = {dx:e}\n[mechanics]\nenabled = false\n[heat]\nenabled = true\n\
+             conduction = \"{form}\"\n[run]\nreadback_interval = 50\n{mat}\n\
+             [[bodies]]\nname = \"block\"\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l:e}, {l:e}, {l:e}]\n\
+             material = \"steel\"\ntemperature = 500\n",
+            mat = steel("steel", 0.0, 1e4)
+        ));
+        let mut sim = Simulation::new(gpu(), scene).unwrap();
+        // T = 500 + A (-1)^(i+j+k), written as enthalpy in slot order.
+        let amp0 = 10.0;
+        let sign = |p: [f64; 3]| {
+            let k: i64 = p.iter().map(|x| (x / dx).floor() as i64).sum();
+            if k % 2 == 0 {
+                1.0
+            } else {
+                -1.0
+            }
+        };
+        let order = sim.engine.order().to_vec();
+        let mut heat = vec![0.0f32; 4 * order.len()];
+        for (slot, id) in order.iter().enumerate() {
+            let p = sim.particles.pos[*id as usize];
+            heat[4 * slot] = (CP * (500.0 + amp0 * sign(p))) as f32;
+            heat[4 * slot + 3] = -1.0;
+        }
+        sim.engine.write_f32("heat", &heat);
+        let s = sim.advance_to(dx * dx / alpha(), |_| {}).unwrap();
+        let (temp, _) = temperatures(&sim, &s);
+        // Amplitude over the interior (two layers in from every face).
+        let (mut a, mut c) = (0.0, 0.0);
+        for i in 0..s.len() {
+            let p = [s.pos[i][0] as f64, s.pos[i][1] as f64, s.pos[i][2] as f64];
+            if p.iter().all(|x| *x > 2.0 * dx && *x < l - 2.0 * dx) {
+                a += (temp[i] as f64 - 500.0) * sign(p);
+                c += 1.0;
+            }
+        }
+        let left = a / c / amp0;
+        println!("checkerboard after dx^2/alpha, {form}: {:.3} of the amplitude left ({} steps)", left, s.step.steps);
+        amps.push(left);
+    }
+    assert!(amps[1] < 0.5 * amps[0], "residual term must damp the checkerboard: {amps:?}");
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Phase change: freezing fronts from a cold isothermal wall.
+
+/// Front position (m) from the interpolated liquid fraction: the frozen thickness sum (1 - f) V / A of body b.
+fn front(s: &HostState, liq: &[f32], area: f64) -> f64 {
+    (0..s.len())
+        .filter(|&i| s.pword[i] >> pword::BODY_SHIFT == 1)
+        .map(|i| (1.0 - liq[i] as f64) * s.vol[i] as f64)
+        .sum::<f64>()
+        / area
+}
+
+/// Runs a freezing problem (wall at T_0 held, liquid at t_l) and returns (s / dx, lag / dx, relative error) at
+/// the analytic front depths `depths` (dx).
+fn freezing(dx: f64, t0: f64, t_l: f64, lambda: f64, depths: &[f64], liquid_length: f64) -> Vec<(f64, f64, f64)> {
+    let nyz = 4;
+    let scene = column(
+        dx,
+        nyz,
+        4.0 * dx,
+        liquid_length,
+        t0,
+        t_l,
+        true,
+        &steel("steel", LATENT, T_MELT),
+        "",
+    );
+    let area = (nyz as f64 * dx).powi(2);
+    let mut sim = Simulation::new(gpu(), scene).unwrap();
+    let mut out = Vec::new();
+    for d in depths {
+        // s(t) = 2 lambda sqrt(alpha t) = d dx.
+        let t = (d * dx / (2.0 * lambda)).powi(2) / alpha();
+        let s = sim.advance_to(t, |_| {}).unwrap();
+        let (_, liq) = temperatures(&sim, &s);
+        let exact = 2.0 * lambda * (alpha() * s.step.time()).sqrt();
+        let got = front(&s, &liq, area);
+        let herr = heat_error(&sim, &s);
+        assert!(herr < HEAT_CONSERVATION_TOL, "heat error {herr:e}");
+        out.push((exact / dx, (exact - got) / dx, got / exact - 1.0));
+    }
+    out
+}
+
+#[test]
+fn one_phase_stefan_front() {
+    let dx = 1e-6;
+    // Ste = c_p (T_m - T_0) / L = 1.
+    let ste = 1.0;
+    let t0 = T_MELT - ste * LATENT / CP;
+    let lambda = stefan_lambda(ste);
+    let depths = [5.0, 10.0, 15.0, 20.0];
+    let res = freezing(dx, t0, T_MELT, lambda, &depths, 28.0 * dx);
+    for (s, lag, rel) in &res {
+        println!("Stefan Ste = {ste}: front at {s:5.1} dx: lag {lag:+.3} dx ({:+.2} %)", 100.0 * rel);
+    }
+    let last = res.last().unwrap();
+    assert!(last.2.abs() < FRONT_TOL, "front error {:+.3} at 20 dx", last.2);
+}
+
+#[test]
+fn two_phase_neumann_front() {
+    let dx = 1e-6;
+    let ste = 1.0;
+    let t0 = T_MELT - ste * LATENT / CP;
+    // Superheat 100 K, as the paper's droplet.
+    let t_l = T_MELT + 100.0;
+    let r = (t_l - T_MELT) / (T_MELT - t0);
+    let lambda = neumann_lambda(ste, r);
+    let depths = [5.0, 10.0, 15.0, 20.0];
+    // The liquid's thermal layer reaches ~4 diffusion lengths 2 sqrt(alpha t) = s / lambda past the wall.
+    let length = (20.0 + 4.0 * 20.0 / lambda).ceil() * dx;
+    let res = freezing(dx, t0, t_l, lambda, &depths, length);
+    for (s, lag, rel) in &res {
+        println!(
+            "Neumann Ste = {ste}, superheat ratio {r:.3}, lambda {lambda:.4}: front at {s:5.1} dx: lag {lag:+.3} dx ({:+.2} %)",
+            100.0 * rel
+        );
+    }
+    let last = res.last().unwrap();
+    assert!(last.2.abs() < FRONT_TOL, "front error {:+.3} at 20 dx", last.2);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// The full thermo-mechanical impact: energy closes with dissipation heating on, the droplet freezes.
+
+#[test]
+fn hot_droplet_freezes_on_cold_block_and_energy_closes() {
+    let dx = 1e-3;
+    let r = 4.0 * dx;
+    let v = 5.0;
+    let t_end = 2.0 * r / v;
+    // The test material, with a conductivity that freezes the contact layer within the impact time.
+    let mat = material_toml("m", 0.2, Some(2e4)).replace("conductivity = 1\n", "conductivity = 2000\n");
+    let text = format!(
+        "name = \"freeze\"\n[discretisation]\ndx = {dx:e}\n[run]\nt_end = {t_end:e}\nreadback_interval = 25\n\
+         [output]\nframes = false\nsnapshots = false\n[mechanics]\nhourglass = 0\n{mat}\n\
+         [[bodies]]\nname = \"drop\"\nshape = \"sphere\"\ncenter = [0.0, 0.0, {cz:e}]\nradius = {r:e}\n\
+         material = \"m\"\nvelocity = [0.0, 0.0, {vz:e}]\ntemperature = 110\n\
+         [[bodies]]\nname = \"block\"\nshape = \"box\"\nmin = [{lo:e}, {lo:e}, {zb:e}]\nmax = [{hi:e}, {hi:e}, 0.0]\n\
+         material = \"m\"\ntemperature = 20\n",
+        cz = r + 1.5 * dx,
+        vz = -v,
+        lo = -2.5 * r,
+        hi = 2.5 * r,
+        zb = -4.0 * dx,
+    );
+    let mut sim = Simulation::new(gpu(), scene_from(&text)).unwrap();
+    assert!(sim.features.heat && sim.features.elasticity && sim.features.viscosity);
+    let mut worst_e: f64 = 0.0;
+    let mut worst_h: f64 = 0.0;
+    let mut last = None;
+    for k in 1..=6 {
+        let s = sim.advance_to(t_end * k as f64 / 6.0, |_| {}).unwrap();
+        let t = sim.totals(&s);
+        let d = sim.drifts(&t);
+        worst_e = worst_e.max(d.energy_error_rel_kinetic.abs());
+        worst_h = worst_h.max(d.heat_error_rel.abs());
+        last = Some((s, t));
+    }
+    let (s, t) = last.unwrap();
+    let ke0 = sim.initial.kinetic;
+    let frozen = (0..s.len())
+        .filter(|&i| splat::sim::phase_code(s.pword[i]) == splat::sim::PHASE_SOLIDIFIED)
+        .count();
+    println!(
+        "freezing impact: {} particles, {} steps, energy error {worst_e:.2e} KE0, heat error {worst_h:.2e}; \
+         {frozen} droplet particles solidified, droplet liquid fraction {:.3}; viscous {:.3}, plastic {:.3} KE0",
+        s.len(),
+        t.step,
+        t.droplet_liquid_fraction,
+        t.viscous / ke0,
+        t.plastic / ke0
+    );
+    assert!(frozen > 0, "the contact layer must freeze");
+    assert!(worst_e < ENERGY_TOL, "energy error {worst_e:e} of KE0");
+    assert!(worst_h < HEAT_CONSERVATION_TOL, "heat error {worst_h:e}");
+}
