@@ -15,3 +15,4 @@ pub mod scene;
 pub mod sim;
 pub mod snapshot;
 pub mod splat;
+pub mod study;

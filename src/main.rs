@@ -53,6 +53,27 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Run a scene at several particle spacings and tabulate the splat figures, conservation errors,
+    /// dissipation budget and cost per resolution (study.csv, study.md, study.json, study.png).
+    Study {
+        /// Scene file (TOML). Omit for the built-in default scene.
+        scene: Option<PathBuf>,
+        /// Particle spacings, m, comma-separated, e.g. --dx 6e-6,4e-6,3e-6.
+        #[arg(long, value_delimiter = ',', required = true)]
+        dx: Vec<f64>,
+        /// Output folder (default: runs/<scene name>_study).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a scene key in every run.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Simulated end time, s (overrides run.t_end).
+        #[arg(long)]
+        t_end: Option<f64>,
+        /// No progress line.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Re-render frames/ of a finished (or stopped) run from its snapshots.
     Render {
         /// The run's output folder (holds scene.toml and particles.pvd).
@@ -241,6 +262,39 @@ fn run_cli(cli: Cli) -> Result<()> {
             let diag = splat::diagnostics::evaluate(&mut eng)?;
             println!("operators at t = 0:\n{diag}");
             diag.status.check(scene.neighbours.max_neighbours)?;
+        }
+        Command::Study {
+            scene,
+            dx,
+            out,
+            mut set,
+            t_end,
+            quiet,
+        } => {
+            if let Some(t) = t_end {
+                set.push(format!("run.t_end={t:e}"));
+            }
+            for d in &dx {
+                if !(d.is_finite() && *d > 0.0) {
+                    anyhow::bail!(
+                        "--dx: every spacing must be a positive number of metres (got {d})"
+                    );
+                }
+            }
+            // Validate every resolution before running any.
+            let load = |extra: &[String]| load_scene(scene.as_deref(), extra);
+            for d in &dx {
+                let mut s = set.clone();
+                s.push(format!("discretisation.dx={d:e}"));
+                load_scene(scene.as_deref(), &s).with_context(|| format!("at dx = {d:e} m"))?;
+            }
+            let name = load_scene(scene.as_deref(), &set)?.name;
+            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{name}_study")));
+            let ctx = gpu(&cli.adapter)?;
+            let opts = splat::run::RunOptions { progress: !quiet };
+            let study = splat::study::run_study(ctx, &load, &set, &dx, &out, &opts)?;
+            println!("{}", splat::study::markdown(&study));
+            println!("study written to {}", out.display());
         }
         Command::Bench { sizes, repeats } => {
             let ctx = gpu(&cli.adapter)?;

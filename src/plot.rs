@@ -65,6 +65,8 @@ pub const PANEL_PAD: i64 = 8;
 pub const TEXT_GAP: i64 = 4;
 /// Inner padding of the legend box, px.
 pub const LEGEND_PAD: i64 = 4;
+/// Spacing of the probes along a line when choosing the legend corner, px.
+pub const LEGEND_PROBE_STEP: i64 = 4;
 /// Length of the line sample in the legend, px.
 pub const LEGEND_SAMPLE_LEN: i64 = 20;
 /// Panels at least this wide (px) and [`LARGE_TEXT_MIN_PANEL_H`] high get text
@@ -435,50 +437,58 @@ fn linear_ticks(lo: f64, hi: f64) -> Vec<Tick> {
         .collect()
 }
 
-/// Log ticks: decades (thinned to at most [`MAX_TICKS`]), plus 2 and 5 times
-/// each decade when the range is under [`LOG_SUBTICK_MAX_DECADES`]; linear
-/// 1-2-5 ticks when that gives fewer than [`MIN_LOG_TICKS`].
+/// Log ticks: decades (thinned to at most [`MAX_TICKS`]); when the range is
+/// under [`LOG_SUBTICK_MAX_DECADES`] or holds fewer than [`MIN_LOG_TICKS`]
+/// decades, also 2 and 5 times each decade (or 3 times, where 1-2-5 would give
+/// more than [`MAX_TICKS`]); linear 1-2-5 ticks when even 1-2-5 gives fewer
+/// than [`MIN_LOG_TICKS`] (a range within one decade).
 fn log_ticks(lo: f64, hi: f64) -> Vec<Tick> {
     if !(lo.is_finite() && hi.is_finite()) || lo <= 0.0 || hi <= lo {
         return Vec::new();
     }
     let (llo, lhi) = (lo.log10(), hi.log10());
     let (e0, e1) = (llo.floor() as i32, lhi.ceil() as i32);
-    let mut values: Vec<(f64, i32)> = Vec::new();
-    if lhi - llo < LOG_SUBTICK_MAX_DECADES {
+    let in_range = |mantissas: &[f64]| -> Vec<(f64, i32)> {
+        let mut out = Vec::new();
         for e in e0..=e1 {
-            for m in [1.0, 2.0, 5.0] {
+            for &m in mantissas {
                 let v = mantissa_pow10(m, e);
                 if v >= lo && v <= hi {
-                    values.push((v, e));
+                    out.push((v, e));
                 }
             }
         }
-        if values.len() < MIN_LOG_TICKS {
+        out
+    };
+    let decades = in_range(&[1.0]);
+    let values = if lhi - llo < LOG_SUBTICK_MAX_DECADES || decades.len() < MIN_LOG_TICKS {
+        let one_two_five = in_range(&[1.0, 2.0, 5.0]);
+        let one_three = in_range(&[1.0, 3.0]);
+        if one_two_five.len() < MIN_LOG_TICKS {
             return linear_ticks(lo, hi);
+        } else if one_two_five.len() <= MAX_TICKS {
+            one_two_five
+        } else if one_three.len() <= MAX_TICKS {
+            one_three
+        } else {
+            decades
         }
     } else {
-        let decades: Vec<i32> = (e0..=e1)
-            .filter(|&e| {
-                let v = mantissa_pow10(1.0, e);
-                v >= lo && v <= hi
-            })
-            .collect();
+        // Keep every `stride`-th decade, aligned on multiples of the stride
+        // (1E-12, 1E-9, ...) when that leaves at least two.
         let stride = decades.len().div_ceil(MAX_TICKS).max(1);
         let stride_i32 = i32::try_from(stride).unwrap_or(i32::MAX);
-        values = decades
+        let aligned: Vec<(f64, i32)> = decades
             .iter()
-            .filter(|&&e| e.rem_euclid(stride_i32) == 0)
-            .map(|&e| (mantissa_pow10(1.0, e), e))
+            .copied()
+            .filter(|&(_, e)| e.rem_euclid(stride_i32) == 0)
             .collect();
-        if values.len() < 2 {
-            values = decades
-                .iter()
-                .step_by(stride)
-                .map(|&e| (mantissa_pow10(1.0, e), e))
-                .collect();
+        if aligned.len() >= 2 {
+            aligned
+        } else {
+            decades.into_iter().step_by(stride).collect()
         }
-    }
+    };
     let scientific = use_scientific(&values.iter().map(|v| v.0).collect::<Vec<_>>());
     values
         .into_iter()
@@ -536,6 +546,56 @@ impl Layout {
         let py = (p.y1 as f64 - 1.0 - fy * h).clamp((p.y0 as f64) - h, (p.y1 as f64) + h);
         (px.round() as i64, py.round() as i64)
     }
+
+    /// The legend box of size `w` x `h` in the plot corner that covers the
+    /// fewest data (points and samples along the lines, every
+    /// [`LEGEND_PROBE_STEP`] px); on a tie: top right, top left, bottom right,
+    /// bottom left.
+    fn legend_corner(&self, panel: &Panel, w: i64, h: i64) -> Rect {
+        let p = self.plot;
+        let (left, right) = (p.x0 + 1 + TEXT_GAP, p.x1 - 1 - TEXT_GAP - w);
+        let (top, bottom) = (p.y0 + 1 + TEXT_GAP, p.y1 - 1 - TEXT_GAP - h);
+        let corners = [(right, top), (left, top), (right, bottom), (left, bottom)];
+        let rects = corners.map(|(x0, y0)| Rect {
+            x0,
+            y0,
+            x1: x0 + w,
+            y1: y0 + h,
+        });
+        let mut hits = [0usize; 4];
+        let mut probe = |x: i64, y: i64| {
+            for (k, r) in rects.iter().enumerate() {
+                if r.contains(x, y) {
+                    hits[k] += 1;
+                }
+            }
+        };
+        for series in &panel.series {
+            let with_line = series.style != Style::Markers;
+            let mut prev: Option<(i64, i64)> = None;
+            for &(x, y) in &series.points {
+                if !(drawable(x, panel.x.log) && drawable(y, panel.y.log)) {
+                    prev = None;
+                    continue;
+                }
+                let b = self.to_px(x, y, panel);
+                probe(b.0, b.1);
+                if let (true, Some(a)) = (with_line, prev) {
+                    let n = (b.0 - a.0).abs().max((b.1 - a.1).abs()) / LEGEND_PROBE_STEP;
+                    for k in 1..n {
+                        let t = k as f64 / n as f64;
+                        probe(
+                            a.0 + ((b.0 - a.0) as f64 * t).round() as i64,
+                            a.1 + ((b.1 - a.1) as f64 * t).round() as i64,
+                        );
+                    }
+                }
+                prev = Some(b);
+            }
+        }
+        let best = (0..rects.len()).min_by_key(|&k| (hits[k], k)).unwrap_or(0);
+        rects[best]
+    }
 }
 
 fn layout(panel: &Panel, ox: i64, oy: i64, panel_w: u32, panel_h: u32) -> Layout {
@@ -586,22 +646,21 @@ fn layout(panel: &Panel, ox: i64, oy: i64, panel_w: u32, panel_h: u32) -> Layout
             .unwrap_or(0);
         let w = 2 * LEGEND_PAD + LEGEND_SAMPLE_LEN + TEXT_GAP + label_w;
         let h = 2 * LEGEND_PAD + line_h * panel.series.len() as i64 - (line_h - glyph_h);
-        Some(Rect {
-            x0: plot.x1 - 1 - TEXT_GAP - w,
-            y0: plot.y0 + 1 + TEXT_GAP,
-            x1: plot.x1 - 1 - TEXT_GAP,
-            y1: plot.y0 + 1 + TEXT_GAP + h,
-        })
+        Some((w, h))
     };
-    Layout {
+    let mut lay = Layout {
         scale,
         plot,
-        legend,
+        legend: None,
         x_range,
         y_range,
         x_ticks,
         y_ticks,
+    };
+    if let Some((w, h)) = legend {
+        lay.legend = Some(lay.legend_corner(panel, w, h));
     }
+    lay
 }
 
 /// Draws `text` rotated 90 degrees counter-clockwise (reading upwards) with
@@ -931,6 +990,44 @@ mod tests {
     }
 
     #[test]
+    fn legend_goes_to_the_emptiest_corner() {
+        let rising = panel(
+            "rising",
+            false,
+            vec![series(
+                "y = x",
+                vec![(0.0, 0.0), (1.0, 1.0)],
+                RED,
+                Style::Line,
+            )],
+        );
+        let lay = layout(&rising, 0, 0, W, H);
+        let legend = lay.legend.expect("legend");
+        let (cx, cy) = (
+            (lay.plot.x0 + lay.plot.x1) / 2,
+            (lay.plot.y0 + lay.plot.y1) / 2,
+        );
+        assert!(legend.x1 < cx && legend.y1 < cy, "{legend:?} not top left");
+        let img = render_panels(&[rising], 1, W, H);
+        // The whole line is visible: red pixels all along the diagonal.
+        assert!(count(&img, lay.plot, Some(legend), RED) > (lay.plot.x1 - lay.plot.x0) as usize);
+
+        let falling = panel(
+            "falling",
+            false,
+            vec![series(
+                "y = -x",
+                vec![(0.0, 1.0), (1.0, 0.0)],
+                RED,
+                Style::Line,
+            )],
+        );
+        let lay = layout(&falling, 0, 0, W, H);
+        let legend = lay.legend.expect("legend");
+        assert!(legend.x0 > cx && legend.y1 < cy, "{legend:?} not top right");
+    }
+
+    #[test]
     fn dashed_line_is_about_sixty_percent_of_a_solid_one() {
         let pts = vec![(0.0, 1.0), (1.0, 1.0), (2.0, 1.0)];
         let solid = panel("s", false, vec![series("a", pts.clone(), RED, Style::Line)]);
@@ -1057,6 +1154,13 @@ mod tests {
         assert_eq!(labels(&t), ["1E-6", "2E-6", "5E-6", "1E-5", "2E-5"]);
         let t = axis_ticks(0.9, 60.0, true);
         assert_eq!(labels(&t), ["1", "2", "5", "10", "20", "50"]);
+
+        // Two to three decades holding only two decades: 1-3 steps where 1-2-5
+        // would give too many.
+        let t = axis_ticks(3.3e-10, 8.6e-8, true);
+        assert_eq!(labels(&t), ["1E-9", "3E-9", "1E-8", "3E-8"]);
+        let t = axis_ticks(2e-7, 5e-5, true);
+        assert_eq!(labels(&t), ["3E-7", "1E-6", "3E-6", "1E-5", "3E-5"]);
 
         // Many decades are thinned.
         let t = axis_ticks(1e-12, 1e3, true);

@@ -583,7 +583,8 @@ pub fn frame_spec(
         extent: extent.max(dx),
         slab_half_width: dx,
         radius: 0.5 * dx,
-        colour_map: if field_title.starts_with("pressure") || field_title.starts_with("temperature") {
+        colour_map: if field_title.starts_with("pressure") || field_title.starts_with("temperature")
+        {
             ColourMap::CoolWarm
         } else {
             ColourMap::Viridis
@@ -773,7 +774,7 @@ pub fn run_scene(
     // Output times after the first contact, scheduled once it is known.
     let mut after_contact: Vec<f64> = Vec::new();
     let mut contact_scheduled = false;
-    let t_end = scene.run.t_end;
+    let mut t_end = scene.run.t_end;
     let interval = if scene.run.output_interval > 0.0 {
         scene.run.output_interval
     } else {
@@ -803,7 +804,7 @@ pub fn run_scene(
         // Batches of readback_interval steps up to the next output: a diagnostics row and the conservation
         // checks after every batch, the snapshot and frame at the output time.
         let batch_result: Result<(), SimError> = loop {
-            let (step, reached) = match sim.step_batch(t_stop) {
+            let (step, reached) = match sim.step_batch(t_stop.min(t_end)) {
                 Ok(x) => x,
                 Err(e) => break Err(e),
             };
@@ -828,8 +829,16 @@ pub fn run_scene(
                         after_contact.sort_by(|a, b| a.total_cmp(b));
                     }
                 }
+                if let (Some(d), Some(ts)) = (
+                    scene.run.stop_after_solidification,
+                    tr.summary.first_solidification_s,
+                ) {
+                    // Stop a set time after the first solidification (not before the current time).
+                    t_end = t_end.min((ts + d).max(step.time()));
+                }
                 summary.splat = Some(tr.summary.clone());
             }
+            let reached = reached || step.time() >= t_end * (1.0 - TIME_MATCH_REL);
             let c = conservation(&sim, &t);
             let tol = &scene.conservation;
             if opts.progress {
@@ -1016,14 +1025,17 @@ pub fn render_dir(
             speed_max,
             time: *time,
         };
-        render_frame(&renderer, ctx, &frame, &dir.join("frames").join(frame_name(k)))?;
+        render_frame(
+            &renderer,
+            ctx,
+            &frame,
+            &dir.join("frames").join(frame_name(k)),
+        )?;
     }
     Ok(entries.len())
 }
 
-fn host_state_from_vtp(
-    d: &crate::snapshot::VtpData,
-) -> Result<(HostState, ThermalFields), String> {
+fn host_state_from_vtp(d: &crate::snapshot::VtpData) -> Result<(HostState, ThermalFields), String> {
     use crate::snapshot::ArrayData;
     let n = d.points.len();
     let f32s = |name: &str, comps: usize| -> Result<Vec<f32>, String> {
@@ -1079,7 +1091,9 @@ fn host_state_from_vtp(
             .iter()
             .zip(&body)
             .zip(&phase)
-            .map(|((m, b), p)| (m & pword::MATERIAL_MASK) | (b << pword::BODY_SHIFT) | phase_bits(*p))
+            .map(|((m, b), p)| {
+                (m & pword::MATERIAL_MASK) | (b << pword::BODY_SHIFT) | phase_bits(*p)
+            })
             .collect(),
         heat: vec![[0.0, 0.0, 0.0, -1.0]; n],
         impulse: vec![[0.0; 4]; n],

@@ -441,12 +441,14 @@ impl Simulation {
             state.vel.push(particles.vel[i].map(|x| x as f32));
             state.mass.push(particles.mass[i] as f32);
             state.rho.push(particles.density[i] as f32);
-            state.pword.push(pword::pack(
-                particles.material[i],
-                particles.fixed[i],
-                liquid,
-                particles.body[i],
-            ) | if hold { pword::HOLD_T } else { 0 });
+            state.pword.push(
+                pword::pack(
+                    particles.material[i],
+                    particles.fixed[i],
+                    liquid,
+                    particles.body[i],
+                ) | if hold { pword::HOLD_T } else { 0 },
+            );
         }
         let cfg = OperatorConfig::from_scene(&scene);
         let physics =

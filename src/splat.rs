@@ -16,8 +16,8 @@
 //!   particles lies within `L` of any substrate particle.
 //! - **Splat**: the union of the attached components. When no component is
 //!   attached (before contact, or after a full rebound), the splat is the single
-//!   component of finite particles with the largest mass (the first one on a
-//!   tie). Every other component is a **fragment**.
+//!   component of finite particles with the largest mass (on a tie, the one
+//!   holding the lowest-numbered particle). Every other component is a **fragment**.
 //! - **Gap** `gap_m`: lowest droplet `z` minus highest substrate `z` minus `dx`
 //!   (the distance between the particles' surfaces on the lattice); `+inf`
 //!   when either set has no finite particle. `in_contact` is `gap_m <= 0`.
@@ -49,6 +49,7 @@
 //! several 100 000 particles are analysed well within a second.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 /// Default link distance for fragment connectivity, in units of the lattice
 /// spacing `dx`. Linked lattice neighbours are 1 dx apart and face diagonals
@@ -117,11 +118,102 @@ pub struct SplatFigures {
     pub max_substrate_temperature_c: f64,
 }
 
+/// Multiplier of the cell-key hash (the 64-bit odd constant of rustc's FxHash,
+/// about 2^64 / golden ratio): spreads consecutive integer cell coordinates over
+/// all bits, which is all a grid of lattice cells needs.
+const CELL_HASH_MULTIPLIER: u64 = 0x517c_c1b7_2722_0a95;
+/// Bit rotation of the cell-key hash between words (FxHash's choice).
+const CELL_HASH_ROTATION: u32 = 5;
+
+/// A fast non-cryptographic hasher for integer cell keys (the grid is keyed by
+/// trusted, internally computed coordinates; SipHash would dominate the run
+/// time of the neighbour search).
+#[derive(Default, Clone, Copy)]
+struct CellHasher(u64);
+
+impl Hasher for CellHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(CELL_HASH_ROTATION) ^ v).wrapping_mul(CELL_HASH_MULTIPLIER);
+    }
+
+    fn write_i64(&mut self, v: i64) {
+        self.write_u64(v as u64);
+    }
+
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
 /// Integer cell coordinates of the hash grid.
 type Cell = (i64, i64, i64);
 
-/// Hash grid: cell -> indices of the particles in it.
-type Grid = HashMap<Cell, Vec<usize>>;
+/// Map from a cell to its index in [`SortedGrid::cells`].
+type CellIndex = HashMap<Cell, usize, BuildHasherDefault<CellHasher>>;
+
+/// Uniform hash grid whose particles are stored sorted by cell, so that a
+/// cell and its neighbours along the last axis are contiguous in memory
+/// (the neighbour search is memory bound; hash order made it 3x slower).
+struct SortedGrid {
+    /// Indices into the input points, in cell order (finite points only).
+    order: Vec<usize>,
+    /// Positions in cell order.
+    pos: Vec<[f64; 3]>,
+    /// Occupied cells in ascending order, each with its `[start, end)` range
+    /// in `order` / `pos`.
+    cells: Vec<(Cell, usize, usize)>,
+    /// Cell lookup.
+    index: CellIndex,
+}
+
+impl SortedGrid {
+    /// Grid (cells of size `1 / inv_cell`) of the finite `points`.
+    fn new(points: &[[f64; 3]], inv_cell: f64) -> Self {
+        let mut keyed: Vec<(Cell, usize)> = points
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| is_finite3(p))
+            .map(|(i, p)| (cell_of(p, inv_cell), i))
+            .collect();
+        keyed.sort_unstable();
+        let mut cells: Vec<(Cell, usize, usize)> = Vec::new();
+        for (k, &(cell, _)) in keyed.iter().enumerate() {
+            match cells.last_mut() {
+                Some(last) if last.0 == cell => last.2 = k + 1,
+                _ => cells.push((cell, k, k + 1)),
+            }
+        }
+        let index: CellIndex = cells.iter().enumerate().map(|(c, e)| (e.0, c)).collect();
+        Self {
+            order: keyed.iter().map(|&(_, i)| i).collect(),
+            pos: keyed.iter().map(|&(_, i)| points[i]).collect(),
+            cells,
+            index,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.order.len()
+    }
+
+    /// The `[start, end)` range of `cell`, if occupied.
+    fn range(&self, cell: Cell) -> Option<(usize, usize)> {
+        self.index
+            .get(&cell)
+            .map(|&c| (self.cells[c].1, self.cells[c].2))
+    }
+}
+
+/// Sum that is +0 (not the `-0` of `Iterator::sum`) for no terms.
+fn sum(values: impl Iterator<Item = f64>) -> f64 {
+    values.fold(0.0, |a, b| a + b)
+}
 
 /// Disjoint sets with path compression and union by size.
 struct DisjointSets {
@@ -197,17 +289,6 @@ fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }
 
-/// Hash grid (cells of size `1 / inv_cell`) of the finite points, by index.
-fn build_grid(points: &[[f64; 3]], inv_cell: f64) -> Grid {
-    let mut grid: Grid = HashMap::new();
-    for (i, p) in points.iter().enumerate() {
-        if is_finite3(p) {
-            grid.entry(cell_of(p, inv_cell)).or_default().push(i);
-        }
-    }
-    grid
-}
-
 /// Percentile `q` in [0, 1] of the ascending `sorted` values, interpolated
 /// linearly between order statistics; NaN for an empty slice.
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -278,53 +359,64 @@ pub fn splat_figures(input: &SplatInput) -> SplatFigures {
     figures.in_contact = figures.gap_m <= 0.0;
 
     // Solidified fraction over all droplet particles.
-    let d_total_mass: f64 = d_mass.iter().sum();
-    let d_solid_mass: f64 = d_idx
+    let d_total_mass = sum(d_mass.iter().copied());
+    let d_solid_mass = sum(d_idx
         .iter()
         .zip(&d_mass)
-        .map(|(&i, m)| m * (1.0 - f64::from(input.liquid_fraction[i])))
-        .sum();
+        .map(|(&i, m)| m * (1.0 - f64::from(input.liquid_fraction[i]))));
     figures.solidified_fraction = if d_total_mass > 0.0 {
         d_solid_mass / d_total_mass
     } else {
         f64::NAN
     };
 
-    // Components and attachment.
+    // Components and attachment. Component ids are droplet-local particle
+    // indices (the root particle of each component).
     let link = input.link_distance;
-    let linking = link > 0.0 && link.is_finite();
-    let mut sets = DisjointSets::new(nd);
+    let mut root: Vec<usize> = (0..nd).collect();
     let mut attached_root = vec![false; nd];
-    if linking {
+    if link > 0.0 && link.is_finite() {
         let inv_cell = 1.0 / link;
         let link2 = link * link;
-        let d_grid = build_grid(&d_pos, inv_cell);
-        link_components(&d_grid, &d_pos, link2, &mut sets);
-        let s_grid = build_grid(&s_pos, inv_cell);
-        if !s_grid.is_empty() {
-            for (&cell, members) in &d_grid {
-                let near: Vec<&Vec<usize>> = neighbourhood()
-                    .filter_map(|o| s_grid.get(&offset(cell, o)))
-                    .collect();
-                if near.is_empty() {
-                    continue;
-                }
-                for &i in members {
-                    let root = sets.find(i);
-                    if attached_root[root] {
-                        continue;
+        let d_grid = SortedGrid::new(&d_pos, inv_cell);
+        let mut sets = DisjointSets::new(d_grid.len());
+        link_components(&d_grid, link2, &mut sets);
+        let s_grid = SortedGrid::new(&s_pos, inv_cell);
+        let mut attached_sorted = vec![false; d_grid.len()];
+        let mut attach = Attachment {
+            d_pos: &d_grid.pos,
+            s_pos: &s_grid.pos,
+            link2,
+            sets: &mut sets,
+            attached_root: &mut attached_sorted,
+        };
+        // Walk the grid with fewer cells and look up the other one.
+        if s_grid.cells.len() <= d_grid.cells.len() {
+            for &(cell, s0, s1) in &s_grid.cells {
+                for o in neighbourhood() {
+                    if let Some((d0, d1)) = d_grid.range(offset(cell, o)) {
+                        attach.check(d0..d1, s0..s1);
                     }
-                    let touches = near
-                        .iter()
-                        .any(|list| list.iter().any(|&j| dist2(&d_pos[i], &s_pos[j]) <= link2));
-                    if touches {
-                        attached_root[root] = true;
+                }
+            }
+        } else {
+            for &(cell, d0, d1) in &d_grid.cells {
+                for o in neighbourhood() {
+                    if let Some((s0, s1)) = s_grid.range(offset(cell, o)) {
+                        attach.check(d0..d1, s0..s1);
                     }
                 }
             }
         }
+        for k in 0..d_grid.len() {
+            let r = sets.find(k);
+            let id = d_grid.order[r];
+            root[d_grid.order[k]] = id;
+            if attached_sorted[r] {
+                attached_root[id] = true;
+            }
+        }
     }
-    let root: Vec<usize> = (0..nd).map(|i| sets.find(i)).collect();
 
     // Splat selection.
     let mut in_splat_root = vec![false; nd];
@@ -336,8 +428,10 @@ pub fn splat_figures(input: &SplatInput) -> SplatFigures {
             comp_mass[r] += d_mass[i];
         }
         let mut best: Option<usize> = None;
-        for r in (0..nd).filter(|&r| root[r] == r && is_finite3(&d_pos[r])) {
-            if best.is_none_or(|b| comp_mass[r] > comp_mass[b]) {
+        // Visiting particles in order and replacing only on a strictly larger
+        // mass keeps, on a tie, the component with the lowest particle index.
+        for (i, &r) in root.iter().enumerate() {
+            if is_finite3(&d_pos[i]) && best.is_none_or(|b| comp_mass[r] > comp_mass[b]) {
                 best = Some(r);
             }
         }
@@ -348,10 +442,9 @@ pub fn splat_figures(input: &SplatInput) -> SplatFigures {
     figures.fragments = (0..nd)
         .filter(|&r| root[r] == r && !in_splat_root[r])
         .count();
-    let fragment_mass: f64 = (0..nd)
+    let fragment_mass = sum((0..nd)
         .filter(|&i| !in_splat_root[root[i]])
-        .map(|i| d_mass[i])
-        .sum();
+        .map(|i| d_mass[i]));
     figures.fragment_mass_fraction = if d_total_mass > 0.0 {
         fragment_mass / d_total_mass
     } else {
@@ -369,15 +462,15 @@ pub fn splat_figures(input: &SplatInput) -> SplatFigures {
         };
         return figures;
     }
-    let splat_mass: f64 = splat.iter().map(|&i| d_mass[i]).sum();
+    let splat_mass = sum(splat.iter().map(|&i| d_mass[i]));
     let (cx, cy) = if splat_mass > 0.0 {
-        let sx: f64 = splat.iter().map(|&i| d_mass[i] * d_pos[i][0]).sum();
-        let sy: f64 = splat.iter().map(|&i| d_mass[i] * d_pos[i][1]).sum();
+        let sx = sum(splat.iter().map(|&i| d_mass[i] * d_pos[i][0]));
+        let sy = sum(splat.iter().map(|&i| d_mass[i] * d_pos[i][1]));
         (sx / splat_mass, sy / splat_mass)
     } else {
         let k = splat.len() as f64;
-        let sx: f64 = splat.iter().map(|&i| d_pos[i][0]).sum();
-        let sy: f64 = splat.iter().map(|&i| d_pos[i][1]).sum();
+        let sx = sum(splat.iter().map(|&i| d_pos[i][0]));
+        let sy = sum(splat.iter().map(|&i| d_pos[i][1]));
         (sx / k, sy / k)
     };
     let r_max = splat
@@ -401,20 +494,49 @@ pub fn splat_figures(input: &SplatInput) -> SplatFigures {
     heights.sort_by(f64::total_cmp);
     figures.height_m = percentile(&heights, HEIGHT_PERCENTILE) + half_dx;
 
-    let splat_volume: f64 = splat.iter().map(|&i| f64::from(input.vol[d_idx[i]])).sum();
+    let splat_volume = sum(splat.iter().map(|&i| f64::from(input.vol[d_idx[i]])));
     let area = std::f64::consts::PI * (0.5 * spread).powi(2);
     figures.thickness_m = if area > 0.0 { splat_volume / area } else { 0.0 };
     figures
 }
 
-/// Unites every pair of grid points closer than `sqrt(link2)`, visiting each
-/// pair of neighbouring cells once (the cell itself plus the 13 offsets that
-/// are lexicographically positive).
-fn link_components(grid: &Grid, pos: &[[f64; 3]], link2: f64, sets: &mut DisjointSets) {
+/// Marks the components of droplet particles that touch substrate particles
+/// (indices are positions in the sorted grids).
+struct Attachment<'a> {
+    d_pos: &'a [[f64; 3]],
+    s_pos: &'a [[f64; 3]],
+    link2: f64,
+    sets: &'a mut DisjointSets,
+    attached_root: &'a mut [bool],
+}
+
+impl Attachment<'_> {
+    /// Checks the droplet particles `d` against the substrate particles `s`.
+    fn check(&mut self, d: std::ops::Range<usize>, s: std::ops::Range<usize>) {
+        let s_pos = &self.s_pos[s];
+        for i in d {
+            let root = self.sets.find(i);
+            if self.attached_root[root] {
+                continue;
+            }
+            let p = &self.d_pos[i];
+            if s_pos.iter().any(|q| dist2(p, q) <= self.link2) {
+                self.attached_root[root] = true;
+            }
+        }
+    }
+}
+
+/// Unites every pair of grid points closer than `sqrt(link2)` (indices are
+/// positions in the sorted grid), visiting each pair of neighbouring cells
+/// once: the cell itself plus the 13 offsets that are lexicographically
+/// positive.
+fn link_components(grid: &SortedGrid, link2: f64, sets: &mut DisjointSets) {
     let forward: Vec<Cell> = neighbourhood().filter(|&o| o > (0, 0, 0)).collect();
-    for (&cell, members) in grid {
-        for (a, &i) in members.iter().enumerate() {
-            for &j in &members[a + 1..] {
+    let pos = &grid.pos;
+    for &(cell, c0, c1) in &grid.cells {
+        for i in c0..c1 {
+            for j in i + 1..c1 {
                 if dist2(&pos[i], &pos[j]) <= link2 {
                     sets.union(i, j);
                 }
@@ -426,11 +548,11 @@ fn link_components(grid: &Grid, pos: &[[f64; 3]], link2: f64, sets: &mut Disjoin
                 // Saturated coordinates: the "neighbour" is this very cell.
                 continue;
             }
-            let Some(others) = grid.get(&other_cell) else {
+            let Some((o0, o1)) = grid.range(other_cell) else {
                 continue;
             };
-            for &i in members {
-                for &j in others {
+            for i in c0..c1 {
+                for j in o0..o1 {
                     if dist2(&pos[i], &pos[j]) <= link2 {
                         sets.union(i, j);
                     }

@@ -48,7 +48,8 @@ fn erf(x: f64) -> f64 {
         2.0 / std::f64::consts::PI.sqrt() * sum
     } else {
         let z = 1.0 / (2.0 * a * a);
-        1.0 - (-a * a).exp() / (a * std::f64::consts::PI.sqrt()) * (1.0 - z + 3.0 * z * z - 15.0 * z * z * z)
+        1.0 - (-a * a).exp() / (a * std::f64::consts::PI.sqrt())
+            * (1.0 - z + 3.0 * z * z - 15.0 * z * z * z)
     };
     v.copysign(x)
 }
@@ -86,8 +87,16 @@ fn neumann_lambda(ste: f64, r: f64) -> f64 {
 #[test]
 fn reference_functions_reproduce_validation_values() {
     // validation.md: lambda = 0.2200 at Ste = 0.1, 0.6201 at Ste = 1.
-    assert!((stefan_lambda(0.1) - 0.2200).abs() < 1e-4, "{}", stefan_lambda(0.1));
-    assert!((stefan_lambda(1.0) - 0.6201).abs() < 1e-4, "{}", stefan_lambda(1.0));
+    assert!(
+        (stefan_lambda(0.1) - 0.2200).abs() < 1e-4,
+        "{}",
+        stefan_lambda(0.1)
+    );
+    assert!(
+        (stefan_lambda(1.0) - 0.6201).abs() < 1e-4,
+        "{}",
+        stefan_lambda(1.0)
+    );
     // Without superheat the Neumann problem is the Stefan one.
     assert!((neumann_lambda(1.0, 0.0) - stefan_lambda(1.0)).abs() < 1e-9);
     assert!((erf(0.5) - 0.520_499_877_813_046_5).abs() < 1e-13);
@@ -191,7 +200,9 @@ fn thermal_passes_match_twin() {
         },
     ];
     let material: Vec<u32> = (0..n).map(|i| (i % 3 == 0) as u32).collect();
-    let hs = |m: u32| mats[m as usize].heat_capacity as f64 * mats[m as usize].melting_temperature as f64;
+    let hs = |m: u32| {
+        mats[m as usize].heat_capacity as f64 * mats[m as usize].melting_temperature as f64
+    };
     // Enthalpies straddling the mushy range: a smooth gradient plus noise.
     let h0: Vec<f64> = (0..n)
         .map(|i| {
@@ -251,7 +262,8 @@ fn thermal_passes_match_twin() {
         let physics = PhysicsConfig::default();
         let cfg = config(1.2 * dx);
         let mut e =
-            splat::gpu::Engine::with_state(ctx.clone(), &cfg, &physics, features, &state, &mats).unwrap();
+            splat::gpu::Engine::with_state(ctx.clone(), &cfg, &physics, features, &state, &mats)
+                .unwrap();
         e.run(&[Stage::Search, Stage::Correction]).unwrap();
         // Deviators in slot order, and a step of dt at time t.
         let order = e.order().to_vec();
@@ -272,7 +284,12 @@ fn thermal_passes_match_twin() {
         // Twin, from the GPU's own B and neighbour lists.
         let nb = e.neighbour_lists().unwrap();
         let b: Vec<_> = e.bmat().unwrap().iter().map(mat4_from_gpu).collect();
-        let vol: Vec<f64> = e.field::<1>("vol").unwrap().iter().map(|v| v[0] as f64).collect();
+        let vol: Vec<f64> = e
+            .field::<1>("vol")
+            .unwrap()
+            .iter()
+            .map(|v| v[0] as f64)
+            .collect();
         let inp = OperatorInputs {
             pos: &p64,
             vol: &vol,
@@ -287,7 +304,10 @@ fn thermal_passes_match_twin() {
             .iter()
             .map(|g| [g[1], g[2], g[3]])
             .collect();
-        let lam: Vec<f64> = material.iter().map(|m| mats[*m as usize].conductivity as f64).collect();
+        let lam: Vec<f64> = material
+            .iter()
+            .map(|m| mats[*m as usize].conductivity as f64)
+            .collect();
         let c = Conduction {
             form,
             residual_coeff: 0.3,
@@ -346,11 +366,29 @@ fn thermal_passes_match_twin() {
             heat_apply(&mut st, m, &step);
             let hg = heat_gpu[i][0] as f64 + heat_gpu[i][1] as f64;
             assert_close("heat.h_c", i, hg, st.h_c, 1e-3, 1e-7);
-            assert_close("heat.absorbed", i, heat_gpu[i][2] as f64, st.absorbed, 1e-3, 1e-5);
-            assert_close("heat.t_solid", i, heat_gpu[i][3] as f64, st.t_solid, 1e-15, 1e-6);
+            assert_close(
+                "heat.absorbed",
+                i,
+                heat_gpu[i][2] as f64,
+                st.absorbed,
+                1e-3,
+                1e-5,
+            );
+            assert_close(
+                "heat.t_solid",
+                i,
+                heat_gpu[i][3] as f64,
+                st.t_solid,
+                1e-15,
+                1e-6,
+            );
             let liquid_gpu = pw_gpu[i] & pword::LIQUID != 0;
             assert_eq!(liquid_gpu, st.liquid, "{form:?}: phase of particle {i}");
-            assert_eq!(pw_gpu[i] & pword::MELTED != 0, st.melted, "{form:?}: history of {i}");
+            assert_eq!(
+                pw_gpu[i] & pword::MELTED != 0,
+                st.melted,
+                "{form:?}: history of {i}"
+            );
             for k in 0..6 {
                 assert_close("dev", i, dev_gpu[i][k] as f64, st.dev[k], 1e-3, 1e-6);
             }
@@ -411,7 +449,12 @@ fn contact_run(dx: f64, form: &str, t_end: f64, half_length: f64) -> (f64, f64, 
         }
     }
     let contact_err = (near_sum / near_n - tc).abs() / jump;
-    (worst, (sum2 / nsum).sqrt(), contact_err, heat_error(&sim, &s))
+    (
+        worst,
+        (sum2 / nsum).sqrt(),
+        contact_err,
+        heat_error(&sim, &s),
+    )
 }
 
 #[test]
@@ -443,10 +486,19 @@ fn contact_temperature_matches_erf_solution_and_converges() {
             "adjoint_residual observed order (L2) {:.2}",
             (w[0].3 / w[1].3).log2()
         );
-        assert!(w[1].3 < w[0].3, "L2 error must fall when dx halves: {:?}", default);
+        assert!(
+            w[1].3 < w[0].3,
+            "L2 error must fall when dx halves: {:?}",
+            default
+        );
     }
     for e in &default {
-        assert!(e.2 < CONTACT_TOL, "max error {:.3e} of the jump at dx level {}", e.2, e.1);
+        assert!(
+            e.2 < CONTACT_TOL,
+            "max error {:.3e} of the jump at dx level {}",
+            e.2,
+            e.1
+        );
     }
 }
 
@@ -497,10 +549,16 @@ fn checkerboard_modes_are_damped_by_the_residual_term() {
             }
         }
         let left = a / c / amp0;
-        println!("checkerboard after dx^2/alpha, {form}: {:.3} of the amplitude left ({} steps)", left, s.step.steps);
+        println!(
+            "checkerboard after dx^2/alpha, {form}: {:.3} of the amplitude left ({} steps)",
+            left, s.step.steps
+        );
         amps.push(left);
     }
-    assert!(amps[1] < 0.5 * amps[0], "residual term must damp the checkerboard: {amps:?}");
+    assert!(
+        amps[1] < 0.5 * amps[0],
+        "residual term must damp the checkerboard: {amps:?}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -517,7 +575,15 @@ fn front(s: &HostState, liq: &[f32], area: f64) -> f64 {
 
 /// Runs a freezing problem (wall at T_0 held, liquid at t_l) and returns (s / dx, lag / dx, relative error) at
 /// the analytic front depths `depths` (dx).
-fn freezing(dx: f64, t0: f64, t_l: f64, lambda: f64, depths: &[f64], liquid_length: f64) -> Vec<(f64, f64, f64)> {
+fn freezing(
+    dx: f64,
+    t0: f64,
+    t_l: f64,
+    lambda: f64,
+    depths: &[f64],
+    liquid_length: f64,
+    form: &str,
+) -> Vec<(f64, f64, f64)> {
     let nyz = 4;
     let scene = column(
         dx,
@@ -528,7 +594,7 @@ fn freezing(dx: f64, t0: f64, t_l: f64, lambda: f64, depths: &[f64], liquid_leng
         t_l,
         true,
         &steel("steel", LATENT, T_MELT),
-        "",
+        &format!("[heat]\nconduction = \"{form}\"\n"),
     );
     let area = (nyz as f64 * dx).powi(2);
     let mut sim = Simulation::new(gpu(), scene).unwrap();
@@ -555,12 +621,23 @@ fn one_phase_stefan_front() {
     let t0 = T_MELT - ste * LATENT / CP;
     let lambda = stefan_lambda(ste);
     let depths = [5.0, 10.0, 15.0, 20.0];
-    let res = freezing(dx, t0, T_MELT, lambda, &depths, 28.0 * dx);
-    for (s, lag, rel) in &res {
-        println!("Stefan Ste = {ste}: front at {s:5.1} dx: lag {lag:+.3} dx ({:+.2} %)", 100.0 * rel);
+    for form in ["adjoint_residual", "adjoint", "pairwise"] {
+        let res = freezing(dx, t0, T_MELT, lambda, &depths, 28.0 * dx, form);
+        for (s, lag, rel) in &res {
+            println!(
+                "Stefan Ste = {ste}, {form:<16}: front at {s:5.1} dx: lag {lag:+.3} dx ({:+.2} %)",
+                100.0 * rel
+            );
+        }
+        let last = res.last().unwrap();
+        if form == "adjoint_residual" {
+            assert!(
+                last.2.abs() < FRONT_TOL,
+                "front error {:+.3} at 20 dx",
+                last.2
+            );
+        }
     }
-    let last = res.last().unwrap();
-    assert!(last.2.abs() < FRONT_TOL, "front error {:+.3} at 20 dx", last.2);
 }
 
 #[test]
@@ -575,7 +652,7 @@ fn two_phase_neumann_front() {
     let depths = [5.0, 10.0, 15.0, 20.0];
     // The liquid's thermal layer reaches ~4 diffusion lengths 2 sqrt(alpha t) = s / lambda past the wall.
     let length = (20.0 + 4.0 * 20.0 / lambda).ceil() * dx;
-    let res = freezing(dx, t0, t_l, lambda, &depths, length);
+    let res = freezing(dx, t0, t_l, lambda, &depths, length, "adjoint_residual");
     for (s, lag, rel) in &res {
         println!(
             "Neumann Ste = {ste}, superheat ratio {r:.3}, lambda {lambda:.4}: front at {s:5.1} dx: lag {lag:+.3} dx ({:+.2} %)",
@@ -583,7 +660,11 @@ fn two_phase_neumann_front() {
         );
     }
     let last = res.last().unwrap();
-    assert!(last.2.abs() < FRONT_TOL, "front error {:+.3} at 20 dx", last.2);
+    assert!(
+        last.2.abs() < FRONT_TOL,
+        "front error {:+.3} at 20 dx",
+        last.2
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -596,7 +677,8 @@ fn hot_droplet_freezes_on_cold_block_and_energy_closes() {
     let v = 5.0;
     let t_end = 2.0 * r / v;
     // The test material, with a conductivity that freezes the contact layer within the impact time.
-    let mat = material_toml("m", 0.2, Some(2e4)).replace("conductivity = 1\n", "conductivity = 2000\n");
+    let mat =
+        material_toml("m", 0.2, Some(2e4)).replace("conductivity = 1\n", "conductivity = 2000\n");
     let text = format!(
         "name = \"freeze\"\n[discretisation]\ndx = {dx:e}\n[run]\nt_end = {t_end:e}\nreadback_interval = 25\n\
          [output]\nframes = false\nsnapshots = false\n[mechanics]\nhourglass = 0\n{mat}\n\

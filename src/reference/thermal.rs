@@ -38,7 +38,14 @@ pub struct Conduction {
     pub pairwise_eta2: f64,
 }
 
-fn pair_conductance(inp: &OperatorInputs, c: &Conduction, i: usize, j: usize, li: f64, lj: f64) -> f64 {
+fn pair_conductance(
+    inp: &OperatorInputs,
+    c: &Conduction,
+    i: usize,
+    j: usize,
+    li: f64,
+    lj: f64,
+) -> f64 {
     let ls = li + lj;
     if ls <= 0.0 {
         return 0.0;
@@ -74,11 +81,16 @@ pub fn heat_rate(
                 }
                 match c.form {
                     ConductionForm::Pairwise => {
-                        rate += pair_conductance(inp, c, i, j, lambda[i], lambda[j]) * (t[i] - t[j]);
+                        rate +=
+                            pair_conductance(inp, c, i, j, lambda[i], lambda[j]) * (t[i] - t[j]);
                     }
                     ConductionForm::AdjointResidual => {
                         let d = sub3(inp.pos[j], inp.pos[i]);
-                        let gsum = [gt[i][0] + gt[j][0], gt[i][1] + gt[j][1], gt[i][2] + gt[j][2]];
+                        let gsum = [
+                            gt[i][0] + gt[j][0],
+                            gt[i][1] + gt[j][1],
+                            gt[i][2] + gt[j][2],
+                        ];
                         let resid = (t[j] - t[i]) - 0.5 * dot3(gsum, d);
                         rate -= c.residual_coeff
                             * pair_conductance(inp, c, i, j, lambda[i], lambda[j])
@@ -148,7 +160,10 @@ pub fn heat_apply(st: &mut HeatState, m: &GpuMaterial, s: &HeatStep) -> Option<f
             let g = m.shear as f64;
             if g > 0.0 {
                 let d = &st.dev;
-                let ss = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + 2.0 * (d[3] * d[3] + d[4] * d[4] + d[5] * d[5]);
+                let ss = d[0] * d[0]
+                    + d[1] * d[1]
+                    + d[2] * d[2]
+                    + 2.0 * (d[3] * d[3] + d[4] * d[4] + d[5] * d[5]);
                 st.q_plastic += ss / (4.0 * g * s.rho);
             }
             st.dev = [0.0; 6];

@@ -231,7 +231,14 @@ pub(crate) fn draw(img: &mut image::RgbaImage, spec: &FrameSpec) {
         for (k, (label, c)) in spec.legend.iter().enumerate() {
             let y = lay.bar_y0 + k as u32 * 2 * LINE_H * s;
             fill_rect(img, lay.bar_x0, y, lay.bar_x0 + sw, y + sw, fg);
-            fill_rect(img, lay.bar_x0 + 1, y + 1, lay.bar_x0 + sw - 1, y + sw - 1, *c);
+            fill_rect(
+                img,
+                lay.bar_x0 + 1,
+                y + 1,
+                lay.bar_x0 + sw - 1,
+                y + sw - 1,
+                *c,
+            );
             let x = i64::from(lay.bar_x0 + sw + 2 * s);
             font::draw_text(img, x, i64::from(y), label, s, fg);
         }

@@ -28,8 +28,9 @@ mod validate;
 
 pub use fill::{generate_particles, material_index, ParticleSet, MAX_PARTICLES};
 pub use schema::{
-    Body, BodyRole, ConductionForm, Heat, Conservation, Correction, Discretisation, EosKind, KernelKind, Material, Mechanics,
-    Neighbours, Output, Run, Scene, Shape, TimeStepping, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS,
+    Body, BodyRole, ConductionForm, Conservation, Correction, Discretisation, EosKind, Heat,
+    KernelKind, Material, Mechanics, Neighbours, Output, Run, Scene, Shape, TimeStepping, CAMERAS,
+    DEFAULT_H_OVER_DX, FRAME_FIELDS,
 };
 
 use schema::RawScene;
@@ -311,7 +312,11 @@ impl Scene {
             BodyRole::Droplet => true,
             BodyRole::Substrate => false,
             BodyRole::Auto => {
-                let moving = body.velocity.iter().chain(&body.angular_velocity).any(|v| *v != 0.0);
+                let moving = body
+                    .velocity
+                    .iter()
+                    .chain(&body.angular_velocity)
+                    .any(|v| *v != 0.0);
                 let molten = self
                     .materials
                     .get(&body.material)

@@ -545,6 +545,10 @@ pub struct Run {
     /// Time steps between conservation read-backs from the GPU, count, >= 1;
     /// default 50.
     pub readback_interval: u32,
+    /// Stop the run this long after the droplet's first solidification, s, >= 0 (the resolution study's way
+    /// to run each spacing just past its onset); default none (run to t_end).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stop_after_solidification: Option<f64>,
 }
 
 impl Default for Run {
@@ -553,6 +557,7 @@ impl Default for Run {
             t_end: 0.0,
             output_interval: 0.0,
             readback_interval: 50,
+            stop_after_solidification: None,
         }
     }
 }

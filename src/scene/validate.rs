@@ -106,10 +106,23 @@ fn validate_mechanics(scene: &Scene) -> Check {
     in_range("mechanics.hourglass", m.hourglass, 0.0, 10.0)?;
     in_range("mechanics.density_diffusion", m.density_diffusion, 0.0, 1.0)?;
     in_range("mechanics.shifting", m.shifting, 0.0, 10.0)?;
+    if let Some(d) = scene.run.stop_after_solidification {
+        non_negative("run.stop_after_solidification", d)?;
+    }
     let hs = &scene.heat;
-    in_range("heat.residual_coefficient", hs.residual_coefficient, 0.0, 2.0)?;
+    in_range(
+        "heat.residual_coefficient",
+        hs.residual_coefficient,
+        0.0,
+        2.0,
+    )?;
     positive("heat.pairwise_eta2", hs.pairwise_eta2)?;
-    in_range("heat.liquid_fraction_switch", hs.liquid_fraction_switch, 0.0, 0.999_999)?;
+    in_range(
+        "heat.liquid_fraction_switch",
+        hs.liquid_fraction_switch,
+        0.0,
+        0.999_999,
+    )?;
     if !m.enabled && scene.heat.enabled == Some(false) && scene.run.t_end > 0.0 {
         return Err(SceneError::invalid(
             "mechanics.enabled",
@@ -377,7 +390,16 @@ fn validate_bodies(bodies: &[Body], materials: &BTreeMap<String, Material>, dx: 
     for (j, b) in bodies.iter().enumerate() {
         for (i, a) in bodies[..j].iter().enumerate() {
             let g = gap(&a.shape, &b.shape);
-            if g < 0.5 * dx {
+            // Boxes may touch face to face (ideal contact): their lattices sit dx/2 inside each face, so
+            // particles across the face are dx apart. Anything else needs a gap of dx/2.
+            let touching_boxes = match (&a.shape, &b.shape) {
+                (Shape::Box { min: a0, max: a1 }, Shape::Box { min: b0, max: b1 }) => {
+                    let tol = BOX_CONTACT_TOL_DX * dx;
+                    (0..3).any(|k| a1[k].min(b1[k]) - a0[k].max(b0[k]) <= tol)
+                }
+                _ => false,
+            };
+            if g < 0.5 * dx && !touching_boxes {
                 return Err(SceneError::invalid(
                     format!("bodies[{j}]"),
                     format!(
@@ -417,6 +439,9 @@ fn validate_run(scene: &Scene) -> Check {
 }
 
 /// Distance from point `p` to the box [min, max] (0 inside), m.
+/// Overlap along an axis (as a fraction of dx) below which two boxes count as touching, not overlapping.
+const BOX_CONTACT_TOL_DX: f64 = 1e-9;
+
 fn point_box_distance(p: [f64; 3], min: [f64; 3], max: [f64; 3]) -> f64 {
     (0..3)
         .map(|k| (min[k] - p[k]).max(p[k] - max[k]).max(0.0).powi(2))

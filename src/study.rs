@@ -1,0 +1,480 @@
+//! `splat study`: one scene at several particle spacings, and the table of what each costs and gives: the splat
+//! figures, the conservation errors, the dissipation budget and the cost per resolution (the user's
+//! speed-for-accuracy trade, measured). Writes `study.csv`, `study.md`, `study.json` and `study.png` next to the
+//! runs' own folders `dx_<um>um/`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::gpu::GpuContext;
+use crate::plot::{Axis, Panel, Series, Style};
+use crate::run::{run_scene, RunOptions, RunSummary};
+use crate::scene::Scene;
+
+/// One resolution of a study.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct StudyRow {
+    pub dx_m: f64,
+    pub particles: usize,
+    pub steps: u64,
+    pub t_end_s: f64,
+    pub wall_s: f64,
+    pub particle_steps_per_s: f64,
+    pub status: String,
+    pub first_contact_s: Option<f64>,
+    pub first_solidification_s: Option<f64>,
+    pub solidification_onset_after_contact_s: Option<f64>,
+    pub spread_factor: f64,
+    pub max_spread_factor: f64,
+    pub thickness_m: f64,
+    pub solidified_fraction: f64,
+    pub fragments: usize,
+    pub max_fragments: usize,
+    pub peak_substrate_temperature_c: Option<f64>,
+    pub momentum_drift_rel: f64,
+    pub angular_momentum_drift_rel: f64,
+    pub energy_error_rel_kinetic: f64,
+    pub energy_error_rel_total: f64,
+    pub heat_error_rel: f64,
+    /// Fractions of the initial kinetic energy.
+    pub viscosity: f64,
+    pub plasticity: f64,
+    pub artificial_viscosity: f64,
+    pub hourglass: f64,
+    pub density_diffusion: f64,
+    pub kinetic_remaining: f64,
+    /// The run's folder, relative to the study's.
+    pub dir: String,
+}
+
+impl StudyRow {
+    fn from_summary(dx: f64, dir: &str, s: &RunSummary) -> Self {
+        let sp = s.splat.clone().unwrap_or_default();
+        let c = &s.conservation;
+        let d = &s.dissipation;
+        Self {
+            dx_m: dx,
+            particles: s.particles,
+            steps: s.steps,
+            t_end_s: s.t_end_s,
+            wall_s: s.wall_s,
+            particle_steps_per_s: s.particle_steps_per_s,
+            status: s.status.clone(),
+            first_contact_s: sp.first_contact_s,
+            first_solidification_s: sp.first_solidification_s,
+            solidification_onset_after_contact_s: sp.solidification_onset_after_contact_s,
+            spread_factor: sp.figures.spread_factor,
+            max_spread_factor: sp.max_spread_factor,
+            thickness_m: sp.figures.thickness_m,
+            solidified_fraction: sp.figures.solidified_fraction,
+            fragments: sp.figures.fragments,
+            max_fragments: sp.max_fragments,
+            peak_substrate_temperature_c: sp.peak_substrate_temperature_c,
+            momentum_drift_rel: c.momentum_drift_rel,
+            angular_momentum_drift_rel: c.angular_momentum_drift_rel,
+            energy_error_rel_kinetic: c.energy_error_rel_kinetic,
+            energy_error_rel_total: c.energy_error_rel_total,
+            heat_error_rel: c.heat_error_rel,
+            viscosity: d.viscosity,
+            plasticity: d.plasticity,
+            artificial_viscosity: d.artificial_viscosity,
+            hourglass: d.hourglass,
+            density_diffusion: d.density_diffusion,
+            kinetic_remaining: d.kinetic_energy_fraction_remaining,
+            dir: dir.to_string(),
+        }
+    }
+}
+
+/// The whole study: rows and the fitted scaling of the solidification onset.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Study {
+    pub scene: String,
+    pub rows: Vec<StudyRow>,
+    /// Exponent p of a least-squares fit onset ~ dx^p over the rows with an onset (numerics.md section 7
+    /// expects ~2); None with fewer than two.
+    pub onset_exponent: Option<f64>,
+}
+
+/// Folder name of one resolution: `dx_<um>um`.
+pub fn run_dir_name(dx: f64) -> String {
+    format!("dx_{}um", fmt_num(dx * 1e6))
+}
+
+fn fmt_num(v: f64) -> String {
+    let s = format!("{v:.3}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// Least-squares slope of log y against log x.
+pub fn loglog_slope(points: &[(f64, f64)]) -> Option<f64> {
+    let p: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite())
+        .map(|(x, y)| (x.ln(), y.ln()))
+        .collect();
+    if p.len() < 2 {
+        return None;
+    }
+    let n = p.len() as f64;
+    let mx = p.iter().map(|q| q.0).sum::<f64>() / n;
+    let my = p.iter().map(|q| q.1).sum::<f64>() / n;
+    let sxx: f64 = p.iter().map(|q| (q.0 - mx).powi(2)).sum();
+    let sxy: f64 = p.iter().map(|q| (q.0 - mx) * (q.1 - my)).sum();
+    if sxx > 0.0 {
+        Some(sxy / sxx)
+    } else {
+        None
+    }
+}
+
+/// Runs `scene_text` (with `overrides`) at every spacing of `dx` into `out/dx_<um>um/`, then writes the tables
+/// and the plot. A run that stops (runaway, NaN...) is recorded with its status and the study goes on.
+pub fn run_study(
+    ctx: Arc<GpuContext>,
+    load: &dyn Fn(&[String]) -> anyhow::Result<Scene>,
+    overrides: &[String],
+    dx: &[f64],
+    out: &Path,
+    opts: &RunOptions,
+) -> anyhow::Result<Study> {
+    std::fs::create_dir_all(out)?;
+    let mut rows = Vec::new();
+    let mut name = String::new();
+    for &d in dx {
+        let mut set = overrides.to_vec();
+        set.push(format!("discretisation.dx={d:e}"));
+        let scene = load(&set)?;
+        name = scene.name.clone();
+        let dir_name = run_dir_name(d);
+        let dir: PathBuf = out.join(&dir_name);
+        eprintln!("study: dx = {} um into {}", fmt_num(d * 1e6), dir.display());
+        match run_scene(ctx.clone(), scene, &dir, opts) {
+            Ok(s) => rows.push(StudyRow::from_summary(d, &dir_name, &s)),
+            Err(e) => {
+                // The run wrote run.json with its status; read what it got to.
+                let text = std::fs::read_to_string(dir.join("run.json")).unwrap_or_default();
+                let mut row = StudyRow {
+                    dx_m: d,
+                    status: format!("stopped: {e}"),
+                    dir: dir_name.clone(),
+                    ..Default::default()
+                };
+                if let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) {
+                    row.particles = v["particles"].as_u64().unwrap_or(0) as usize;
+                    row.steps = v["steps"].as_u64().unwrap_or(0);
+                    row.t_end_s = v["t_end_s"].as_f64().unwrap_or(0.0);
+                }
+                eprintln!("study: dx = {} um stopped: {e}", fmt_num(d * 1e6));
+                rows.push(row);
+            }
+        }
+        let study = finish(&name, &rows);
+        write_outputs(out, &study)?;
+    }
+    Ok(finish(&name, &rows))
+}
+
+fn finish(scene: &str, rows: &[StudyRow]) -> Study {
+    let pts: Vec<(f64, f64)> = rows
+        .iter()
+        .filter_map(|r| r.solidification_onset_after_contact_s.map(|t| (r.dx_m, t)))
+        .collect();
+    Study {
+        scene: scene.to_string(),
+        rows: rows.to_vec(),
+        onset_exponent: loglog_slope(&pts),
+    }
+}
+
+fn opt_ns(v: Option<f64>) -> String {
+    v.map_or("-".into(), |t| format!("{:.1}", t * 1e9))
+}
+
+/// The study as a Markdown table (also printed by the command).
+pub fn markdown(study: &Study) -> String {
+    let mut s = format!("# Resolution study of `{}`\n\n", study.scene);
+    s.push_str(
+        "| dx (um) | particles | steps | wall (s) | particle-steps/s | contact (ns) | onset after contact (ns) | \
+         max spread factor | spread factor | thickness (um) | solidified | fragments (max) | peak substrate T (C) | \
+         momentum drift | energy error / KE0 | energy error / E0 | heat error | viscous | plastic | AV | \
+         hourglass | density diff. | KE left | status |\n",
+    );
+    s.push_str(&format!("|{}\n", "---|".repeat(24)));
+    for r in &study.rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {:.1} | {:.3e} | {} | {} | {:.3} | {:.3} | {:.2} | {:.3} | {} ({}) | {} | {:.1e} | \
+             {:.1e} | {:.1e} | {:.1e} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} |\n",
+            fmt_num(r.dx_m * 1e6),
+            r.particles,
+            r.steps,
+            r.wall_s,
+            r.particle_steps_per_s,
+            opt_ns(r.first_contact_s),
+            opt_ns(r.solidification_onset_after_contact_s),
+            r.max_spread_factor,
+            r.spread_factor,
+            r.thickness_m * 1e6,
+            r.solidified_fraction,
+            r.fragments,
+            r.max_fragments,
+            r.peak_substrate_temperature_c
+                .map_or("-".into(), |t| format!("{t:.0}")),
+            r.momentum_drift_rel,
+            r.energy_error_rel_kinetic,
+            r.energy_error_rel_total,
+            r.heat_error_rel,
+            r.viscosity,
+            r.plasticity,
+            r.artificial_viscosity,
+            r.hourglass,
+            r.density_diffusion,
+            r.kinetic_remaining,
+            r.status
+        ));
+    }
+    if let Some(p) = study.onset_exponent {
+        s.push_str(&format!(
+            "\nSolidification onset after contact scales as dx^{p:.2} (least squares; numerics.md section 7 \
+             expects ~dx^2).\n"
+        ));
+    }
+    s
+}
+
+/// Colours of the study plot's series.
+const PLOT_COLOURS: [[u8; 3]; 4] = [
+    [31, 119, 180],
+    [214, 39, 40],
+    [44, 160, 44],
+    [120, 120, 120],
+];
+/// Plot panel size, pixels.
+const PANEL_W: u32 = 480;
+const PANEL_H: u32 = 360;
+
+fn series(label: &str, points: Vec<(f64, f64)>, colour: usize, style: Style) -> Series {
+    Series {
+        label: label.into(),
+        points,
+        colour: PLOT_COLOURS[colour],
+        style,
+    }
+}
+
+/// The study plot: onset against dx (log-log, with the dx^2 reference through the finest point), spread factor,
+/// energy error and cost.
+pub fn plot(study: &Study) -> Vec<Panel> {
+    let um = |r: &StudyRow| r.dx_m * 1e6;
+    let onset: Vec<(f64, f64)> = study
+        .rows
+        .iter()
+        .filter_map(|r| {
+            r.solidification_onset_after_contact_s
+                .map(|t| (um(r), t * 1e9))
+        })
+        .collect();
+    let mut reference = Vec::new();
+    if let Some(&(x0, y0)) = onset.iter().min_by(|a, b| a.0.total_cmp(&b.0)) {
+        let xs: Vec<f64> = study.rows.iter().map(um).collect();
+        for x in xs {
+            reference.push((x, y0 * (x / x0).powi(2)));
+        }
+        reference.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    let by = |f: &dyn Fn(&StudyRow) -> f64| -> Vec<(f64, f64)> {
+        study.rows.iter().map(|r| (um(r), f(r))).collect()
+    };
+    vec![
+        Panel {
+            title: "solidification onset after contact".into(),
+            x: Axis {
+                label: "dx um".into(),
+                log: true,
+            },
+            y: Axis {
+                label: "onset ns".into(),
+                log: true,
+            },
+            series: vec![
+                series("measured", onset, 0, Style::LineMarkers),
+                series("dx^2", reference, 3, Style::Dashed),
+            ],
+        },
+        Panel {
+            title: "spread factor".into(),
+            x: Axis {
+                label: "dx um".into(),
+                log: false,
+            },
+            y: Axis {
+                label: "D / D0".into(),
+                log: false,
+            },
+            series: vec![
+                series("max", by(&|r| r.max_spread_factor), 0, Style::LineMarkers),
+                series("at end", by(&|r| r.spread_factor), 1, Style::LineMarkers),
+            ],
+        },
+        Panel {
+            title: "conservation".into(),
+            x: Axis {
+                label: "dx um".into(),
+                log: true,
+            },
+            y: Axis {
+                label: "relative error".into(),
+                log: true,
+            },
+            series: vec![
+                series(
+                    "energy / KE0",
+                    by(&|r| r.energy_error_rel_kinetic),
+                    0,
+                    Style::LineMarkers,
+                ),
+                series(
+                    "momentum",
+                    by(&|r| r.momentum_drift_rel),
+                    1,
+                    Style::LineMarkers,
+                ),
+                series("heat", by(&|r| r.heat_error_rel), 2, Style::LineMarkers),
+            ],
+        },
+        Panel {
+            title: "cost".into(),
+            x: Axis {
+                label: "dx um".into(),
+                log: true,
+            },
+            y: Axis {
+                label: "wall s".into(),
+                log: true,
+            },
+            series: vec![series(
+                "wall time",
+                by(&|r| r.wall_s),
+                0,
+                Style::LineMarkers,
+            )],
+        },
+    ]
+}
+
+fn write_outputs(out: &Path, study: &Study) -> anyhow::Result<()> {
+    crate::output::write_json(&out.join("study.json"), study)?;
+    crate::output::write_atomic(&out.join("study.md"), markdown(study).as_bytes())?;
+    let header = [
+        "dx_m",
+        "particles",
+        "steps",
+        "t_end_s",
+        "wall_s",
+        "particle_steps_per_s",
+        "first_contact_s",
+        "first_solidification_s",
+        "solidification_onset_after_contact_s",
+        "max_spread_factor",
+        "spread_factor",
+        "thickness_m",
+        "solidified_fraction",
+        "fragments",
+        "max_fragments",
+        "peak_substrate_temperature_C",
+        "momentum_drift_rel",
+        "angular_momentum_drift_rel",
+        "energy_error_rel_kinetic",
+        "energy_error_rel_total",
+        "heat_error_rel",
+        "dissipation_viscous",
+        "dissipation_plastic",
+        "dissipation_av",
+        "dissipation_hourglass",
+        "dissipation_density_diffusion",
+        "kinetic_remaining",
+        "status",
+    ];
+    let mut csv = header.join(",");
+    csv.push('\n');
+    let o = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:e}"));
+    for r in &study.rows {
+        let cells = [
+            format!("{:e}", r.dx_m),
+            r.particles.to_string(),
+            r.steps.to_string(),
+            format!("{:e}", r.t_end_s),
+            format!("{:.3}", r.wall_s),
+            format!("{:e}", r.particle_steps_per_s),
+            o(r.first_contact_s),
+            o(r.first_solidification_s),
+            o(r.solidification_onset_after_contact_s),
+            format!("{:e}", r.max_spread_factor),
+            format!("{:e}", r.spread_factor),
+            format!("{:e}", r.thickness_m),
+            format!("{:e}", r.solidified_fraction),
+            r.fragments.to_string(),
+            r.max_fragments.to_string(),
+            o(r.peak_substrate_temperature_c),
+            format!("{:e}", r.momentum_drift_rel),
+            format!("{:e}", r.angular_momentum_drift_rel),
+            format!("{:e}", r.energy_error_rel_kinetic),
+            format!("{:e}", r.energy_error_rel_total),
+            format!("{:e}", r.heat_error_rel),
+            format!("{:e}", r.viscosity),
+            format!("{:e}", r.plasticity),
+            format!("{:e}", r.artificial_viscosity),
+            format!("{:e}", r.hourglass),
+            format!("{:e}", r.density_diffusion),
+            format!("{:e}", r.kinetic_remaining),
+            format!("\"{}\"", r.status.replace('"', "'")),
+        ];
+        csv.push_str(&cells.join(","));
+        csv.push('\n');
+    }
+    crate::output::write_atomic(&out.join("study.csv"), csv.as_bytes())?;
+    let img = crate::plot::render_panels(&plot(study), 2, PANEL_W, PANEL_H);
+    crate::plot::save_plot(&img, &out.join("study.png"))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn loglog_slope_of_a_power_law() {
+        let p: Vec<(f64, f64)> = [3.0, 4.0, 6.0].iter().map(|x| (*x, 16.0 * x * x)).collect();
+        assert!((loglog_slope(&p).unwrap() - 2.0).abs() < 1e-12);
+        assert!(loglog_slope(&p[..1]).is_none());
+    }
+
+    #[test]
+    fn dir_names_are_readable() {
+        assert_eq!(run_dir_name(6e-6), "dx_6um");
+        assert_eq!(run_dir_name(4.5e-6), "dx_4.5um");
+    }
+
+    #[test]
+    fn markdown_and_plot_of_rows() {
+        let rows: Vec<StudyRow> = [6e-6, 4e-6]
+            .iter()
+            .map(|d| StudyRow {
+                dx_m: *d,
+                solidification_onset_after_contact_s: Some(16e-9 * (d * 1e6f64).powi(2)),
+                status: "completed".into(),
+                ..Default::default()
+            })
+            .collect();
+        let st = finish("x", &rows);
+        assert!((st.onset_exponent.unwrap() - 2.0).abs() < 1e-9);
+        let md = markdown(&st);
+        assert_eq!(
+            md.lines()
+                .filter(|l| l.starts_with("| 6 ") || l.starts_with("| 4 "))
+                .count(),
+            2
+        );
+        assert_eq!(plot(&st).len(), 4);
+    }
+}
