@@ -562,7 +562,8 @@ impl Simulation {
                 droplet_liquid += m_i * liq[i] as f64;
             } else if self.features.heat {
                 let ti = temp[i] as f64;
-                if !(ti <= t.max_substrate_temperature) {
+                // NaN-initialised maximum: the first temperature replaces it.
+                if t.max_substrate_temperature.is_nan() || ti > t.max_substrate_temperature {
                     t.max_substrate_temperature = ti;
                 }
             }

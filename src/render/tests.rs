@@ -589,6 +589,7 @@ fn example_frame() {
         title: "velocity |v| m/s".into(),
         time_label: "t = 70.0 ns".into(),
         background: [255, 255, 255],
+        legend: Vec::new(),
     };
     let colours = ParticleColours {
         values: &v,
