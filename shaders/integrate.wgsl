@@ -130,9 +130,10 @@ const STOP_SNAP: f32 = 1e-3;
 @compute @workgroup_size(1)
 fn step_advance() {
     // t += dt with Kahan compensation (f32 time would drift over 1e4-1e6 steps otherwise).
-    let y = step.dt - step.t_lo;
+    // t_lo holds the remainder t_hi could not absorb: the time is t_hi + t_lo.
+    let y = step.dt + step.t_lo;
     let t = step.t_hi + y;
-    step.t_lo = (t - step.t_hi) - y;
+    step.t_lo = two_sum_lo(step.t_hi, y, t);
     step.t_hi = t;
     if (step.dt > 0.0) {
         step.steps += 1u;

@@ -102,7 +102,12 @@ fn heat_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     let ti = temp[i];
     let gi = tgrad[i].yzw;
     let li = materials[pw_material(pword[i])].conductivity;
+    // Compensated (Kahan-Babuska/Neumaier) sum of the pair terms: the terms of a pair cancel bit for bit between
+    // its two threads, so an exact per-particle sum makes sum_i rate_i vanish to far below the f32 rounding of the
+    // gross pair fluxes, which a plain sum leaves (measured: 1.6e-7 of the heat content over an impact, 6e-3 of
+    // its kinetic energy).
     var rate = 0.0;
+    var comp = 0.0;
     let cnt = nbr_count[i];
     let base = i * P.max_nbr;
     for (var k = 0u; k < cnt; k++) {
@@ -111,20 +116,24 @@ fn heat_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
         let vj = vol[j];
         let lj = materials[pw_material(pword[j])].conductivity;
         let gj = tgrad[j].yzw;
+        var term = 0.0;
         if (CONDUCTION != CONDUCTION_PAIRWISE) {
             let pw = pair_weights(bi, bmat[j], vi, vj, xi, xj, P.h, P.kernel);
-            rate += vi * li * dot(gi, pw.g_ij) - vj * lj * dot(gj, pw.g_ji);
+            term = vi * li * dot(gi, pw.g_ij) - vj * lj * dot(gj, pw.g_ji);
         }
         if (CONDUCTION == CONDUCTION_PAIRWISE) {
-            rate += pair_conductance(vi, vj, li, lj, xj - xi) * (ti - temp[j]);
+            term = pair_conductance(vi, vj, li, lj, xj - xi) * (ti - temp[j]);
         }
         if (CONDUCTION == CONDUCTION_ADJOINT_RESIDUAL) {
             let d = xj - xi;
             let resid = (temp[j] - ti) - 0.5 * dot(gi + gj, d);
-            rate -= RESIDUAL_COEFF * pair_conductance(vi, vj, li, lj, d) * resid;
+            term -= RESIDUAL_COEFF * pair_conductance(vi, vj, li, lj, d) * resid;
         }
+        let t = rate + term;
+        comp += select((term - t) + rate, (rate - t) + term, abs(rate) >= abs(term));
+        rate = t;
     }
-    rate_w[i] = rate;
+    rate_w[i] = rate + comp;
 }
 
 @compute @workgroup_size(256)
@@ -140,10 +149,11 @@ fn heat_apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     if ((w & PW_HOLD_T) != 0u) {
         hc.z += dq;
     } else {
-        // Kahan-compensated H_c += dq: increments are ~1e-7 of H_c at small dt.
-        let y = dq - hc.y;
+        // Compensated H_c += dq (Kahan): increments are ~1e-7 of H_c at small dt. hc.y holds the remainder that
+        // hc.x could not absorb, so the value is hc.x + hc.y.
+        let y = dq + hc.y;
         let t = hc.x + y;
-        hc.y = (t - hc.x) - y;
+        hc.y = two_sum_lo(hc.x, y, t);
         hc.x = t;
         let f = phase_of(m, hc.x + hc.y + dissipated(i)).y;
         let liquid = pw_liquid(w);

@@ -58,7 +58,7 @@ fn params_struct_matches_wgsl() {
             "dt_fixed",
             "cfl_thermal",
             "liquid_switch",
-            "_pad1",
+            "unit",
             "_pad2",
             "_pad3",
         ],

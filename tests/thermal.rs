@@ -723,3 +723,63 @@ fn hot_droplet_freezes_on_cold_block_and_energy_closes() {
     assert!(worst_e < ENERGY_TOL, "energy error {worst_e:e} of KE0");
     assert!(worst_h < HEAT_CONSERVATION_TOL, "heat error {worst_h:e}");
 }
+
+/// An isothermal wall (a held body at T_0) against a body at T_1: the Dirichlet solution
+/// T = T_0 + (T_1 - T_0) erf(x / (2 sqrt(alpha t))) with the wall at the bodies' shared face x = 0. Reports the
+/// error and the wall position x_0 that fits best (the held particles impose T_0 at their centres, so the discrete
+/// wall may sit inside the held body); it is one part of the freezing fronts' lag.
+#[test]
+fn held_wall_matches_dirichlet_erf() {
+    let dx: f64 = 1e-6;
+    let (t0, t1) = (0.0, 1000.0);
+    let scene = column(
+        dx,
+        4,
+        4.0 * dx,
+        40.0 * dx,
+        t0,
+        t1,
+        true,
+        &steel("steel", 0.0, 1e4),
+        "",
+    );
+    let mut sim = Simulation::new(gpu(), scene).unwrap();
+    let s = sim.advance_to((6.0 * dx).powi(2) / alpha(), |_| {}).unwrap();
+    let t = s.step.time();
+    let (temp, _) = temperatures(&sim, &s);
+    let err_at = |x0: f64| {
+        let mut worst = 0.0f64;
+        for i in 0..s.len() {
+            let x = s.pos[i][0] as f64;
+            if x < 0.0 {
+                continue;
+            }
+            let exact = t0 + (t1 - t0) * erf((x - x0) / (2.0 * (alpha() * t).sqrt()));
+            worst = worst.max((temp[i] as f64 - exact).abs() / (t1 - t0));
+        }
+        worst
+    };
+    let e0 = err_at(0.0);
+    // Best wall position by golden-section search on [-dx, dx].
+    let (mut a, mut b) = (-dx, dx);
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    for _ in 0..60 {
+        let c = b - g * (b - a);
+        let d = a + g * (b - a);
+        if err_at(c) < err_at(d) {
+            b = d;
+        } else {
+            a = c;
+        }
+    }
+    let x0 = 0.5 * (a + b);
+    println!(
+        "held wall: max error {e0:.3e} of the jump with the wall at the face; best wall position {:+.3} dx \
+         (error {:.3e}); heat error {:.1e}",
+        x0 / dx,
+        err_at(x0),
+        heat_error(&sim, &s)
+    );
+    assert!(heat_error(&sim, &s) < HEAT_CONSERVATION_TOL);
+    assert!(e0 < 0.05, "held wall: {e0:e} of the jump");
+}

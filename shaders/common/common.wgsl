@@ -30,7 +30,7 @@ struct Params {
     dt_fixed: f32,   // > 0: fixed time step, s
     cfl_thermal: f32, // thermal time-step constant: dt <= C rho c_p h^2 / lambda
     liquid_switch: f32, // liquid-fraction threshold of the rheology (liquid above it)
-    _pad1: f32,
+    unit: f32,       // exactly 1.0, unknown to the compiler: see two_sum_lo
     _pad2: f32,
     _pad3: f32,
 }
@@ -150,6 +150,16 @@ const WG: u32 = 256u;              // workgroup size of every 1D pass (must matc
 // Linear thread index of a (possibly 2D) dispatch: the host splits dispatches wider than the per-dimension limit.
 fn linear_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
     return gid.x + gid.y * nwg.x * WG;
+}
+
+// Remainder of the compensated sum t = a + b (Knuth's TwoSum, a >= b in magnitude not needed): a + b = t + lo
+// exactly. Multiplying by the runtime 1.0 of the uniform block keeps shader compilers that reassociate floating
+// point (llvmpipe does: measured, the plain form compiled to lo = 0) from folding (t - a) - b to zero.
+fn two_sum_lo(a: f32, b: f32, t: f32) -> f32 {
+    let tu = t * P.unit;
+    let bv = tu - a;
+    let av = tu - bv;
+    return (a - av) + (b - bv);
 }
 
 fn is_finite_f(x: f32) -> bool {

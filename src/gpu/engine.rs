@@ -82,7 +82,7 @@ impl OperatorConfig {
             dt_fixed: ph.dt_fixed.unwrap_or(0.0) as f32,
             cfl_thermal: ph.cfl_thermal as f32,
             liquid_switch: ph.liquid_switch as f32,
-            _pad1: 0.0,
+            unit: GpuParams::UNIT,
             _pad2: 0.0,
             _pad3: 0.0,
         }

@@ -53,7 +53,9 @@ pub struct GpuParams {
     pub cfl_thermal: f32,
     /// Liquid-fraction threshold of the rheology: liquid above it, solid at or below.
     pub liquid_switch: f32,
-    pub _pad1: f32,
+    /// Exactly 1.0 ([`GpuParams::UNIT`]): a runtime factor that keeps shader compilers from reassociating the
+    /// compensated sums (WGSL `two_sum_lo`).
+    pub unit: f32,
     pub _pad2: f32,
     pub _pad3: f32,
 }
@@ -132,6 +134,9 @@ pub mod pword {
 }
 
 impl GpuParams {
+    /// The value of [`GpuParams::unit`].
+    pub const UNIT: f32 = 1.0;
+
     /// The bytes of the uniform buffer, laid out by encase.
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut buf = encase::UniformBuffer::new(Vec::<u8>::new());

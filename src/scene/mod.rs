@@ -610,12 +610,16 @@ material = "steel"
         );
         // Gap 1 dx: fine.
         Scene::from_toml_str(&second(7e-6)).unwrap();
-        // Two boxes sharing a face.
-        let twin = format!(
-            "{MINIMAL}[[bodies]]\nname = \"cube2\"\nshape = \"box\"\nmin = [4e-6, 0, 0]\n\
-             max = [8e-6, 4e-6, 4e-6]\nmaterial = \"steel\"\n"
-        );
-        let e = parse_err(&twin);
+        // Two boxes sharing a face are in ideal contact (their lattices sit dx/2 inside each face): fine.
+        let box_at = |x0: f64| {
+            format!(
+                "{MINIMAL}[[bodies]]\nname = \"cube2\"\nshape = \"box\"\nmin = [{x0:e}, 0, 0]\n\
+                 max = [8e-6, 4e-6, 4e-6]\nmaterial = \"steel\"\n"
+            )
+        };
+        Scene::from_toml_str(&box_at(4e-6)).unwrap();
+        // Overlapping boxes are not.
+        let e = parse_err(&box_at(3e-6));
         assert!(e.contains("overlaps") && e.contains("\"cube2\""), "{e}");
     }
 
