@@ -781,5 +781,75 @@ fn held_wall_matches_dirichlet_erf() {
         heat_error(&sim, &s)
     );
     assert!(heat_error(&sim, &s) < HEAT_CONSERVATION_TOL);
-    assert!(e0 < 0.05, "held wall: {e0:e} of the jump");
+    // The profile is the erf solution about a wall inside the held body, within a cell of the face.
+    assert!(x0.abs() < dx, "held wall position {:+.3} dx", x0 / dx);
+    assert!(err_at(x0) < CONTACT_TOL, "held wall: {:e} of the jump", err_at(x0));
+}
+
+/// Three-region Neumann problem: a liquid at T_l in ideal contact with a cold substrate of the same material at
+/// T_s (no held wall, no ghost particles: the paper's configuration). With equal properties the substrate and
+/// the solid form one medium, T = T_s + B (1 + erf(x / (2 sqrt(alpha t)))) for x < s, B = (T_m - T_s) /
+/// (1 + erf lambda), the liquid T_l - C erfc(x / (2 sqrt(alpha t))), C = (T_l - T_m) / erfc lambda, and the
+/// Stefan condition gives lambda sqrt(pi) e^(lambda^2) = (c_p / L) (B - C). The interface stays at
+/// T_s + B (numerics.md section 7: 741 C for the paper's case) and the front is s = 2 lambda sqrt(alpha t).
+#[test]
+fn three_region_contact_freezing() {
+    let dx: f64 = 1e-6;
+    let (t_s, t_l) = (0.0, 1380.0);
+    let sp = std::f64::consts::PI.sqrt();
+    let b_of = |l: f64| (T_MELT - t_s) / (1.0 + erf(l));
+    let c_of = |l: f64| (t_l - T_MELT) / (1.0 - erf(l));
+    let lambda = bisect(
+        |l| l * sp * (l * l).exp() - CP / LATENT * (b_of(l) - c_of(l)),
+        1e-6,
+        3.0,
+    );
+    let t_interface = t_s + b_of(lambda);
+    println!("three-region Neumann: lambda {lambda:.4}, interface temperature {t_interface:.1} C");
+    assert!((t_interface - 741.0).abs() < 1.0, "numerics.md section 7 quotes ~741 C");
+    let depths = [5.0, 10.0, 15.0, 20.0];
+    let s_max = 20.0 * dx;
+    // Both sides reach ~4 diffusion lengths 2 sqrt(alpha t) = s / lambda.
+    let reach = (4.0 * s_max / lambda / dx).ceil() * dx;
+    let nyz = 4;
+    let scene = column(
+        dx,
+        nyz,
+        reach,
+        s_max + reach,
+        t_s,
+        t_l,
+        false,
+        &steel("steel", LATENT, T_MELT),
+        "",
+    );
+    let area = (nyz as f64 * dx).powi(2);
+    let mut sim = Simulation::new(gpu(), scene).unwrap();
+    let mut last = 0.0;
+    for d in depths {
+        let t = (d * dx / (2.0 * lambda)).powi(2) / alpha();
+        let s = sim.advance_to(t, |_| {}).unwrap();
+        let (temp, liq) = temperatures(&sim, &s);
+        let exact = 2.0 * lambda * (alpha() * s.step.time()).sqrt();
+        let got = front(&s, &liq, area);
+        // The interface value from the two layers beside it.
+        let (mut ti, mut n) = (0.0, 0.0);
+        for i in 0..s.len() {
+            if (s.pos[i][0] as f64).abs() < dx {
+                ti += temp[i] as f64;
+                n += 1.0;
+            }
+        }
+        let herr = heat_error(&sim, &s);
+        assert!(herr < HEAT_CONSERVATION_TOL, "heat error {herr:e}");
+        last = got / exact - 1.0;
+        println!(
+            "three-region: front at {:5.1} dx: lag {:+.3} dx ({:+.2} %), interface {:.1} C vs {t_interface:.1} C",
+            exact / dx,
+            (exact - got) / dx,
+            100.0 * last,
+            ti / n
+        );
+    }
+    assert!(last.abs() < FRONT_TOL, "front error {last:+.3} at 20 dx");
 }
