@@ -133,7 +133,7 @@ fn step_advance() {
     // t_lo holds the remainder t_hi could not absorb: the time is t_hi + t_lo.
     let y = step.dt + step.t_lo;
     let t = step.t_hi + y;
-    step.t_lo = two_sum_lo(step.t_hi, y, t);
+    step.t_lo = two_sum_lo(step.t_hi, y, t, P.unit);
     step.t_hi = t;
     if (step.dt > 0.0) {
         step.steps += 1u;

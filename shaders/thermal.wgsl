@@ -153,7 +153,7 @@ fn heat_apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
         // hc.x could not absorb, so the value is hc.x + hc.y.
         let y = dq + hc.y;
         let t = hc.x + y;
-        hc.y = two_sum_lo(hc.x, y, t);
+        hc.y = two_sum_lo(hc.x, y, t, P.unit);
         hc.x = t;
         let f = phase_of(m, hc.x + hc.y + dissipated(i)).y;
         let liquid = pw_liquid(w);

@@ -16,9 +16,10 @@ use splat::reference::thermal::{heat_apply, heat_rate, phase_of, Conduction, Hea
 use splat::scene::ConductionForm;
 use splat::sim::{HostState, Simulation};
 
-/// Conduction moves heat and makes none: the conducted heat sum m H_c (+ absorbed) may change by f32 rounding
-/// of the per-particle increments only, relative to sum m |H_c|.
-const HEAT_CONSERVATION_TOL: f64 = 1e-6;
+/// Conduction moves heat and makes none: the conducted heat sum m H_c (+ absorbed) may change by the rounding of
+/// the compensated per-particle sums only, relative to sum m |H_c| (measured: <= 3e-10 without held bodies; the
+/// absorbed heat of held particles is a plain f32 sum, measured 1.6e-8).
+const HEAT_CONSERVATION_TOL: f64 = 1e-7;
 /// validation.md: the contact problem within 1 % of the temperature jump.
 const CONTACT_TOL: f64 = 0.01;
 /// validation.md: the freezing front within 5 % of the analytic one by 20 dx from the wall.
@@ -608,6 +609,7 @@ fn freezing(
         let got = front(&s, &liq, area);
         let herr = heat_error(&sim, &s);
         assert!(herr < HEAT_CONSERVATION_TOL, "heat error {herr:e}");
+        println!("  front at {:.1} dx: heat error {herr:.1e}", exact / dx);
         out.push((exact / dx, (exact - got) / dx, got / exact - 1.0));
     }
     out
@@ -744,7 +746,9 @@ fn held_wall_matches_dirichlet_erf() {
         "",
     );
     let mut sim = Simulation::new(gpu(), scene).unwrap();
-    let s = sim.advance_to((6.0 * dx).powi(2) / alpha(), |_| {}).unwrap();
+    let s = sim
+        .advance_to((6.0 * dx).powi(2) / alpha(), |_| {})
+        .unwrap();
     let t = s.step.time();
     let (temp, _) = temperatures(&sim, &s);
     let err_at = |x0: f64| {
@@ -783,7 +787,11 @@ fn held_wall_matches_dirichlet_erf() {
     assert!(heat_error(&sim, &s) < HEAT_CONSERVATION_TOL);
     // The profile is the erf solution about a wall inside the held body, within a cell of the face.
     assert!(x0.abs() < dx, "held wall position {:+.3} dx", x0 / dx);
-    assert!(err_at(x0) < CONTACT_TOL, "held wall: {:e} of the jump", err_at(x0));
+    assert!(
+        err_at(x0) < CONTACT_TOL,
+        "held wall: {:e} of the jump",
+        err_at(x0)
+    );
 }
 
 /// Three-region Neumann problem: a liquid at T_l in ideal contact with a cold substrate of the same material at
@@ -806,7 +814,10 @@ fn three_region_contact_freezing() {
     );
     let t_interface = t_s + b_of(lambda);
     println!("three-region Neumann: lambda {lambda:.4}, interface temperature {t_interface:.1} C");
-    assert!((t_interface - 741.0).abs() < 1.0, "numerics.md section 7 quotes ~741 C");
+    assert!(
+        (t_interface - 741.0).abs() < 1.0,
+        "numerics.md section 7 quotes ~741 C"
+    );
     let depths = [5.0, 10.0, 15.0, 20.0];
     let s_max = 20.0 * dx;
     // Both sides reach ~4 diffusion lengths 2 sqrt(alpha t) = s / lambda.

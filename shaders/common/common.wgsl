@@ -153,10 +153,10 @@ fn linear_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
 }
 
 // Remainder of the compensated sum t = a + b (Knuth's TwoSum, a >= b in magnitude not needed): a + b = t + lo
-// exactly. Multiplying by the runtime 1.0 of the uniform block keeps shader compilers that reassociate floating
-// point (llvmpipe does: measured, the plain form compiled to lo = 0) from folding (t - a) - b to zero.
-fn two_sum_lo(a: f32, b: f32, t: f32) -> f32 {
-    let tu = t * P.unit;
+// exactly. `unit` is the uniform block's runtime 1.0 (Params.unit): multiplying by it keeps shader compilers that
+// reassociate floating point (llvmpipe does: measured, the plain form compiled to lo = 0) from folding it to zero.
+fn two_sum_lo(a: f32, b: f32, t: f32, unit: f32) -> f32 {
+    let tu = t * unit;
     let bv = tu - a;
     let av = tu - bv;
     return (a - av) + (b - bv);
