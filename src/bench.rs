@@ -4,8 +4,10 @@
 use std::sync::Arc;
 use std::time::Instant;
 
+use crate::gpu::engine::{Features, ParticleState, PhysicsConfig};
+use crate::gpu::layout::GpuMaterial;
 use crate::gpu::{Engine, GpuContext, GpuError, OperatorConfig, Stage};
-use crate::scene::KernelKind;
+use crate::scene::{ConductionForm, KernelKind};
 
 /// Lattice spacing of the benchmark cube (m; the result does not depend on it).
 const BENCH_DX: f64 = 1.0;
@@ -77,6 +79,9 @@ pub fn run(
             rates.push((*name, (n * repeats) as f64 / dt));
         }
         rates.push(("full_step", step_rate));
+        for (name, form) in HEAT_FORMS {
+            rates.push((*name, heat_stage_rate(ctx, &cfg, &pos, *form, repeats)?));
+        }
         rows.push(BenchRow {
             particles: n,
             bytes_per_particle: eng.memory_bytes() as f64 / n as f64,
@@ -84,6 +89,70 @@ pub fn run(
         });
     }
     Ok(rows)
+}
+
+/// The conduction forms timed (the whole heat stage: T, G T, the conduction rate, the update and phase switch).
+const HEAT_FORMS: &[(&str, ConductionForm)] = &[
+    ("heat_adjoint", ConductionForm::Adjoint),
+    ("heat_pairwise", ConductionForm::Pairwise),
+    ("heat_adj_resid", ConductionForm::AdjointResidual),
+];
+
+/// Particle-steps per second of the heat stage with conduction `form` on the lattice `pos` (a temperature ramp
+/// across the cube, a steel-like material in the benchmark's units).
+fn heat_stage_rate(
+    ctx: &Arc<GpuContext>,
+    cfg: &OperatorConfig,
+    pos: &[[f32; 3]],
+    form: ConductionForm,
+    repeats: usize,
+) -> Result<f64, GpuError> {
+    let n = pos.len();
+    let material = GpuMaterial {
+        rho0: 1.0,
+        bulk: 1.0,
+        shear: 0.0,
+        yield_stress: f32::MAX,
+        hardening: 0.0,
+        viscosity: 0.0,
+        eos: 0,
+        gamma: 7.0,
+        p_floor: -f32::MAX,
+        sound_speed: 1.0,
+        conductivity: 1.0,
+        heat_capacity: 1.0,
+        melting_temperature: f32::MAX,
+        latent_heat: 0.0,
+        _pad: [0.0; 2],
+    };
+    let state = ParticleState {
+        pos: pos.to_vec(),
+        vel: vec![[0.0; 3]; n],
+        mass: vec![1.0; n],
+        rho: vec![1.0; n],
+        pword: vec![0; n],
+        heat: pos.iter().map(|p| p[0]).collect(),
+    };
+    let features = Features {
+        heat: true,
+        conduction: form,
+        ..Default::default()
+    };
+    let mut eng = Engine::with_state(
+        ctx.clone(),
+        cfg,
+        &PhysicsConfig::default(),
+        features,
+        &state,
+        &[material],
+    )?;
+    eng.search_and_correct()?;
+    eng.run(&[Stage::Heat])?;
+    let t0 = Instant::now();
+    for _ in 0..repeats {
+        eng.run(&[Stage::Heat])?;
+    }
+    Ok((n * repeats) as f64 / t0.elapsed().as_secs_f64())
 }
 
 /// The table `splat bench` prints.
@@ -94,6 +163,9 @@ pub fn format_table(rows: &[BenchRow]) -> String {
         s.push_str(&format!(" {name:>15}"));
     }
     s.push_str(&format!(" {:>15}", "full_step"));
+    for (name, _) in HEAT_FORMS {
+        s.push_str(&format!(" {name:>15}"));
+    }
     s.push('\n');
     for r in rows {
         s.push_str(&format!(
