@@ -73,6 +73,9 @@ enum Command {
         /// No progress line.
         #[arg(long)]
         quiet: bool,
+        /// Run nothing: rebuild the tables and the plot from the runs already in the output folder.
+        #[arg(long)]
+        tabulate: bool,
     },
     /// Re-render frames/ of a finished (or stopped) run from its snapshots.
     Render {
@@ -270,6 +273,7 @@ fn run_cli(cli: Cli) -> Result<()> {
             mut set,
             t_end,
             quiet,
+            tabulate,
         } => {
             if let Some(t) = t_end {
                 set.push(format!("run.t_end={t:e}"));
@@ -290,7 +294,11 @@ fn run_cli(cli: Cli) -> Result<()> {
             }
             let name = load_scene(scene.as_deref(), &set)?.name;
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{name}_study")));
-            let ctx = gpu(&cli.adapter)?;
+            let ctx = if tabulate {
+                None
+            } else {
+                Some(gpu(&cli.adapter)?)
+            };
             let opts = splat::run::RunOptions { progress: !quiet };
             let study = splat::study::run_study(ctx, &load, &set, &dx, &out, &opts)?;
             println!("{}", splat::study::markdown(&study));

@@ -619,6 +619,8 @@ pub struct FrameInput<'a> {
     pub field: &'a str,
     pub speed_max: f32,
     pub time: f64,
+    /// Time of the droplet's first contact, s: the time stamp then also gives the time since it.
+    pub contact: Option<f64>,
 }
 
 /// Renders one frame coloured by `frame.field` and writes it to `path` (whole or absent).
@@ -633,6 +635,13 @@ pub fn render_frame(
     let fc = frame_colouring(frame.field, s, frame.thermal, frame.speed_max);
     let mut spec = frame_spec(frame.scene, frame.box0, fc.title, fc.range, frame.time);
     spec.legend = fc.legend;
+    if let Some(tc) = frame.contact.filter(|tc| frame.time >= *tc) {
+        spec.time_label = format!(
+            "t = {:.1} ns, {:.1} ns after contact",
+            frame.time * 1e9,
+            (frame.time - tc) * 1e9
+        );
+    }
     let colours = ParticleColours {
         values: &fc.values,
         explicit: fc.explicit.as_deref(),
@@ -745,6 +754,7 @@ pub fn run_scene(
                     field,
                     speed_max,
                     time: t.time,
+                    contact: summary.splat.as_ref().and_then(|sp| sp.first_contact_s),
                 };
                 render_frame(r, &ctx, &frame, &dir.join(frame_name(outs.index)))
                     .map_err(SimError::Output)?;
@@ -1024,6 +1034,7 @@ pub fn render_dir(
             field: &scene.output.frame_field,
             speed_max,
             time: *time,
+            contact: None,
         };
         render_frame(
             &renderer,

@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use crate::gpu::GpuContext;
 use crate::plot::{Axis, Panel, Series, Style};
-use crate::run::{run_scene, RunOptions, RunSummary};
+use crate::run::{run_scene, RunOptions};
 use crate::scene::Scene;
 
 /// One resolution of a study.
@@ -45,44 +45,93 @@ pub struct StudyRow {
     pub kinetic_remaining: f64,
     /// The run's folder, relative to the study's.
     pub dir: String,
+    /// Figures at fixed times after the first contact (the scene's `output.after_contact` delays), interpolated
+    /// from the run's `diagnostics.csv`: runs that stop at different times compare at the same physical time.
+    pub after_contact: Vec<AfterContact>,
+}
+
+/// Splat figures at a fixed delay after the first contact.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct AfterContact {
+    pub delay_s: f64,
+    pub spread_factor: Option<f64>,
+    pub solidified_fraction: Option<f64>,
+    pub fragments: Option<f64>,
+}
+
+/// Linear interpolation of column `col` of `diagnostics.csv` rows at time `t` (None outside the rows).
+fn at_time(header: &[String], rows: &[Vec<f64>], col: &str, t: f64) -> Option<f64> {
+    let ti = header.iter().position(|h| h == "time_s")?;
+    let ci = header.iter().position(|h| h == col)?;
+    rows.windows(2).find_map(|w| {
+        let (t0, t1) = (w[0][ti], w[1][ti]);
+        if t0 <= t && t <= t1 && t1 > t0 {
+            let a = (t - t0) / (t1 - t0);
+            Some(w[0][ci] + a * (w[1][ci] - w[0][ci]))
+        } else {
+            None
+        }
+    })
 }
 
 impl StudyRow {
-    fn from_summary(dx: f64, dir: &str, s: &RunSummary) -> Self {
-        let sp = s.splat.clone().unwrap_or_default();
-        let c = &s.conservation;
-        let d = &s.dissipation;
-        Self {
+    /// The row of the run in `out/dir` (its `run.json` and `diagnostics.csv`); `delays` are the scene's
+    /// `output.after_contact`.
+    pub fn from_dir(dx: f64, out: &Path, dir: &str, delays: &[f64]) -> anyhow::Result<Self> {
+        let path = out.join(dir).join("run.json");
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        let v: serde_json::Value = serde_json::from_str(&text)?;
+        let f = |p: &str| v.pointer(p).and_then(|x| x.as_f64());
+        let nan = |p: &str| f(p).unwrap_or(f64::NAN);
+        let u = |p: &str| v.pointer(p).and_then(|x| x.as_u64()).unwrap_or(0);
+        let mut row = Self {
             dx_m: dx,
-            particles: s.particles,
-            steps: s.steps,
-            t_end_s: s.t_end_s,
-            wall_s: s.wall_s,
-            particle_steps_per_s: s.particle_steps_per_s,
-            status: s.status.clone(),
-            first_contact_s: sp.first_contact_s,
-            first_solidification_s: sp.first_solidification_s,
-            solidification_onset_after_contact_s: sp.solidification_onset_after_contact_s,
-            spread_factor: sp.figures.spread_factor,
-            max_spread_factor: sp.max_spread_factor,
-            thickness_m: sp.figures.thickness_m,
-            solidified_fraction: sp.figures.solidified_fraction,
-            fragments: sp.figures.fragments,
-            max_fragments: sp.max_fragments,
-            peak_substrate_temperature_c: sp.peak_substrate_temperature_c,
-            momentum_drift_rel: c.momentum_drift_rel,
-            angular_momentum_drift_rel: c.angular_momentum_drift_rel,
-            energy_error_rel_kinetic: c.energy_error_rel_kinetic,
-            energy_error_rel_total: c.energy_error_rel_total,
-            heat_error_rel: c.heat_error_rel,
-            viscosity: d.viscosity,
-            plasticity: d.plasticity,
-            artificial_viscosity: d.artificial_viscosity,
-            hourglass: d.hourglass,
-            density_diffusion: d.density_diffusion,
-            kinetic_remaining: d.kinetic_energy_fraction_remaining,
+            particles: u("/particles") as usize,
+            steps: u("/steps"),
+            t_end_s: nan("/t_end_s"),
+            wall_s: nan("/wall_s"),
+            particle_steps_per_s: nan("/particle_steps_per_s"),
+            status: v["status"].as_str().unwrap_or("unknown").to_string(),
+            first_contact_s: f("/splat/first_contact_s"),
+            first_solidification_s: f("/splat/first_solidification_s"),
+            solidification_onset_after_contact_s: f("/splat/solidification_onset_after_contact_s"),
+            spread_factor: nan("/splat/figures/spread_factor"),
+            max_spread_factor: nan("/splat/max_spread_factor"),
+            thickness_m: nan("/splat/figures/thickness_m"),
+            solidified_fraction: nan("/splat/figures/solidified_fraction"),
+            fragments: u("/splat/figures/fragments") as usize,
+            max_fragments: u("/splat/max_fragments") as usize,
+            peak_substrate_temperature_c: f("/splat/peak_substrate_temperature_c"),
+            momentum_drift_rel: nan("/conservation/momentum_drift_rel"),
+            angular_momentum_drift_rel: nan("/conservation/angular_momentum_drift_rel"),
+            energy_error_rel_kinetic: nan("/conservation/energy_error_rel_kinetic"),
+            energy_error_rel_total: nan("/conservation/energy_error_rel_total"),
+            heat_error_rel: nan("/conservation/heat_error_rel"),
+            viscosity: nan("/dissipation/viscosity"),
+            plasticity: nan("/dissipation/plasticity"),
+            artificial_viscosity: nan("/dissipation/artificial_viscosity"),
+            hourglass: nan("/dissipation/hourglass"),
+            density_diffusion: nan("/dissipation/density_diffusion"),
+            kinetic_remaining: nan("/dissipation/kinetic_energy_fraction_remaining"),
             dir: dir.to_string(),
+            after_contact: Vec::new(),
+        };
+        if let Ok((header, rows)) =
+            crate::snapshot::read_csv(&out.join(dir).join("diagnostics.csv"))
+        {
+            for d in delays {
+                let t = row.first_contact_s.map(|tc| tc + d);
+                let get = |col: &str| t.and_then(|t| at_time(&header, &rows, col, t));
+                row.after_contact.push(AfterContact {
+                    delay_s: *d,
+                    spread_factor: get("splat_spread_factor"),
+                    solidified_fraction: get("splat_solidified_fraction"),
+                    fragments: get("splat_fragments"),
+                });
+            }
         }
+        Ok(row)
     }
 }
 
@@ -128,10 +177,12 @@ pub fn loglog_slope(points: &[(f64, f64)]) -> Option<f64> {
     }
 }
 
-/// Runs `scene_text` (with `overrides`) at every spacing of `dx` into `out/dx_<um>um/`, then writes the tables
-/// and the plot. A run that stops (runaway, NaN...) is recorded with its status and the study goes on.
+/// Runs the scene (`load` applies overrides) at every spacing of `dx` into `out/dx_<um>um/`, then writes the
+/// tables and the plot after each run. A run that stops (runaway, NaN...) still writes its `run.json` with the
+/// reason, and the study goes on. With `ctx = None` nothing runs: the tables are rebuilt from the runs already in
+/// `out` (`splat study --tabulate`).
 pub fn run_study(
-    ctx: Arc<GpuContext>,
+    ctx: Option<Arc<GpuContext>>,
     load: &dyn Fn(&[String]) -> anyhow::Result<Scene>,
     overrides: &[String],
     dx: &[f64],
@@ -146,28 +197,23 @@ pub fn run_study(
         set.push(format!("discretisation.dx={d:e}"));
         let scene = load(&set)?;
         name = scene.name.clone();
+        let delays = scene.output.after_contact.clone();
         let dir_name = run_dir_name(d);
         let dir: PathBuf = out.join(&dir_name);
-        eprintln!("study: dx = {} um into {}", fmt_num(d * 1e6), dir.display());
-        match run_scene(ctx.clone(), scene, &dir, opts) {
-            Ok(s) => rows.push(StudyRow::from_summary(d, &dir_name, &s)),
-            Err(e) => {
-                // The run wrote run.json with its status; read what it got to.
-                let text = std::fs::read_to_string(dir.join("run.json")).unwrap_or_default();
-                let mut row = StudyRow {
-                    dx_m: d,
-                    status: format!("stopped: {e}"),
-                    dir: dir_name.clone(),
-                    ..Default::default()
-                };
-                if let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) {
-                    row.particles = v["particles"].as_u64().unwrap_or(0) as usize;
-                    row.steps = v["steps"].as_u64().unwrap_or(0);
-                    row.t_end_s = v["t_end_s"].as_f64().unwrap_or(0.0);
-                }
+        if let Some(ctx) = &ctx {
+            eprintln!("study: dx = {} um into {}", fmt_num(d * 1e6), dir.display());
+            if let Err(e) = run_scene(ctx.clone(), scene, &dir, opts) {
                 eprintln!("study: dx = {} um stopped: {e}", fmt_num(d * 1e6));
-                rows.push(row);
             }
+        }
+        match StudyRow::from_dir(d, out, &dir_name, &delays) {
+            Ok(row) => rows.push(row),
+            Err(e) => rows.push(StudyRow {
+                dx_m: d,
+                status: format!("no run: {e}"),
+                dir: dir_name.clone(),
+                ..Default::default()
+            }),
         }
         let study = finish(&name, &rows);
         write_outputs(out, &study)?;
@@ -232,6 +278,34 @@ pub fn markdown(study: &Study) -> String {
             r.kinetic_remaining,
             r.status
         ));
+    }
+    // Figures at fixed times after contact.
+    let delays = delays_of(study);
+    if !delays.is_empty() {
+        s.push_str("\nAt fixed times after the first contact (interpolated from diagnostics.csv):\n\n| dx (um) |");
+        for d in &delays {
+            let ns = d * 1e9;
+            s.push_str(&format!(
+                " spread factor +{ns:.0} ns | solidified +{ns:.0} ns | fragments +{ns:.0} ns |"
+            ));
+        }
+        s.push_str(&format!("\n|---|{}\n", "---|---|---|".repeat(delays.len())));
+        let o = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |x| format!("{x:.p$}"));
+        for r in &study.rows {
+            s.push_str(&format!("| {} |", fmt_num(r.dx_m * 1e6)));
+            for d in &delays {
+                match r.after_contact.iter().find(|a| a.delay_s == *d) {
+                    Some(a) => s.push_str(&format!(
+                        " {} | {} | {} |",
+                        o(a.spread_factor, 3),
+                        o(a.solidified_fraction, 4),
+                        o(a.fragments, 0)
+                    )),
+                    None => s.push_str(" - | - | - |"),
+                }
+            }
+            s.push('\n');
+        }
     }
     if let Some(p) = study.onset_exponent {
         s.push_str(&format!(
@@ -302,7 +376,7 @@ pub fn plot(study: &Study) -> Vec<Panel> {
             ],
         },
         Panel {
-            title: "spread factor".into(),
+            title: "spread factor after contact".into(),
             x: Axis {
                 label: "dx um".into(),
                 log: false,
@@ -311,10 +385,7 @@ pub fn plot(study: &Study) -> Vec<Panel> {
                 label: "D / D0".into(),
                 log: false,
             },
-            series: vec![
-                series("max", by(&|r| r.max_spread_factor), 0, Style::LineMarkers),
-                series("at end", by(&|r| r.spread_factor), 1, Style::LineMarkers),
-            ],
+            series: spread_series(study),
         },
         Panel {
             title: "conservation".into(),
@@ -360,6 +431,55 @@ pub fn plot(study: &Study) -> Vec<Panel> {
             )],
         },
     ]
+}
+
+/// The after-contact delays present in a study's rows, in order of appearance.
+fn delays_of(study: &Study) -> Vec<f64> {
+    let mut delays: Vec<f64> = Vec::new();
+    for r in &study.rows {
+        for a in &r.after_contact {
+            if !delays.contains(&a.delay_s) {
+                delays.push(a.delay_s);
+            }
+        }
+    }
+    delays
+}
+
+/// Spread factor at each fixed delay after contact (or at the end of each run when there are none).
+fn spread_series(study: &Study) -> Vec<Series> {
+    let delays = delays_of(study);
+    if delays.is_empty() {
+        let pts = study
+            .rows
+            .iter()
+            .map(|r| (r.dx_m * 1e6, r.spread_factor))
+            .collect();
+        return vec![series("at end", pts, 0, Style::LineMarkers)];
+    }
+    delays
+        .iter()
+        .enumerate()
+        .map(|(k, d)| {
+            let pts = study
+                .rows
+                .iter()
+                .filter_map(|r| {
+                    r.after_contact
+                        .iter()
+                        .find(|a| a.delay_s == *d)
+                        .and_then(|a| a.spread_factor)
+                        .map(|v| (r.dx_m * 1e6, v))
+                })
+                .collect();
+            series(
+                &format!("+{:.0} ns", d * 1e9),
+                pts,
+                k % PLOT_COLOURS.len(),
+                Style::LineMarkers,
+            )
+        })
+        .collect()
 }
 
 fn write_outputs(out: &Path, study: &Study) -> anyhow::Result<()> {
