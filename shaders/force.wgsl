@@ -5,7 +5,7 @@
 // Optional Monaghan artificial viscosity (Monaghan 1992), compression-only by default, on the plain kernel
 // gradient: F_av,i = - sum_j m_i m_j Pi_ij grad_i W_ij, Pi_ij = (-alpha c_ij mu_ij + beta mu_ij^2) / rho_ij,
 // mu_ij = h v_ij . x_ij / (r^2 + eta^2 h^2); pair-antisymmetric, its power booked as heat by the kicks.
-// No f64 twin yet: tested through exact momentum/energy conservation and the validation references.
+// Twin: src/reference/force.rs::force (tests/twin.rs).
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> materials: array<Material>;

@@ -404,3 +404,295 @@ fn material_pass_matches_twin() {
     println!("material twin: {n} particles, {plastic} yielded, {steps} steps compared");
     assert!(plastic > 0, "the test must exercise the radial return");
 }
+
+/// The force pass against its twin: A sigma with artificial viscosity (Balsara-switched), the hourglass restraint
+/// between never-melted solids of one body, and the booking of the second kick's stress and viscous power.
+#[test]
+fn force_pass_matches_twin() {
+    use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
+    use splat::gpu::layout::{pword, GpuMaterial, GpuStep};
+    use splat::reference::force::{force, ForceInputs, ForceParams};
+    let ctx = gpu();
+    let dx = 1e-3;
+    let mut pos = lattice([7, 7, 7], dx, [0.0; 3]);
+    jitter(&mut pos, 0.2 * dx, 21);
+    let pf = to_f32(&pos);
+    let p64 = as_f64(&pf);
+    let n = pos.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let solid = GpuMaterial {
+        rho0: 1000.0,
+        bulk: 1e6,
+        shear: 5e5,
+        yield_stress: 2e4,
+        hardening: 0.0,
+        viscosity: 0.0,
+        eos: 0,
+        gamma: 7.0,
+        p_floor: -f32::MAX,
+        sound_speed: 41.0,
+        conductivity: 0.0,
+        heat_capacity: 1.0,
+        melting_temperature: 0.0,
+        latent_heat: 0.0,
+        _pad: [0.0; 2],
+    };
+    let liquid = GpuMaterial {
+        shear: 0.0,
+        viscosity: 2.0,
+        sound_speed: 33.0,
+        ..solid
+    };
+    let mats = [solid, liquid];
+    // Material 1 (liquid) in a third of the particles; solids in two bodies split at x = 3 dx; every fifth
+    // solid has melted once (no hourglass restraint).
+    let liq: Vec<bool> = (0..n).map(|i| i % 3 == 0).collect();
+    let melted: Vec<bool> = (0..n).map(|i| liq[i] || i % 5 == 0).collect();
+    let body: Vec<u32> = (0..n).map(|i| (pos[i][0] > 3.0 * dx) as u32).collect();
+    let mass: Vec<f32> = (0..n).map(|_| rng.gen_range(0.9e-6..1.1e-6)).collect();
+    let rho: Vec<f32> = (0..n).map(|_| rng.gen_range(990.0..1010.0)).collect();
+    let state = ParticleState {
+        pos: pf.clone(),
+        vel: vec![[0.0; 3]; n],
+        mass: mass.clone(),
+        rho: rho.clone(),
+        pword: (0..n)
+            .map(|i| {
+                pword::pack(liq[i] as u32, false, liq[i], body[i])
+                    | if melted[i] { pword::MELTED } else { 0 }
+            })
+            .collect(),
+        heat: Vec::new(),
+    };
+    let hourglass = 0.5;
+    let features = Features {
+        elasticity: true,
+        plasticity: true,
+        viscosity: true,
+        artificial_viscosity: true,
+        av_switch: true,
+        hourglass,
+        ..Default::default()
+    };
+    let physics = PhysicsConfig {
+        av_alpha: 1.0,
+        av_beta: 2.0,
+        gravity: [0.0, 0.0, -9.81],
+        ..PhysicsConfig::default()
+    };
+    let cfg = config(1.2 * dx);
+    let mut e =
+        splat::gpu::Engine::with_state(ctx, &cfg, &physics, features, &state, &mats).unwrap();
+    e.run(&[Stage::Search, Stage::Correction]).unwrap();
+    // Random fields, in caller order, then written in slot order.
+    let sym = |rng: &mut ChaCha8Rng, amp: f64| {
+        let v: [f64; 6] = std::array::from_fn(|_| rng.gen_range(-amp..amp));
+        [[v[0], v[3], v[4]], [v[3], v[1], v[5]], [v[4], v[5], v[2]]]
+    };
+    let f32r = |x: f64| x as f32 as f64;
+    let sigma: Vec<[[f64; 3]; 3]> = (0..n)
+        .map(|_| sym(&mut rng, 1e4).map(|r| r.map(f32r)))
+        .collect();
+    let dev: Vec<[[f64; 3]; 3]> = (0..n)
+        .map(|_| {
+            let mut s = sym(&mut rng, 1e3);
+            let tr = (s[0][0] + s[1][1] + s[2][2]) / 3.0;
+            for k in 0..3 {
+                s[k][k] -= tr;
+            }
+            s.map(|r| r.map(f32r))
+        })
+        .collect();
+    let vel: Vec<[f64; 3]> = (0..n)
+        .map(|_| std::array::from_fn(|_| f32r(rng.gen_range(-1.0..1.0))))
+        .collect();
+    let refpos: Vec<[f64; 3]> = (0..n)
+        .map(|i| std::array::from_fn(|k| f32r(p64[i][k] + rng.gen_range(-0.05..0.05) * dx)))
+        .collect();
+    let defgrad: Vec<[[f64; 3]; 3]> = (0..n)
+        .map(|_| {
+            let mut f = [[0.0; 3]; 3];
+            for r in 0..3 {
+                for c in 0..3 {
+                    f[r][c] = f32r(if r == c { 1.0 } else { 0.0 } + rng.gen_range(-0.02..0.02));
+                }
+            }
+            f
+        })
+        .collect();
+    let velgrad: Vec<[[f64; 3]; 3]> = (0..n)
+        .map(|_| {
+            let mut l = [[0.0; 3]; 3];
+            for r in 0..3 {
+                for c in 0..3 {
+                    l[r][c] = f32r(rng.gen_range(-500.0..500.0));
+                }
+            }
+            l
+        })
+        .collect();
+    let order = e.order().to_vec();
+    let rows12 = |m: &[[f64; 3]; 3]| -> [f32; 12] {
+        std::array::from_fn(|k| {
+            if k % 4 == 3 {
+                0.0
+            } else {
+                m[k / 4][k % 4] as f32
+            }
+        })
+    };
+    let mut b_stress = vec![0.0f32; 12 * n];
+    let mut b_vel = vec![0.0f32; 4 * n];
+    let mut b_dev = vec![0.0f32; 8 * n];
+    let mut b_ref = vec![0.0f32; 4 * n];
+    let mut b_def = vec![0.0f32; 12 * n];
+    let mut b_l = vec![0.0f32; 12 * n];
+    for (slot, id) in order.iter().enumerate() {
+        let i = *id as usize;
+        b_stress[12 * slot..12 * slot + 12].copy_from_slice(&rows12(&sigma[i]));
+        b_def[12 * slot..12 * slot + 12].copy_from_slice(&rows12(&defgrad[i]));
+        b_l[12 * slot..12 * slot + 12].copy_from_slice(&rows12(&velgrad[i]));
+        for k in 0..3 {
+            b_vel[4 * slot + k] = vel[i][k] as f32;
+            b_ref[4 * slot + k] = refpos[i][k] as f32;
+        }
+        let s = &dev[i];
+        let d = [
+            s[0][0], s[1][1], s[2][2], s[0][1], s[0][2], s[1][2], 0.0, 0.0,
+        ];
+        for k in 0..8 {
+            b_dev[8 * slot + k] = d[k] as f32;
+        }
+    }
+    e.write_f32("stress", &b_stress);
+    e.write_f32("vel", &b_vel);
+    e.write_f32("dev", &b_dev);
+    e.write_f32("refpos", &b_ref);
+    e.write_f32("defgrad", &b_def);
+    e.write_f32("velgrad", &b_l);
+    e.write_f32("energy", &vec![0.0f32; 4 * n]);
+    let dt = 1e-5;
+    e.write_step(&GpuStep {
+        dt: dt as f32,
+        ..Default::default()
+    });
+    e.run(&[Stage::Force]).unwrap();
+    let nb = e.neighbour_lists().unwrap();
+    let b: Vec<Mat4> = e.bmat().unwrap().iter().map(mat4_from_gpu).collect();
+    let vol: Vec<f64> = e
+        .field::<1>("vol")
+        .unwrap()
+        .iter()
+        .map(|v| v[0] as f64)
+        .collect();
+    let inp = OperatorInputs {
+        pos: &p64,
+        vol: &vol,
+        nbrs: &nb,
+        b: &b,
+        h: cfg.h,
+        kernel: cfg.kernel,
+    };
+    let m64: Vec<f64> = mass.iter().map(|m| *m as f64).collect();
+    let r64: Vec<f64> = rho.iter().map(|r| *r as f64).collect();
+    let cs: Vec<f64> = liq
+        .iter()
+        .map(|l| mats[*l as usize].sound_speed as f64)
+        .collect();
+    let gs: Vec<f64> = liq.iter().map(|l| mats[*l as usize].shear as f64).collect();
+    let fi = ForceInputs {
+        sigma: &sigma,
+        vel: &vel,
+        mass: &m64,
+        rho: &r64,
+        liquid: &liq,
+        melted: &melted,
+        body: &body,
+        dev: &dev,
+        refpos: &refpos,
+        defgrad: &defgrad,
+        velgrad: &velgrad,
+        sound_speed: &cs,
+        shear: &gs,
+    };
+    let fp = ForceParams {
+        gravity: [0.0, 0.0, -9.81],
+        av: true,
+        av_switch: true,
+        av_alpha: 1.0,
+        av_beta: 2.0,
+        av_eta2: physics.av_eta2,
+        av_compression_only: physics.av_compression_only,
+        viscosity: true,
+        hourglass: hourglass as f64,
+        dt,
+    };
+    let twin = force(&inp, &fi, &fp);
+    let acc = e.field::<4>("acc").unwrap();
+    let fav = e.field::<4>("f_av").unwrap();
+    let fhg = e.field::<4>("f_hg").unwrap();
+    let en = e.field::<4>("energy").unwrap();
+    let scale = |v: &dyn Fn(usize) -> [f64; 3]| {
+        (0..n).fold(0.0f64, |m, i| v(i).iter().fold(m, |m, x| m.max(x.abs())))
+    };
+    let s_acc = scale(&|i| twin[i].acc);
+    let s_av = scale(&|i| twin[i].f_av);
+    let s_hg = scale(&|i| twin[i].f_hg);
+    let s_es = (0..n).fold(0.0f64, |m, i| m.max(twin[i].de_stress.abs()));
+    let s_ev = (0..n).fold(0.0f64, |m, i| m.max(twin[i].de_viscous.abs()));
+    let mut hg_pairs = 0;
+    for i in 0..n {
+        for k in 0..3 {
+            assert_close(
+                "acc",
+                i,
+                acc[i][k] as f64,
+                twin[i].acc[k],
+                1e-4 * s_acc,
+                1e-4,
+            );
+            assert_close(
+                "f_av",
+                i,
+                fav[i][k] as f64,
+                twin[i].f_av[k],
+                1e-4 * s_av,
+                1e-4,
+            );
+            assert_close(
+                "f_hg",
+                i,
+                fhg[i][k] as f64,
+                twin[i].f_hg[k],
+                1e-4 * s_hg,
+                1e-4,
+            );
+        }
+        assert_close(
+            "energy.x",
+            i,
+            en[i][0] as f64,
+            twin[i].de_stress,
+            1e-4 * s_es,
+            1e-4,
+        );
+        assert_close(
+            "energy.y",
+            i,
+            en[i][1] as f64,
+            twin[i].de_viscous,
+            1e-4 * s_ev,
+            1e-4,
+        );
+        if twin[i].f_hg != [0.0; 3] {
+            hg_pairs += 1;
+        }
+    }
+    println!(
+        "force twin: {n} particles; scales acc {s_acc:.2e}, f_av {s_av:.2e}, f_hg {s_hg:.2e} ({hg_pairs} restrained)"
+    );
+    assert!(
+        s_av > 0.0 && s_hg > 0.0 && s_ev > 0.0,
+        "every term exercised"
+    );
+}

@@ -3,6 +3,7 @@
 // The twins index arrays the way the shaders do, loop for loop, so that the two read alike.
 #![allow(clippy::needless_range_loop)]
 pub mod correction;
+pub mod force;
 pub mod grid;
 pub mod kernel;
 pub mod mechanics;
