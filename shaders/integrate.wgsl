@@ -3,7 +3,7 @@
 //   step_advance (one thread): t += dt, next dt = min(candidates, growth limit, time to the host's stop).
 // Clamped (fixed) particles keep v = 0. The kicks book the artificial-viscosity power as heat:
 // q_av -= dt/2 v_h . F_av / m (its global sum is exactly the work the kick removes).
-// No f64 twin yet: tested through the shadow-energy, conservation and clamp tests.
+// Twin: src/reference/integrate.rs::{kick1, drift, kick2, step_advance} (tests/twin.rs).
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> materials: array<Material>;

@@ -696,3 +696,162 @@ fn force_pass_matches_twin() {
         "every term exercised"
     );
 }
+
+/// The integrator against its twin: kick, drift (with a shift), kick and the time-step control, for free and
+/// clamped, solid and liquid particles.
+#[test]
+fn integrate_pass_matches_twin() {
+    use splat::gpu::engine::{ParticleState, PhysicsConfig, Stage};
+    use splat::gpu::layout::{pword, GpuMaterial, GpuStep};
+    use splat::reference::integrate::{
+        drift, kick1, kick2, step_advance, Cfl, Particle, StepRecord,
+    };
+    let n = 200;
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let base = GpuMaterial {
+        rho0: 1000.0,
+        bulk: 1e6,
+        shear: 5e5,
+        yield_stress: f32::MAX,
+        hardening: 0.0,
+        viscosity: 0.0,
+        eos: 0,
+        gamma: 7.0,
+        p_floor: -f32::MAX,
+        sound_speed: 41.0,
+        conductivity: 0.0,
+        heat_capacity: 1.0,
+        melting_temperature: 0.0,
+        latent_heat: 0.0,
+        _pad: [0.0; 2],
+    };
+    let mats = [
+        base,
+        GpuMaterial {
+            shear: 0.0,
+            viscosity: 50.0,
+            sound_speed: 30.0,
+            ..base
+        },
+    ];
+    let r3 = |rng: &mut ChaCha8Rng, a: f64| -> [f64; 3] {
+        std::array::from_fn(|_| rng.gen_range(-a..a) as f32 as f64)
+    };
+    let mut parts: Vec<Particle> = (0..n)
+        .map(|i| {
+            let liquid = i % 3 == 0;
+            let m = &mats[liquid as usize];
+            Particle {
+                pos: r3(&mut rng, 0.05),
+                vel: r3(&mut rng, 2.0),
+                acc: r3(&mut rng, 5e3),
+                f_av: r3(&mut rng, 1e-3),
+                f_hg: r3(&mut rng, 1e-3),
+                shift: r3(&mut rng, 1e-5),
+                mass: rng.gen_range(0.9e-3..1.1e-3) as f32 as f64,
+                rho: rng.gen_range(990.0..1010.0) as f32 as f64,
+                fixed: i % 7 == 0,
+                liquid,
+                sound_speed: m.sound_speed as f64,
+                viscosity: m.viscosity as f64,
+                ..Default::default()
+            }
+        })
+        .collect();
+    let f3 = |v: [f64; 3]| [v[0] as f32, v[1] as f32, v[2] as f32];
+    let state = ParticleState {
+        pos: parts.iter().map(|p| f3(p.pos)).collect(),
+        vel: parts.iter().map(|p| f3(p.vel)).collect(),
+        mass: parts.iter().map(|p| p.mass as f32).collect(),
+        rho: parts.iter().map(|p| p.rho as f32).collect(),
+        pword: parts
+            .iter()
+            .map(|p| pword::pack(p.liquid as u32, p.fixed, p.liquid, 0))
+            .collect(),
+        heat: Vec::new(),
+    };
+    let physics = PhysicsConfig::default();
+    let cfg = config(0.01);
+    let mut e = splat::gpu::Engine::with_state(
+        gpu(),
+        &cfg,
+        &physics,
+        splat::gpu::engine::Features::default(),
+        &state,
+        &mats,
+    )
+    .unwrap();
+    let v4 = |f: &dyn Fn(&Particle) -> [f64; 3]| -> Vec<f32> {
+        parts
+            .iter()
+            .flat_map(|p| {
+                let v = f(p);
+                [v[0] as f32, v[1] as f32, v[2] as f32, 0.0]
+            })
+            .collect()
+    };
+    e.write_f32("acc", &v4(&|p| p.acc));
+    e.write_f32("f_av", &v4(&|p| p.f_av));
+    e.write_f32("f_hg", &v4(&|p| p.f_hg));
+    e.write_f32("shift", &v4(&|p| p.shift));
+    let dt = 1e-6;
+    let t_stop = 1.0;
+    e.write_step(&GpuStep {
+        dt: dt as f32,
+        t_stop: t_stop as f32,
+        ..Default::default()
+    });
+    e.reset_status();
+    e.run(&[Stage::Kick1, Stage::Drift, Stage::Kick2, Stage::StepAdvance])
+        .unwrap();
+    let c = Cfl {
+        h: cfg.h,
+        acoustic: physics.cfl_acoustic,
+        force: physics.cfl_force,
+        viscous: physics.cfl_viscous,
+    };
+    let mut cand = f64::MAX;
+    for p in parts.iter_mut() {
+        kick1(p, dt);
+        drift(p, dt);
+        cand = cand.min(kick2(p, dt, &c));
+    }
+    let mut st = StepRecord {
+        dt,
+        t_stop,
+        ..Default::default()
+    };
+    step_advance(&mut st, cand, physics.dt_growth, 0.0);
+    let pos = e.field::<4>("pos").unwrap();
+    let vel = e.field::<4>("vel").unwrap();
+    let en = e.field::<4>("energy").unwrap();
+    let en2 = e.field::<4>("energy2").unwrap();
+    let imp = e.field::<4>("impulse").unwrap();
+    let aimp = e.field::<4>("ang_impulse").unwrap();
+    for (i, p) in parts.iter().enumerate() {
+        for k in 0..3 {
+            assert_close("pos", i, pos[i][k] as f64, p.pos[k], 1e-9, 1e-6);
+            assert_close("vel", i, vel[i][k] as f64, p.vel[k], 1e-6, 1e-6);
+            assert_close("impulse", i, imp[i][k] as f64, p.impulse[k], 1e-12, 1e-5);
+            assert_close(
+                "ang_impulse",
+                i,
+                aimp[i][k] as f64,
+                p.ang_impulse[k],
+                1e-13,
+                1e-5,
+            );
+        }
+        assert_close("energy.w", i, en[i][3] as f64, p.q_av, 1e-12, 1e-5);
+        assert_close("energy2.x", i, en2[i][0] as f64, p.q_hg, 1e-12, 1e-5);
+    }
+    let g = e.read_step().unwrap();
+    assert_close("step.time", 0, g.time(), st.time, 0.0, 1e-6);
+    assert_close("step.dt_cfl", 0, g.dt_cfl as f64, st.dt_cfl, 0.0, 1e-5);
+    assert_close("step.dt", 0, g.dt as f64, st.dt, 0.0, 1e-5);
+    assert_eq!(g.steps, st.steps);
+    println!(
+        "integrate twin: {n} particles; dt candidate {:.4e} s (twin {:.4e})",
+        g.dt_cfl, st.dt_cfl
+    );
+}

@@ -5,6 +5,7 @@
 pub mod correction;
 pub mod force;
 pub mod grid;
+pub mod integrate;
 pub mod kernel;
 pub mod mechanics;
 pub mod operators;
