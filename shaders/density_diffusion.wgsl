@@ -7,7 +7,7 @@
 // The pair term is antisymmetric, so sum_i V_i d rho_i/dt = 0 (a conservative redistribution). Between liquid
 // particles only. density_apply then updates rho and V with dt and books the stored energy the smoothing removes,
 // -(p / rho^2) d rho per unit mass, as heat (energy2.y; a part of the booked internal energy e, like the viscous
-// heat). No f64 twin yet: tested through conservation.
+// heat). Twin: src/reference/density_diffusion.rs::{density_rate, density_apply} (tests/twin.rs).
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> materials: array<Material>;

@@ -5,7 +5,7 @@
 // (n = -grad C / |grad C|). The shift is added to the drift (integrate.wgsl::drift), before the neighbour search, so
 // forces and their energy booking always see the same positions. Particles keep their mass, velocity and
 // energies: linear momentum and energy are untouched by the shift; angular momentum is not exactly conserved.
-// No f64 twin yet: tested through conservation.
+// Twin: src/reference/shifting.rs::shift_rate (tests/twin.rs).
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> step: Step;

@@ -855,3 +855,194 @@ fn integrate_pass_matches_twin() {
         g.dt_cfl, st.dt_cfl
     );
 }
+
+/// The melt's density diffusion and particle shifting against their twins.
+#[test]
+fn density_diffusion_and_shifting_match_twins() {
+    use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
+    use splat::gpu::layout::{pword, GpuMaterial, GpuStep};
+    use splat::reference::density_diffusion::{density_apply, density_rate};
+    use splat::reference::mechanics::eos_pressure;
+    use splat::reference::shifting::shift_rate;
+    let dx = 1e-3;
+    // Big enough for an interior (kernel sum >= 0.9: shifting acts there; at free surfaces only tangentially).
+    let mut pos = lattice([9, 9, 9], dx, [0.0; 3]);
+    jitter(&mut pos, 0.2 * dx, 41);
+    let pf = to_f32(&pos);
+    let p64 = as_f64(&pf);
+    let n = pos.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(43);
+    let liquid_m = GpuMaterial {
+        rho0: 1000.0,
+        bulk: 1e6,
+        shear: 0.0,
+        yield_stress: f32::MAX,
+        hardening: 0.0,
+        viscosity: 1.0,
+        eos: 1,
+        gamma: 7.0,
+        p_floor: -f32::MAX,
+        sound_speed: 31.6,
+        conductivity: 0.0,
+        heat_capacity: 1.0,
+        melting_temperature: 0.0,
+        latent_heat: 0.0,
+        _pad: [0.0; 2],
+    };
+    let solid_m = GpuMaterial {
+        shear: 5e5,
+        sound_speed: 41.0,
+        eos: 0,
+        ..liquid_m
+    };
+    let mats = [solid_m, liquid_m];
+    let liq: Vec<bool> = (0..n).map(|i| i % 29 != 0).collect();
+    let fixed: Vec<bool> = (0..n).map(|i| i % 11 == 0).collect();
+    let rho: Vec<f32> = (0..n).map(|_| rng.gen_range(980.0..1020.0)).collect();
+    let mass: Vec<f32> = rho.iter().map(|r| r * 1e-9).collect();
+    let vel: Vec<[f32; 3]> = (0..n)
+        .map(|_| std::array::from_fn(|_| rng.gen_range(-3.0..3.0)))
+        .collect();
+    let state = ParticleState {
+        pos: pf.clone(),
+        vel: vel.clone(),
+        mass: mass.clone(),
+        rho: rho.clone(),
+        pword: (0..n)
+            .map(|i| pword::pack(liq[i] as u32, fixed[i], liq[i], 0))
+            .collect(),
+        heat: Vec::new(),
+    };
+    let (delta, coeff) = (0.1, 2.0);
+    let features = Features {
+        viscosity: true,
+        density_diffusion: delta,
+        shifting: coeff,
+        ..Default::default()
+    };
+    let cfg = config(1.2 * dx);
+    let mut e = splat::gpu::Engine::with_state(
+        gpu(),
+        &cfg,
+        &PhysicsConfig::default(),
+        features,
+        &state,
+        &mats,
+    )
+    .unwrap();
+    e.run(&[Stage::Search, Stage::Correction]).unwrap();
+    let dt = 2e-5;
+    e.write_step(&GpuStep {
+        dt: dt as f32,
+        ..Default::default()
+    });
+    let nb = e.neighbour_lists().unwrap();
+    let b: Vec<Mat4> = e.bmat().unwrap().iter().map(mat4_from_gpu).collect();
+    let vol: Vec<f64> = e
+        .field::<1>("vol")
+        .unwrap()
+        .iter()
+        .map(|v| v[0] as f64)
+        .collect();
+    let inp = OperatorInputs {
+        pos: &p64,
+        vol: &vol,
+        nbrs: &nb,
+        b: &b,
+        h: cfg.h,
+        kernel: cfg.kernel,
+    };
+    // Shifting (before the diffusion changes the volumes).
+    e.run(&[Stage::Shift]).unwrap();
+    let v64: Vec<[f64; 3]> = vel.iter().map(|v| v.map(|x| x as f64)).collect();
+    let shift_twin = shift_rate(&inp, coeff as f64, dt, &v64, &liq, &fixed);
+    let shift_gpu = e.field::<4>("shift").unwrap();
+    let s_scale = shift_twin
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    for i in 0..n {
+        for k in 0..3 {
+            assert_close(
+                "shift",
+                i,
+                shift_gpu[i][k] as f64,
+                shift_twin[i][k],
+                1e-4 * s_scale,
+                1e-4,
+            );
+        }
+    }
+    // Density diffusion.
+    e.run(&[Stage::DensityDiffusion]).unwrap();
+    let r64: Vec<f64> = rho.iter().map(|r| *r as f64).collect();
+    let grad: Vec<[f64; 3]> = grad_scalar(&inp, &r64)
+        .iter()
+        .map(|g| [g[1], g[2], g[3]])
+        .collect();
+    let cs: Vec<f64> = liq
+        .iter()
+        .map(|l| mats[*l as usize].sound_speed as f64)
+        .collect();
+    let rate = density_rate(&inp, delta as f64, &r64, &grad, &liq, &cs);
+    let g_grad = e.field::<4>("rho_grad").unwrap();
+    let g_rate = e.field::<1>("rho_rate").unwrap();
+    let g_rho = e.field::<1>("rho").unwrap();
+    let g_vol = e.field::<1>("vol").unwrap();
+    let g_e2 = e.field::<4>("energy2").unwrap();
+    let gscale = grad.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+    let rscale = rate.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let mut heat_scale: f64 = 0.0;
+    let mut applied = Vec::new();
+    for i in 0..n {
+        let m = &mats[liq[i] as usize];
+        let a = density_apply(
+            r64[i],
+            mass[i] as f64,
+            g_rate[i][0] as f64,
+            dt,
+            m.rho0 as f64,
+            |r| eos_pressure(m, r),
+        );
+        heat_scale = heat_scale.max(a.2.abs());
+        applied.push(a);
+    }
+    for i in 0..n {
+        for k in 0..3 {
+            assert_close(
+                "rho_grad",
+                i,
+                g_grad[i][k + 1] as f64,
+                grad[i][k],
+                1e-4 * gscale,
+                1e-4,
+            );
+        }
+        assert_close(
+            "rho_rate",
+            i,
+            g_rate[i][0] as f64,
+            rate[i],
+            1e-4 * rscale,
+            1e-4,
+        );
+        let (r1, v1, q) = applied[i];
+        assert_close("rho", i, g_rho[i][0] as f64, r1, 0.0, 1e-6);
+        assert_close("vol", i, g_vol[i][0] as f64, v1, 0.0, 1e-6);
+        assert_close(
+            "energy2.y",
+            i,
+            g_e2[i][1] as f64,
+            q,
+            1e-3 * heat_scale,
+            1e-3,
+        );
+    }
+    println!(
+        "density diffusion / shifting twins: {n} particles; largest rate {rscale:.3e} kg/m3/s, shift {s_scale:.3e} m, heat {heat_scale:.3e} J/kg"
+    );
+    assert!(
+        rscale > 0.0 && s_scale > 0.0 && heat_scale > 0.0,
+        "every term exercised"
+    );
+}

@@ -3,12 +3,14 @@
 // The twins index arrays the way the shaders do, loop for loop, so that the two read alike.
 #![allow(clippy::needless_range_loop)]
 pub mod correction;
+pub mod density_diffusion;
 pub mod force;
 pub mod grid;
 pub mod integrate;
 pub mod kernel;
 pub mod mechanics;
 pub mod operators;
+pub mod shifting;
 pub mod thermal;
 
 /// 4x4 matrix, row-major: m[row][col].
