@@ -109,21 +109,8 @@ fn heat_stage_rate(
 ) -> Result<f64, GpuError> {
     let n = pos.len();
     let material = GpuMaterial {
-        rho0: 1.0,
-        bulk: 1.0,
-        shear: 0.0,
-        yield_stress: f32::MAX,
-        hardening: 0.0,
-        viscosity: 0.0,
-        eos: 0,
-        gamma: 7.0,
-        p_floor: -f32::MAX,
-        sound_speed: 1.0,
         conductivity: 1.0,
-        heat_capacity: 1.0,
-        melting_temperature: f32::MAX,
-        latent_heat: 0.0,
-        _pad: [0.0; 2],
+        ..GpuMaterial::unit()
     };
     let state = ParticleState {
         pos: pos.to_vec(),

@@ -180,17 +180,13 @@ fn thermal_passes_match_twin() {
         bulk: 1e11,
         shear: 7e10,
         yield_stress: 1.2e6,
-        hardening: 0.0,
         viscosity: 5.4e-3,
-        eos: 0,
-        gamma: 7.0,
-        p_floor: -f32::MAX,
         sound_speed: 5000.0,
         conductivity: 28.0,
         heat_capacity: 560.0,
         melting_temperature: 1280.0,
         latent_heat: 84e3,
-        _pad: [0.0; 2],
+        ..GpuMaterial::unit()
     };
     let mats = [
         base,

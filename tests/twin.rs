@@ -250,16 +250,9 @@ fn material_pass_matches_twin() {
         shear: 5e5,
         yield_stress: 2e4,
         hardening: 1e5,
-        viscosity: 0.0,
-        eos: 0,
-        gamma: 7.0,
-        p_floor: -f32::MAX,
         sound_speed: 41.0,
-        conductivity: 0.0,
-        heat_capacity: 1.0,
         melting_temperature: 0.0,
-        latent_heat: 0.0,
-        _pad: [0.0; 2],
+        ..GpuMaterial::unit()
     };
     let liquid = GpuMaterial {
         shear: 0.0,
@@ -425,17 +418,9 @@ fn force_pass_matches_twin() {
         bulk: 1e6,
         shear: 5e5,
         yield_stress: 2e4,
-        hardening: 0.0,
-        viscosity: 0.0,
-        eos: 0,
-        gamma: 7.0,
-        p_floor: -f32::MAX,
         sound_speed: 41.0,
-        conductivity: 0.0,
-        heat_capacity: 1.0,
         melting_temperature: 0.0,
-        latent_heat: 0.0,
-        _pad: [0.0; 2],
+        ..GpuMaterial::unit()
     };
     let liquid = GpuMaterial {
         shear: 0.0,
@@ -712,18 +697,9 @@ fn integrate_pass_matches_twin() {
         rho0: 1000.0,
         bulk: 1e6,
         shear: 5e5,
-        yield_stress: f32::MAX,
-        hardening: 0.0,
-        viscosity: 0.0,
-        eos: 0,
-        gamma: 7.0,
-        p_floor: -f32::MAX,
         sound_speed: 41.0,
-        conductivity: 0.0,
-        heat_capacity: 1.0,
         melting_temperature: 0.0,
-        latent_heat: 0.0,
-        _pad: [0.0; 2],
+        ..GpuMaterial::unit()
     };
     let mats = [
         base,
@@ -875,19 +851,11 @@ fn density_diffusion_and_shifting_match_twins() {
     let liquid_m = GpuMaterial {
         rho0: 1000.0,
         bulk: 1e6,
-        shear: 0.0,
-        yield_stress: f32::MAX,
-        hardening: 0.0,
         viscosity: 1.0,
         eos: 1,
-        gamma: 7.0,
-        p_floor: -f32::MAX,
         sound_speed: 31.6,
-        conductivity: 0.0,
-        heat_capacity: 1.0,
         melting_temperature: 0.0,
-        latent_heat: 0.0,
-        _pad: [0.0; 2],
+        ..GpuMaterial::unit()
     };
     let solid_m = GpuMaterial {
         shear: 5e5,

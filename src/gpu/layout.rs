@@ -91,6 +91,30 @@ pub struct GpuMaterial {
     pub _pad: [f32; 2],
 }
 
+impl GpuMaterial {
+    /// A unit material: rho0 = 1, K = 1, no shear, no yield, no viscosity, no conduction, c_p = 1, never melts.
+    /// Tests and benchmarks start from it and set what they exercise: `GpuMaterial { shear: 5e5, ..GpuMaterial::unit() }`.
+    pub fn unit() -> Self {
+        Self {
+            rho0: 1.0,
+            bulk: 1.0,
+            shear: 0.0,
+            yield_stress: f32::MAX,
+            hardening: 0.0,
+            viscosity: 0.0,
+            eos: 0,
+            gamma: 7.0,
+            p_floor: -f32::MAX,
+            sound_speed: 1.0,
+            conductivity: 0.0,
+            heat_capacity: 1.0,
+            melting_temperature: f32::MAX,
+            latent_heat: 0.0,
+            _pad: [0.0; 2],
+        }
+    }
+}
+
 /// Mirrors WGSL `Step` (32 bytes).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable, PartialEq, Default)]
