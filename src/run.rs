@@ -101,6 +101,8 @@ pub struct SplatTracker {
     substrate: Vec<bool>,
     dx: f64,
     last_gap: Option<(f64, f64)>,
+    /// z of the substrate's highest particle at t = 0, m (the height reference).
+    substrate_top: f64,
 }
 
 impl SplatTracker {
@@ -119,6 +121,10 @@ impl SplatTracker {
             .map(|i| s.vol[i] as f64)
             .sum();
         let dx = sim.scene.discretisation.dx;
+        let substrate_top = (0..s.len())
+            .filter(|&i| substrate[i])
+            .map(|i| s.pos[i][2] as f64)
+            .fold(f64::MIN, f64::max);
         Some(Self {
             summary: SplatSummary {
                 droplet_diameter_m: (6.0 * v / std::f64::consts::PI).cbrt(),
@@ -129,6 +135,7 @@ impl SplatTracker {
             substrate,
             dx,
             last_gap: None,
+            substrate_top,
         })
     }
 
@@ -146,6 +153,7 @@ impl SplatTracker {
             dx: self.dx,
             droplet_diameter: self.summary.droplet_diameter_m,
             link_distance: self.summary.link_distance_m,
+            substrate_top: Some(self.substrate_top),
         };
         let f = crate::splat::splat_figures(&input);
         let sm = &mut self.summary;

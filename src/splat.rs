@@ -28,7 +28,8 @@
 //!   spread diameter over the initial droplet diameter `D0`.
 //! - **Height**: the [`HEIGHT_PERCENTILE`] percentile (linear interpolation
 //!   between order statistics) of `z - z_top` over the splat particles, plus
-//!   `dx/2`; `z_top` is the highest substrate `z`, or, without substrate, the
+//!   `dx/2`; `z_top` is the caller's `substrate_top` (the substrate's top at
+//!   t = 0), else the highest substrate `z`, or, without substrate, the
 //!   lowest droplet `z` minus `dx/2`.
 //! - **Thickness**: the disc-equivalent thickness, splat volume over
 //!   `pi (spread diameter / 2)^2`.
@@ -84,6 +85,10 @@ pub struct SplatInput<'a> {
     pub droplet_diameter: f64,
     /// Connectivity distance for fragments, m (the caller passes a multiple of dx).
     pub link_distance: f64,
+    /// Height reference: the z of the substrate's top particles at t = 0, m. The current highest substrate
+    /// particle rises with the substrate's jets after the impact, so the caller passes the initial one; None: the
+    /// current highest substrate z.
+    pub substrate_top: Option<f64>,
 }
 
 /// Splat figures of one snapshot; see the [module documentation](self) for the
@@ -485,7 +490,9 @@ pub fn splat_figures(input: &SplatInput) -> SplatFigures {
         f64::NAN
     };
 
-    let z_top = if s_zmax.is_finite() {
+    let z_top = if let Some(z) = input.substrate_top.filter(|z| z.is_finite()) {
+        z
+    } else if s_zmax.is_finite() {
         s_zmax
     } else {
         d_zmin - half_dx
@@ -637,6 +644,7 @@ mod tests {
                 dx: DX,
                 droplet_diameter: 2.0 * R_CELLS as f64 * DX,
                 link_distance: link,
+                substrate_top: None,
             })
         }
 
