@@ -10,7 +10,6 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
 use splat::gpu::layout::{pword, GpuMaterial, GpuStep};
-use splat::reference::mat4_from_gpu;
 use splat::reference::operators::{grad_scalar, OperatorInputs};
 use splat::reference::thermal::{heat_apply, heat_rate, phase_of, Conduction, HeatState, HeatStep};
 use splat::scene::ConductionForm;
@@ -279,19 +278,13 @@ fn thermal_passes_match_twin() {
         e.reset_status();
         e.run(&[Stage::Heat]).unwrap();
         // Twin, from the GPU's own B and neighbour lists.
-        let nb = e.neighbour_lists().unwrap();
-        let b: Vec<_> = e.bmat().unwrap().iter().map(mat4_from_gpu).collect();
-        let vol: Vec<f64> = e
-            .field::<1>("vol")
-            .unwrap()
-            .iter()
-            .map(|v| v[0] as f64)
-            .collect();
+        let ops = gpu_operands(&e);
+        let (nb, vol) = (&ops.nbrs, &ops.vol);
         let inp = OperatorInputs {
             pos: &p64,
-            vol: &vol,
-            nbrs: &nb,
-            b: &b,
+            vol,
+            nbrs: nb,
+            b: &ops.b,
             h: cfg.h,
             kernel: cfg.kernel,
         };

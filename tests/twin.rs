@@ -562,19 +562,13 @@ fn force_pass_matches_twin() {
         ..Default::default()
     });
     e.run(&[Stage::Force]).unwrap();
-    let nb = e.neighbour_lists().unwrap();
-    let b: Vec<Mat4> = e.bmat().unwrap().iter().map(mat4_from_gpu).collect();
-    let vol: Vec<f64> = e
-        .field::<1>("vol")
-        .unwrap()
-        .iter()
-        .map(|v| v[0] as f64)
-        .collect();
+    let ops = gpu_operands(&e);
+    let (nb, vol) = (&ops.nbrs, &ops.vol);
     let inp = OperatorInputs {
         pos: &p64,
-        vol: &vol,
-        nbrs: &nb,
-        b: &b,
+        vol,
+        nbrs: nb,
+        b: &ops.b,
         h: cfg.h,
         kernel: cfg.kernel,
     };
@@ -904,19 +898,13 @@ fn density_diffusion_and_shifting_match_twins() {
         dt: dt as f32,
         ..Default::default()
     });
-    let nb = e.neighbour_lists().unwrap();
-    let b: Vec<Mat4> = e.bmat().unwrap().iter().map(mat4_from_gpu).collect();
-    let vol: Vec<f64> = e
-        .field::<1>("vol")
-        .unwrap()
-        .iter()
-        .map(|v| v[0] as f64)
-        .collect();
+    let ops = gpu_operands(&e);
+    let (nb, vol) = (&ops.nbrs, &ops.vol);
     let inp = OperatorInputs {
         pos: &p64,
-        vol: &vol,
-        nbrs: &nb,
-        b: &b,
+        vol,
+        nbrs: nb,
+        b: &ops.b,
         h: cfg.h,
         kernel: cfg.kernel,
     };

@@ -110,3 +110,28 @@ pub fn material_toml(name: &str, mu: f64, yield_: Option<f64>) -> String {
 pub fn scene_from(text: &str) -> splat::scene::Scene {
     splat::scene::Scene::from_toml_str(text).unwrap_or_else(|e| panic!("test scene: {e}\n{text}"))
 }
+
+/// What a twin needs from the GPU's own search and correction: neighbour lists, B matrices (f64) and volumes, in
+/// caller order.
+pub struct GpuOperands {
+    pub nbrs: Vec<Vec<u32>>,
+    pub b: Vec<splat::reference::Mat4>,
+    pub vol: Vec<f64>,
+}
+
+pub fn gpu_operands(e: &Engine) -> GpuOperands {
+    GpuOperands {
+        nbrs: e.neighbour_lists().unwrap(),
+        b: e.bmat()
+            .unwrap()
+            .iter()
+            .map(splat::reference::mat4_from_gpu)
+            .collect(),
+        vol: e
+            .field::<1>("vol")
+            .unwrap()
+            .iter()
+            .map(|v| v[0] as f64)
+            .collect(),
+    }
+}
