@@ -853,3 +853,65 @@ fn three_region_contact_freezing() {
     }
     assert!(last.abs() < FRONT_TOL, "front error {last:+.3} at 20 dx");
 }
+
+/// 3D Gaussian pulse in a body much larger than the pulse (validation.md): T - T_0 = A (s0^2 / s^2)^(3/2)
+/// exp(-r^2 / (2 s^2)), s^2 = s0^2 + 2 alpha t, until the variance has doubled. The default form against it with
+/// the pulse 2 dx and 4 dx wide (the same as halving dx; the block, 5 s0 to each side, scales with the pulse).
+#[test]
+fn gaussian_pulse_spreads_at_the_analytic_rate() {
+    let mut errs = Vec::new();
+    let dx = 1e-6f64;
+    for (k, s0_dx) in [2.0, 4.0].iter().enumerate() {
+        let s0 = s0_dx * dx;
+        let half = 5.0 * s0;
+        let (t0, amp) = (500.0, 100.0);
+        let scene = scene_from(&format!(
+            "name = \"pulse\"\n[discretisation]\ndx = {dx:e}\n[mechanics]\nenabled = false\n[heat]\nenabled = true\n\
+             [run]\nreadback_interval = 50\n{mat}\n\
+             [[bodies]]\nname = \"block\"\nshape = \"box\"\nmin = [{a:e}, {a:e}, {a:e}]\nmax = [{b:e}, {b:e}, {b:e}]\n\
+             material = \"steel\"\ntemperature = {t0}\n",
+            mat = steel("steel", 0.0, 1e4),
+            a = -half,
+            b = half,
+        ));
+        let mut sim = Simulation::new(gpu(), scene).unwrap();
+        let order = sim.engine.order().to_vec();
+        let mut heat = vec![0.0f32; 4 * order.len()];
+        for (slot, id) in order.iter().enumerate() {
+            let p = sim.particles.pos[*id as usize];
+            let r2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+            heat[4 * slot] = (CP * (t0 + amp * (-r2 / (2.0 * s0 * s0)).exp())) as f32;
+            heat[4 * slot + 3] = -1.0;
+        }
+        sim.engine.write_f32("heat", &heat);
+        // The conservation reference is the state with the pulse.
+        sim.initial = sim.totals(&sim.read_state().unwrap());
+        // Until the variance has doubled.
+        let s = sim.advance_to(s0 * s0 / (2.0 * alpha()), |_| {}).unwrap();
+        let t = s.step.time();
+        let s2 = s0 * s0 + 2.0 * alpha() * t;
+        let (temp, _) = temperatures(&sim, &s);
+        let mut worst = 0.0f64;
+        for i in 0..s.len() {
+            let p = [s.pos[i][0] as f64, s.pos[i][1] as f64, s.pos[i][2] as f64];
+            let r2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+            let exact = t0 + amp * (s0 * s0 / s2).powf(1.5) * (-r2 / (2.0 * s2)).exp();
+            worst = worst.max((temp[i] as f64 - exact).abs() / amp);
+        }
+        let herr = heat_error(&sim, &s);
+        println!(
+            "Gaussian pulse, s0 = {s0_dx} dx ({} particles, {} steps): max error {worst:.3e} of the amplitude, heat error {herr:.1e}",
+            s.len(),
+            s.step.steps
+        );
+        assert!(herr < HEAT_CONSERVATION_TOL, "heat error {herr:e}");
+        errs.push(worst);
+        if k == 1 {
+            assert!(
+                errs[1] < errs[0],
+                "error must fall when dx halves: {errs:?}"
+            );
+            assert!(worst < CONTACT_TOL, "max error {worst:e} of the amplitude");
+        }
+    }
+}
