@@ -81,7 +81,8 @@ enum Command {
     Render {
         /// The run's output folder (holds scene.toml and particles.pvd).
         dir: PathBuf,
-        /// Field to colour by (speed, pressure, von_mises, plastic_strain, density, material, body).
+        /// Field to colour by (speed, pressure, von_mises, plastic_strain, density, material, body, temperature,
+        /// liquid_fraction, phase).
         #[arg(long)]
         field: Option<String>,
         /// Camera (oblique, side, top, cross_section).
