@@ -484,17 +484,10 @@ pub fn frame_colouring(
             } else {
                 (th.liquid_fraction.clone(), "liquid fraction")
             };
-            let (mut lo, mut hi) = (f32::MAX, f32::MIN);
-            for x in v.iter().filter(|x| x.is_finite()) {
-                lo = lo.min(*x);
-                hi = hi.max(*x);
-            }
-            let range = if field == "liquid_fraction" || lo > hi {
+            let range = if field == "liquid_fraction" {
                 (0.0, 1.0)
-            } else if lo == hi {
-                (lo, lo + 1.0)
             } else {
-                (lo, hi)
+                value_range(&v)
             };
             plain((v, range, title.into()))
         }
@@ -502,22 +495,25 @@ pub fn frame_colouring(
     }
 }
 
+/// Colour range of a field: its finite minimum and maximum ((0, 1) with none, one unit wide when flat).
+fn value_range(v: &[f32]) -> (f32, f32) {
+    let (mut lo, mut hi) = (f32::MAX, f32::MIN);
+    for x in v.iter().filter(|x| x.is_finite()) {
+        lo = lo.min(*x);
+        hi = hi.max(*x);
+    }
+    if lo > hi {
+        (0.0, 1.0)
+    } else if lo == hi {
+        (lo, lo + 1.0)
+    } else {
+        (lo, hi)
+    }
+}
+
 /// Values and range of a mechanical frame field; `speed_max` fixes the speed range.
 pub fn frame_values(field: &str, s: &HostState, speed_max: f32) -> (Vec<f32>, (f32, f32), String) {
-    let range_of = |v: &[f32]| {
-        let (mut lo, mut hi) = (f32::MAX, f32::MIN);
-        for x in v.iter().filter(|x| x.is_finite()) {
-            lo = lo.min(*x);
-            hi = hi.max(*x);
-        }
-        if lo > hi {
-            (0.0, 1.0)
-        } else if lo == hi {
-            (lo, lo + 1.0)
-        } else {
-            (lo, hi)
-        }
-    };
+    let range_of = value_range;
     match field {
         "pressure" => {
             let v = s.pressure();
