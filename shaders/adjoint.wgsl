@@ -10,13 +10,14 @@
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> vol: array<f32>;
-@group(0) @binding(4) var<storage, read> nbr_count: array<u32>;
-@group(0) @binding(5) var<storage, read> nbr_list: array<u32>;
-@group(0) @binding(6) var<storage, read> bmat: array<mat4x4<f32>>;
-@group(0) @binding(7) var<storage, read> in_av: array<vec4<f32>>;
-@group(0) @binding(8) var<storage, read_write> out_av: array<f32>;
-@group(0) @binding(9) var<storage, read> in_at: array<vec4<f32>>;
-@group(0) @binding(10) var<storage, read_write> out_at: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> cells: array<u32>;
+@group(0) @binding(5) var<storage, read> cell_key: array<u32>;
+@group(0) @binding(6) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(7) var<storage, read> bmat: array<mat4x4<f32>>;
+@group(0) @binding(8) var<storage, read> in_av: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read_write> out_av: array<f32>;
+@group(0) @binding(10) var<storage, read> in_at: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read_write> out_at: array<vec4<f32>>;
 
 fn flag_nonfinite(ok: bool) {
     if (!ok) {
@@ -36,10 +37,9 @@ fn adjoint_vector(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
     let vi = vol[i];
     let fi = in_av[i].xyz;
     var acc = 0.0;
-    let cnt = nbr_count[i];
-    let base = i * P.max_nbr;
-    for (var k = 0u; k < cnt; k++) {
-        let j = nbr_list[base + k];
+    var it = nbr_begin(i, pos[i].xyz);
+    while (nbr_next(&it)) {
+        let j = it.j;
         let xj = pos[j].xyz;
         let vj = vol[j];
         let pw = pair_weights(bi, bmat[j], vi, vj, xi, xj, P.h, P.kernel);
@@ -66,10 +66,9 @@ fn adjoint_tensor(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
     let si1 = in_at[3u * i + 1u].xyz;
     let si2 = in_at[3u * i + 2u].xyz;
     var acc = vec3<f32>(0.0);
-    let cnt = nbr_count[i];
-    let base = i * P.max_nbr;
-    for (var k = 0u; k < cnt; k++) {
-        let j = nbr_list[base + k];
+    var it = nbr_begin(i, pos[i].xyz);
+    while (nbr_next(&it)) {
+        let j = it.j;
         let xj = pos[j].xyz;
         let vj = vol[j];
         let pw = pair_weights(bi, bmat[j], vi, vj, xi, xj, P.h, P.kernel);

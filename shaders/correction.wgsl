@@ -8,12 +8,13 @@
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> vol: array<f32>;
-@group(0) @binding(4) var<storage, read> nbr_count: array<u32>;
-@group(0) @binding(5) var<storage, read> nbr_list: array<u32>;
-@group(0) @binding(6) var<storage, read_write> bmat: array<mat4x4<f32>>;
-@group(0) @binding(7) var<storage, read_write> cond: array<f32>;
-// T itself, kept for diagnostics and the twin comparison.
-@group(0) @binding(8) var<storage, read_write> tmat: array<mat4x4<f32>>;
+@group(0) @binding(4) var<storage, read> cells: array<u32>;
+@group(0) @binding(5) var<storage, read> cell_key: array<u32>;
+@group(0) @binding(6) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(7) var<storage, read_write> bmat: array<mat4x4<f32>>;
+@group(0) @binding(8) var<storage, read_write> cond: array<f32>;
+// Condition number and T itself, written by correction_diag only.
+@group(0) @binding(9) var<storage, read_write> tmat: array<mat4x4<f32>>;
 
 // T accumulated column by column: column c of w p^T is w * p[c].
 fn add_outer(t: ptr<function, mat4x4<f32>>, w: vec4<f32>, p: vec4<f32>) {
@@ -23,20 +24,14 @@ fn add_outer(t: ptr<function, mat4x4<f32>>, w: vec4<f32>, p: vec4<f32>) {
     (*t)[3] += w * p.w;
 }
 
-@compute @workgroup_size(256)
-fn correction(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = linear_index(gid, nwg);
-    if (i >= P.n) {
-        return;
-    }
+fn correct(i: u32, diagnostics: bool) {
     let xi = pos[i].xyz;
     var t = mat4x4<f32>();
     // Self term: r = 0, w = (W(0), 0, 0, 0), p = (1, 0, 0, 0).
     add_outer(&t, vol[i] * kernel_w4(vec3<f32>(0.0), P.h, P.kernel), vec4<f32>(1.0, 0.0, 0.0, 0.0));
-    let cnt = nbr_count[i];
-    let base = i * P.max_nbr;
-    for (var k = 0u; k < cnt; k++) {
-        let j = nbr_list[base + k];
+    var it = nbr_begin(i, pos[i].xyz);
+    while (nbr_next(&it)) {
+        let j = it.j;
         let d = pos[j].xyz - xi;
         add_outer(&t, vol[j] * kernel_w4(d, P.h, P.kernel), vec4<f32>(1.0, d));
     }
@@ -60,19 +55,42 @@ fn correction(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
             vec4<f32>(0.0, 0.0, -1.0, 0.0),
             vec4<f32>(0.0, 0.0, 0.0, -1.0),
         );
-        atomicOr(&status[ST_FLAGS], FLAG_FALLBACK);
-        atomicAdd(&status[ST_FALLBACK], 1u);
+        // The diagnostic repeat leaves the status word to the run's own correction.
+        if (!diagnostics) {
+            atomicOr(&status[ST_FLAGS], FLAG_FALLBACK);
+            atomicAdd(&status[ST_FALLBACK], 1u);
+        }
     }
     var finite = true;
     for (var col = 0u; col < 4u; col++) {
         finite = finite && is_finite_f(b[col].x) && is_finite_f(b[col].y) && is_finite_f(b[col].z)
             && is_finite_f(b[col].w);
     }
-    if (!finite) {
+    if (!finite && !diagnostics) {
         atomicOr(&status[ST_FLAGS], FLAG_NAN);
         atomicAdd(&status[ST_NAN], 1u);
     }
     bmat[i] = b;
-    cond[i] = c;
-    tmat[i] = t;
+    if (diagnostics) {
+        cond[i] = c;
+        tmat[i] = t;
+    }
+}
+
+@compute @workgroup_size(256)
+fn correction(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i < P.n) {
+        correct(i, false);
+    }
+}
+
+// The same, also writing the condition number and T (diagnostics and twin tests; the engine allocates `cond` and
+// `tmat` only when they are asked for).
+@compute @workgroup_size(256)
+fn correction_diag(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i < P.n) {
+        correct(i, true);
+    }
 }

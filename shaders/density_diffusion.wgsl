@@ -14,14 +14,15 @@
 @group(0) @binding(3) var<storage, read> step: Step;
 @group(0) @binding(4) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read_write> vol: array<f32>;
-@group(0) @binding(6) var<storage, read> nbr_count: array<u32>;
-@group(0) @binding(7) var<storage, read> nbr_list: array<u32>;
-@group(0) @binding(8) var<storage, read_write> rho: array<f32>;
-@group(0) @binding(9) var<storage, read> rho_grad: array<vec4<f32>>;
-@group(0) @binding(10) var<storage, read> pword: array<u32>;
-@group(0) @binding(11) var<storage, read> mass: array<f32>;
-@group(0) @binding(12) var<storage, read_write> rho_rate: array<f32>;
-@group(0) @binding(13) var<storage, read_write> energy2: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read> cells: array<u32>;
+@group(0) @binding(7) var<storage, read> cell_key: array<u32>;
+@group(0) @binding(8) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(9) var<storage, read_write> rho: array<f32>;
+@group(0) @binding(10) var<storage, read> rho_grad: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read> pword: array<u32>;
+@group(0) @binding(12) var<storage, read> mass: array<f32>;
+@group(0) @binding(13) var<storage, read_write> rho_rate: array<f32>;
+@group(0) @binding(14) var<storage, read_write> energy2: array<vec4<f32>>;
 
 override DIFFUSION_DELTA: f32 = 0.1;
 // Floor of the diffused density, as a fraction of rho0: a guard (the diffusion of a bounded field cannot reach it
@@ -41,10 +42,9 @@ fn density_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_work
         let ri = rho[i];
         let gi = rho_grad[i].yzw;
         let ci = materials[pw_material(wi)].sound_speed;
-        let cnt = nbr_count[i];
-        let base = i * P.max_nbr;
-        for (var k = 0u; k < cnt; k++) {
-            let j = nbr_list[base + k];
+        var it = nbr_begin(i, pos[i].xyz);
+        while (nbr_next(&it)) {
+            let j = it.j;
             let wj = pword[j];
             if (!pw_liquid(wj)) {
                 continue;

@@ -12,23 +12,24 @@
 @group(0) @binding(3) var<storage, read> step: Step;
 @group(0) @binding(4) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read> vol: array<f32>;
-@group(0) @binding(6) var<storage, read> nbr_count: array<u32>;
-@group(0) @binding(7) var<storage, read> nbr_list: array<u32>;
-@group(0) @binding(8) var<storage, read> bmat: array<mat4x4<f32>>;
-@group(0) @binding(9) var<storage, read> stress: array<vec4<f32>>;
-@group(0) @binding(10) var<storage, read> vel: array<vec4<f32>>;
-@group(0) @binding(11) var<storage, read> mass: array<f32>;
-@group(0) @binding(12) var<storage, read> rho: array<f32>;
-@group(0) @binding(13) var<storage, read> pword: array<u32>;
-@group(0) @binding(14) var<storage, read> dev: array<vec4<f32>>;
-@group(0) @binding(15) var<storage, read_write> acc: array<vec4<f32>>;
-@group(0) @binding(16) var<storage, read_write> f_av: array<vec4<f32>>;
-@group(0) @binding(17) var<storage, read_write> energy: array<vec4<f32>>;
-@group(0) @binding(18) var<storage, read> refpos: array<vec4<f32>>;
-@group(0) @binding(19) var<storage, read> defgrad: array<vec4<f32>>;
-@group(0) @binding(20) var<storage, read_write> f_hg: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read> cells: array<u32>;
+@group(0) @binding(7) var<storage, read> cell_key: array<u32>;
+@group(0) @binding(8) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(9) var<storage, read> bmat: array<mat4x4<f32>>;
+@group(0) @binding(10) var<storage, read> pressure: array<f32>;
+@group(0) @binding(11) var<storage, read> vel: array<vec4<f32>>;
+@group(0) @binding(12) var<storage, read> mass: array<f32>;
+@group(0) @binding(13) var<storage, read> rho: array<f32>;
+@group(0) @binding(14) var<storage, read> pword: array<u32>;
+@group(0) @binding(15) var<storage, read> dev: array<vec4<f32>>;
+@group(0) @binding(16) var<storage, read_write> acc: array<vec4<f32>>;
+@group(0) @binding(17) var<storage, read_write> f_av: array<vec4<f32>>;
+@group(0) @binding(18) var<storage, read_write> energy: array<vec4<f32>>;
+@group(0) @binding(19) var<storage, read> refpos: array<vec4<f32>>;
+@group(0) @binding(20) var<storage, read> defgrad: array<vec4<f32>>;
+@group(0) @binding(21) var<storage, read_write> f_hg: array<vec4<f32>>;
 // Velocity gradient L = G v_h at these positions (rows), for the Balsara switch of the artificial viscosity.
-@group(0) @binding(21) var<storage, read> velgrad: array<vec4<f32>>;
+@group(0) @binding(22) var<storage, read> velgrad: array<vec4<f32>>;
 
 override HAS_AV: bool = false;
 // Balsara (1995) switch: Pi_ij is scaled by (f_i + f_j) / 2, f = |div v| / (|div v| + |curl v| + 1e-4 c / h), so
@@ -59,8 +60,8 @@ fn load_f(k: u32) -> mat3x3<f32> {
 }
 override HAS_VISCOSITY: bool = true;
 
-fn sigma_rows(k: u32) -> array<vec3<f32>, 3> {
-    return array<vec3<f32>, 3>(stress[3u * k].xyz, stress[3u * k + 1u].xyz, stress[3u * k + 2u].xyz);
+fn sigma_of(k: u32) -> array<vec3<f32>, 3> {
+    return sigma_rows(dev[2u * k], dev[2u * k + 1u], pressure[k]);
 }
 
 @compute @workgroup_size(256)
@@ -76,7 +77,7 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     let mi = mass[i];
     let wi = pword[i];
     let ci = materials[pw_material(wi)].sound_speed;
-    let si = sigma_rows(i);
+    let si = sigma_of(i);
     var f = vec3<f32>(0.0);
     var fav = vec3<f32>(0.0);
     var fhg = vec3<f32>(0.0);
@@ -93,16 +94,15 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     var l0 = vec3<f32>(0.0);
     var l1 = vec3<f32>(0.0);
     var l2 = vec3<f32>(0.0);
-    let cnt = nbr_count[i];
-    let base = i * P.max_nbr;
-    for (var k = 0u; k < cnt; k++) {
-        let j = nbr_list[base + k];
+    var it = nbr_begin(i, pos[i].xyz);
+    while (nbr_next(&it)) {
+        let j = it.j;
         let xj = pos[j].xyz;
         let vj = vol[j];
         let pw = pair_weights(bi, bmat[j], vi, vj, xi, xj, P.h, P.kernel);
         let g_ij = pw.g_ij;
         let g_ji = pw.g_ji;
-        let sj = sigma_rows(j);
+        let sj = sigma_of(j);
         let a = vi * vec3<f32>(dot(si[0], g_ij), dot(si[1], g_ij), dot(si[2], g_ij));
         let b = vj * vec3<f32>(dot(sj[0], g_ji), dot(sj[1], g_ji), dot(sj[2], g_ji));
         f += a - b;
@@ -147,8 +147,12 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     }
     let a_i = (f + fav + fhg) / mi + vec3<f32>(P.gravity_x, P.gravity_y, P.gravity_z);
     acc[i] = vec4<f32>(a_i, 0.0);
-    f_av[i] = vec4<f32>(fav, 0.0);
-    f_hg[i] = vec4<f32>(fhg, 0.0);
+    if (HAS_AV) {
+        f_av[i] = vec4<f32>(fav, 0.0);
+    }
+    if (HAS_HOURGLASS) {
+        f_hg[i] = vec4<f32>(fhg, 0.0);
+    }
     // Booking of the second kick with exactly this force's weights.
     let hdt = 0.5 * step.dt;
     let vm = vi / mi;

@@ -8,13 +8,14 @@
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> vol: array<f32>;
-@group(0) @binding(4) var<storage, read> nbr_count: array<u32>;
-@group(0) @binding(5) var<storage, read> nbr_list: array<u32>;
-@group(0) @binding(6) var<storage, read> bmat: array<mat4x4<f32>>;
-@group(0) @binding(7) var<storage, read> in_s: array<f32>;
-@group(0) @binding(8) var<storage, read_write> out_s: array<vec4<f32>>;
-@group(0) @binding(9) var<storage, read> in_v: array<vec4<f32>>;
-@group(0) @binding(10) var<storage, read_write> out_v: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> cells: array<u32>;
+@group(0) @binding(5) var<storage, read> cell_key: array<u32>;
+@group(0) @binding(6) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(7) var<storage, read> bmat: array<mat4x4<f32>>;
+@group(0) @binding(8) var<storage, read> in_s: array<f32>;
+@group(0) @binding(9) var<storage, read_write> out_s: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read> in_v: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read_write> out_v: array<vec4<f32>>;
 
 fn flag_nonfinite(ok: bool) {
     if (!ok) {
@@ -35,10 +36,9 @@ fn grad_scalar(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     // Self term of the interpolation: psi_ii[0] = V_i (B_i w_ii)[0].
     var value = pair_psi(bi, vol[i], vec3<f32>(0.0), P.h, P.kernel).x * fi;
     var grad = vec3<f32>(0.0);
-    let cnt = nbr_count[i];
-    let base = i * P.max_nbr;
-    for (var k = 0u; k < cnt; k++) {
-        let j = nbr_list[base + k];
+    var it = nbr_begin(i, pos[i].xyz);
+    while (nbr_next(&it)) {
+        let j = it.j;
         let psi = pair_psi(bi, vol[j], pos[j].xyz - xi, P.h, P.kernel);
         let fj = in_s[j];
         value += psi.x * fj;
@@ -60,10 +60,9 @@ fn grad_vector(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     var r0 = vec3<f32>(0.0);
     var r1 = vec3<f32>(0.0);
     var r2 = vec3<f32>(0.0);
-    let cnt = nbr_count[i];
-    let base = i * P.max_nbr;
-    for (var k = 0u; k < cnt; k++) {
-        let j = nbr_list[base + k];
+    var it = nbr_begin(i, pos[i].xyz);
+    while (nbr_next(&it)) {
+        let j = it.j;
         let g = pair_psi(bi, vol[j], pos[j].xyz - xi, P.h, P.kernel).yzw;
         let dv = in_v[j].xyz - vi;
         r0 += dv.x * g;

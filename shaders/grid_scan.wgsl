@@ -1,4 +1,5 @@
-// grid_scan: exclusive prefix sum of the bucket counts, cell_start[b] = sum_{c < b} cell_count[c].
+// grid_scan: exclusive prefix sum of the cell counts, start[b] = sum_{c < b} cell_count[c], written after the grid
+// header of `cells` (at G_START) for b < P.n_buckets (the cell capacity + 1: the last start is the particle count).
 // Reduce-then-scan in three dispatches (no decoupled look-back: it has no forward-progress guarantee on
 // Vulkan/WebGPU, numerics.md section 6): scan_reduce sums each block of SCAN_BLOCK counts, scan_blocks scans the
 // block sums in one workgroup, scan_apply scans inside each block and adds the block's offset.
@@ -6,7 +7,7 @@
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> cell_count: array<u32>;
-@group(0) @binding(3) var<storage, read_write> cell_start: array<u32>;
+@group(0) @binding(3) var<storage, read_write> cells: array<u32>;
 @group(0) @binding(4) var<storage, read_write> block_sums: array<u32>;
 
 const PER_THREAD: u32 = 4u;
@@ -104,7 +105,7 @@ fn scan_apply(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nw
     for (var k = 0u; k < PER_THREAD; k++) {
         let idx = base + k;
         if (idx < P.n_buckets) {
-            cell_start[idx] = run;
+            cells[G_START + idx] = run;
         }
         run += vals[k];
     }

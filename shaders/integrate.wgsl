@@ -28,15 +28,36 @@
 // Angular impulse absorbed by clamped particles about the origin, x x (F dt), N m s: closes the angular-momentum
 // balance of a scene with a fixed base, as `impulse` closes the linear one.
 @group(0) @binding(17) var<storage, read_write> ang_impulse: array<vec4<f32>>;
+// Grid header (common.wgsl G_*): the drift records its largest displacement for the re-sort decision.
+@group(0) @binding(18) var<storage, read_write> cells: array<atomic<u32>>;
+
+var<workgroup> wg_moved: atomic<u32>;
+
+// Optional physics of the scene; the buffers of what is off are dummies and never touched.
+override HAS_AV: bool = true;
+override HAS_HOURGLASS: bool = true;
+override HAS_CLAMP: bool = true;   // clamped (fixed) particles: the impulse records exist
+override HAS_SHIFT: bool = true;
 
 fn book_av(i: u32, vh: vec3<f32>, hdt: f32) {
-    let w = hdt * dot(vh, f_av[i].xyz) / mass[i];
-    if (w != 0.0) {
-        energy[i].w -= w;
+    if (HAS_AV) {
+        let w = hdt * dot(vh, f_av[i].xyz) / mass[i];
+        if (w != 0.0) {
+            energy[i].w -= w;
+        }
     }
-    let whg = hdt * dot(vh, f_hg[i].xyz) / mass[i];
-    if (whg != 0.0) {
-        energy2[i].x -= whg;
+    if (HAS_HOURGLASS) {
+        let whg = hdt * dot(vh, f_hg[i].xyz) / mass[i];
+        if (whg != 0.0) {
+            energy2[i].x -= whg;
+        }
+    }
+}
+
+fn absorb(i: u32, j: vec3<f32>) {
+    if (HAS_CLAMP) {
+        impulse[i] += vec4<f32>(j, 0.0);
+        ang_impulse[i] += vec4<f32>(cross(pos[i].xyz, j), 0.0);
     }
 }
 
@@ -50,21 +71,35 @@ fn kick1(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     var v = vel[i].xyz + hdt * acc[i].xyz;
     if (pw_fixed(pword[i])) {
         v = vec3<f32>(0.0);
-        let j = hdt * mass[i] * acc[i].xyz;
-        impulse[i] += vec4<f32>(j, 0.0);
-        ang_impulse[i] += vec4<f32>(cross(pos[i].xyz, j), 0.0);
+        absorb(i, hdt * mass[i] * acc[i].xyz);
     }
     vel[i] = vec4<f32>(v, 0.0);
     book_av(i, v, hdt);
 }
 
 @compute @workgroup_size(256)
-fn drift(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+fn drift(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+         @builtin(local_invocation_index) lid: u32) {
     let i = linear_index(gid, nwg);
-    if (i >= P.n) {
-        return;
+    if (lid == 0u) {
+        atomicStore(&wg_moved, 0u);
     }
-    pos[i] = vec4<f32>(pos[i].xyz + step.dt * vel[i].xyz + shift[i].xyz, pos[i].w);
+    workgroupBarrier();
+    if (i < P.n) {
+        let x0 = pos[i].xyz;
+        var x = x0 + step.dt * vel[i].xyz;
+        if (HAS_SHIFT) {
+            x += shift[i].xyz;
+        }
+        pos[i] = vec4<f32>(x, pos[i].w);
+        // Non-negative f32 order as their bits; a non-finite displacement maps to +Inf (forces a sort).
+        let d = length(x - x0);
+        atomicMax(&wg_moved, select(0x7f800000u, bitcast<u32>(d), is_finite_f(d)));
+    }
+    workgroupBarrier();
+    if (lid == 0u) {
+        atomicMax(&cells[G_STEPMAX], atomicLoad(&wg_moved));
+    }
 }
 
 fn flag_bad(i: u32, field: u32) {
@@ -88,9 +123,7 @@ fn kick2(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     var v = vh + hdt * a;
     if (pw_fixed(w)) {
         v = vec3<f32>(0.0);
-        let j = hdt * mass[i] * a;
-        impulse[i] += vec4<f32>(j, 0.0);
-        ang_impulse[i] += vec4<f32>(cross(pos[i].xyz, j), 0.0);
+        absorb(i, hdt * mass[i] * a);
     }
     vel[i] = vec4<f32>(v, 0.0);
     let e = energy[i];

@@ -17,7 +17,7 @@
 @group(0) @binding(7) var<storage, read_write> rho: array<f32>;
 @group(0) @binding(8) var<storage, read_write> vol: array<f32>;
 @group(0) @binding(9) var<storage, read_write> dev: array<vec4<f32>>;
-@group(0) @binding(10) var<storage, read_write> stress: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> pressure: array<f32>;  // p(rho), Pa: sigma = -p I + s
 @group(0) @binding(11) var<storage, read_write> energy: array<vec4<f32>>;
 // Deformation gradient F (rows), dF/dt = L F, for the hourglass restraint of solids.
 @group(0) @binding(12) var<storage, read_write> defgrad: array<vec4<f32>>;
@@ -96,11 +96,8 @@ fn write_stress(i: u32, m: Material, liquid: bool, l: mat3x3<f32>) {
         store_s(i, s, dev[2u * i + 1u].z);
     }
     let p = eos_pressure(m, rho[i]);
-    let sig = s - mat3x3<f32>(vec3<f32>(p, 0.0, 0.0), vec3<f32>(0.0, p, 0.0), vec3<f32>(0.0, 0.0, p));
-    // Rows of the symmetric sigma.
-    stress[3u * i] = vec4<f32>(sig[0], 0.0);
-    stress[3u * i + 1u] = vec4<f32>(sig[1], 0.0);
-    stress[3u * i + 2u] = vec4<f32>(sig[2], 0.0);
+    pressure[i] = p;
+    let sig = load_sigma(i);
     let ok = is_finite_f(rho[i]) && is_finite_v3(sig[0]) && is_finite_v3(sig[1]) && is_finite_v3(sig[2]);
     if (!ok) {
         atomicOr(&status[ST_FLAGS], FLAG_NAN);
@@ -109,8 +106,11 @@ fn write_stress(i: u32, m: Material, liquid: bool, l: mat3x3<f32>) {
     }
 }
 
+// sigma = -p I + s from the stored pressure and deviator (common.wgsl `sigma_rows`, the same arithmetic as the
+// force pass's, so both see one stress bit for bit).
 fn load_sigma(i: u32) -> mat3x3<f32> {
-    return transpose(mat3x3<f32>(stress[3u * i].xyz, stress[3u * i + 1u].xyz, stress[3u * i + 2u].xyz));
+    let r = sigma_rows(dev[2u * i], dev[2u * i + 1u], pressure[i]);
+    return mat3x3<f32>(r[0], r[1], r[2]);
 }
 
 @compute @workgroup_size(256)

@@ -1,5 +1,6 @@
 // reorder: gathers per-particle data into cell order, dst[k] = src[sorted[k]], for records of 1, 4, 8, 12 or 16
-// words (scalars, vec4, 2x vec4 deviators, 3x vec4 tensors, mat4x4). Twin: src/reference/grid.rs::reorder.
+// words (scalars, vec4, 2x vec4 deviators, 3x vec4 tensors, mat4x4), into one scratch buffer shared by all fields;
+// copy_xN copies the scratch back into the field (dst[k] = src[k]). Twin: src/reference/grid.rs::reorder.
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> sorted: array<u32>;
@@ -51,5 +52,45 @@ fn reorder_x16(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     let k = linear_index(gid, nwg);
     if (k < P.n) {
         gather(k, 16u);
+    }
+}
+
+@compute @workgroup_size(256)
+fn copy_x1(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = linear_index(gid, nwg);
+    if (k < P.n) {
+        for (var c = 0u; c < 1u; c++) {
+            dst[k * 1u + c] = src[k * 1u + c];
+        }
+    }
+}
+
+@compute @workgroup_size(256)
+fn copy_x4(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = linear_index(gid, nwg);
+    if (k < P.n) {
+        for (var c = 0u; c < 4u; c++) {
+            dst[k * 4u + c] = src[k * 4u + c];
+        }
+    }
+}
+
+@compute @workgroup_size(256)
+fn copy_x8(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = linear_index(gid, nwg);
+    if (k < P.n) {
+        for (var c = 0u; c < 8u; c++) {
+            dst[k * 8u + c] = src[k * 8u + c];
+        }
+    }
+}
+
+@compute @workgroup_size(256)
+fn copy_x12(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = linear_index(gid, nwg);
+    if (k < P.n) {
+        for (var c = 0u; c < 12u; c++) {
+            dst[k * 12u + c] = src[k * 12u + c];
+        }
     }
 }

@@ -11,11 +11,12 @@
 @group(0) @binding(2) var<storage, read> step: Step;
 @group(0) @binding(3) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read> vol: array<f32>;
-@group(0) @binding(5) var<storage, read> nbr_count: array<u32>;
-@group(0) @binding(6) var<storage, read> nbr_list: array<u32>;
-@group(0) @binding(7) var<storage, read> vel: array<vec4<f32>>;
-@group(0) @binding(8) var<storage, read> pword: array<u32>;
-@group(0) @binding(9) var<storage, read_write> shift: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read> cells: array<u32>;
+@group(0) @binding(6) var<storage, read> cell_key: array<u32>;
+@group(0) @binding(7) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(8) var<storage, read> vel: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read> pword: array<u32>;
+@group(0) @binding(10) var<storage, read_write> shift: array<vec4<f32>>;
 
 override SHIFT_COEFF: f32 = 0.0;
 // Kernel sum below which a particle counts as at a free surface (interior value ~1).
@@ -35,10 +36,9 @@ fn shift_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
         let xi = pos[i].xyz;
         var c = vol[i] * kernel_wf(0.0, P.h, P.kernel).x;
         var gc = vec3<f32>(0.0);
-        let cnt = nbr_count[i];
-        let base = i * P.max_nbr;
-        for (var k = 0u; k < cnt; k++) {
-            let j = nbr_list[base + k];
+        var it = nbr_begin(i, pos[i].xyz);
+        while (nbr_next(&it)) {
+            let j = it.j;
             if (!pw_liquid(pword[j])) {
                 continue;
             }

@@ -24,22 +24,23 @@
 @group(0) @binding(3) var<storage, read> step: Step;
 @group(0) @binding(4) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read> vol: array<f32>;
-@group(0) @binding(6) var<storage, read> nbr_count: array<u32>;
-@group(0) @binding(7) var<storage, read> nbr_list: array<u32>;
-@group(0) @binding(8) var<storage, read> bmat: array<mat4x4<f32>>;
-@group(0) @binding(9) var<storage, read> mass: array<f32>;
-@group(0) @binding(10) var<storage, read> rho: array<f32>;
-@group(0) @binding(11) var<storage, read_write> pword: array<u32>;
-@group(0) @binding(12) var<storage, read_write> energy: array<vec4<f32>>;
-@group(0) @binding(13) var<storage, read> energy2: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read> cells: array<u32>;
+@group(0) @binding(7) var<storage, read> cell_key: array<u32>;
+@group(0) @binding(8) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(9) var<storage, read> bmat: array<mat4x4<f32>>;
+@group(0) @binding(10) var<storage, read> mass: array<f32>;
+@group(0) @binding(11) var<storage, read> rho: array<f32>;
+@group(0) @binding(12) var<storage, read_write> pword: array<u32>;
+@group(0) @binding(13) var<storage, read_write> energy: array<vec4<f32>>;
+@group(0) @binding(14) var<storage, read> energy2: array<vec4<f32>>;
 // (H_c hi, H_c lo, heat absorbed by a held particle, time of first solidification or -1), J/kg, s.
-@group(0) @binding(14) var<storage, read_write> heat: array<vec4<f32>>;
-@group(0) @binding(15) var<storage, read_write> temp: array<f32>;
+@group(0) @binding(15) var<storage, read_write> heat: array<vec4<f32>>;
+@group(0) @binding(16) var<storage, read_write> temp: array<f32>;
 // (T~, (G T)) from the gradient pass.
-@group(0) @binding(16) var<storage, read> tgrad: array<vec4<f32>>;
-@group(0) @binding(17) var<storage, read_write> rate_w: array<f32>;  // m dH/dt, W (buffer `heat_rate`)
-@group(0) @binding(18) var<storage, read_write> dev: array<vec4<f32>>;
-@group(0) @binding(19) var<storage, read> ids: array<u32>;
+@group(0) @binding(17) var<storage, read> tgrad: array<vec4<f32>>;
+@group(0) @binding(18) var<storage, read_write> rate_w: array<f32>;  // m dH/dt, W (buffer `heat_rate`)
+@group(0) @binding(19) var<storage, read_write> dev: array<vec4<f32>>;
+@group(0) @binding(20) var<storage, read> ids: array<u32>;
 
 const CONDUCTION_ADJOINT: u32 = 0u;
 const CONDUCTION_PAIRWISE: u32 = 1u;
@@ -50,14 +51,20 @@ override RESIDUAL_COEFF: f32 = 0.3;
 override PAIRWISE_ETA2: f32 = 0.01;
 // Heat the material with the dissipated energy Q (numerics.md section 4); false: Q stays out of the enthalpy.
 override DISSIPATION_HEATING: bool = true;
+// The scene has the second energy record (hourglass work, density-diffusion heat); without it the buffer is a dummy.
+override HAS_ENERGY2: bool = true;
 
 fn dissipated(i: u32) -> f32 {
     if (!DISSIPATION_HEATING) {
         return 0.0;
     }
     let e = energy[i];
-    let e2 = energy2[i];
-    return e.y + e.z + e.w + e2.x + e2.y;
+    var q = e.y + e.z + e.w;
+    if (HAS_ENERGY2) {
+        let e2 = energy2[i];
+        q = q + e2.x + e2.y;
+    }
+    return q;
 }
 
 fn enthalpy(i: u32) -> f32 {
@@ -108,10 +115,9 @@ fn heat_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     // its kinetic energy).
     var rate = 0.0;
     var comp = 0.0;
-    let cnt = nbr_count[i];
-    let base = i * P.max_nbr;
-    for (var k = 0u; k < cnt; k++) {
-        let j = nbr_list[base + k];
+    var it = nbr_begin(i, pos[i].xyz);
+    while (nbr_next(&it)) {
+        let j = it.j;
         let xj = pos[j].xyz;
         let vj = vol[j];
         let lj = materials[pw_material(pword[j])].conductivity;

@@ -17,19 +17,43 @@ const BENCH_H_OVER_DX: f64 = 1.2;
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct BenchRow {
     pub particles: usize,
+    /// GPU memory of the engine, bytes per particle.
     pub bytes_per_particle: f64,
+    /// Bytes bound by the dispatches of one full step, per particle (each binding counted once per dispatch:
+    /// the traffic if every bound buffer were read once).
+    pub bytes_moved_per_step: f64,
+    /// Re-sorts per full step (the skin's effect).
+    pub sorts_per_step: f64,
     /// (stage name, particle-steps per second).
     pub rates: Vec<(&'static str, f64)>,
 }
 
 const STAGES: &[(&str, Stage)] = &[
-    ("search", Stage::Search),
+    ("sort+masks", Stage::Search),
     ("correction", Stage::Correction),
     ("grad_scalar", Stage::GradScalar),
     ("grad_vector", Stage::GradVector),
     ("adjoint_vector", Stage::AdjointVector),
     ("adjoint_tensor", Stage::AdjointTensor),
 ];
+
+/// The material of the benchmark's full step: steel-like in the benchmark's units (a hot droplet's half above
+/// T_m, so viscosity, elasticity, plasticity and conduction all run).
+fn bench_material() -> GpuMaterial {
+    GpuMaterial {
+        rho0: 1.0,
+        bulk: 1.0,
+        shear: 0.4,
+        yield_stress: 1e-3,
+        viscosity: 1e-3,
+        sound_speed: (1.0f32 + 4.0 * 0.4 / 3.0).sqrt(),
+        conductivity: 1e-2,
+        heat_capacity: 1.0,
+        melting_temperature: 1.0,
+        latent_heat: 0.1,
+        ..GpuMaterial::unit()
+    }
+}
 
 /// Runs the benchmark on cubes of about `sizes` particles, `repeats` timed runs per stage after one warm-up.
 pub fn run(
@@ -54,21 +78,62 @@ pub fn run(
             kernel: KernelKind::WendlandC2,
             h: BENCH_H_OVER_DX * BENCH_DX,
             condition_threshold: 20.0,
-            max_neighbours: 64,
+            max_neighbours: 128,
             hash_load: 2.0,
+            skin: BENCH_SKIN * BENCH_H_OVER_DX * BENCH_DX,
         };
-        let vol = vec![(BENCH_DX * BENCH_DX * BENCH_DX) as f32; n];
-        let mut eng = Engine::new(ctx.clone(), &cfg, &pos, &vol)?;
-        eng.search_and_correct()?;
+        // The paper's physics: mechanics and heat, a hot half (liquid) moving into a cold half (solid).
+        let mat = bench_material();
+        let half = (side / 2) as f32 * BENCH_DX as f32;
+        let hot = |p: &[f32; 3]| p[2] >= half;
+        let state = ParticleState {
+            pos: pos.clone(),
+            vel: pos
+                .iter()
+                .map(|p| {
+                    if hot(p) {
+                        [0.0, 0.0, -BENCH_SPEED]
+                    } else {
+                        [0.0; 3]
+                    }
+                })
+                .collect(),
+            mass: vec![1.0; n],
+            rho: vec![1.0; n],
+            pword: pos
+                .iter()
+                .map(|p| crate::gpu::layout::pword::pack(0, false, hot(p), u32::from(hot(p))))
+                .collect(),
+            heat: pos
+                .iter()
+                .map(|p| if hot(p) { 1.5 + mat.latent_heat } else { 0.5 })
+                .collect(),
+        };
+        let features = Features {
+            heat: true,
+            clamped: false,
+            ..Default::default()
+        };
+        let mut eng = Engine::with_state(
+            ctx.clone(),
+            &cfg,
+            &PhysicsConfig::default(),
+            features,
+            &state,
+            &[mat],
+        )?;
+        eng.run_repeated(crate::gpu::engine::INITIAL, 1)?;
         eng.read_status()?
             .check(cfg.max_neighbours)
             .map_err(|e| GpuError::Readback(e.to_string()))?;
         let mut rates = Vec::new();
-        // A whole mechanics time step (all passes of crate::gpu::engine::STEP, neighbour search included).
+        // A whole time step (crate::gpu::engine::STEP: mechanics, heat, the conditional re-sort).
         eng.run_repeated(crate::gpu::engine::STEP, 1)?;
+        let sorts0 = eng.sorts()?;
         let t0 = Instant::now();
         eng.run_repeated(crate::gpu::engine::STEP, repeats)?;
         let step_rate = (n * repeats) as f64 / t0.elapsed().as_secs_f64();
+        let sorts = eng.sorts()? - sorts0;
         for (name, stage) in STAGES {
             eng.run(&[*stage])?;
             let t0 = Instant::now();
@@ -85,11 +150,18 @@ pub fn run(
         rows.push(BenchRow {
             particles: n,
             bytes_per_particle: eng.memory_bytes() as f64 / n as f64,
+            bytes_moved_per_step: eng.bound_bytes(crate::gpu::engine::STEP) as f64 / n as f64,
+            sorts_per_step: sorts as f64 / repeats as f64,
             rates,
         });
     }
     Ok(rows)
 }
+
+/// Skin of the benchmark, in h (the scene default).
+const BENCH_SKIN: f64 = 0.25;
+/// Speed of the hot half, in units of dx per unit time (the sound speed is ~1.5): enough motion to re-sort.
+const BENCH_SPEED: f32 = 0.05;
 
 /// The conduction forms timed (the whole heat stage: T, G T, the conduction rate, the update and phase switch).
 const HEAT_FORMS: &[(&str, ConductionForm)] = &[
@@ -145,7 +217,10 @@ fn heat_stage_rate(
 /// The table `splat bench` prints.
 pub fn format_table(rows: &[BenchRow]) -> String {
     let mut s = String::from("particle-steps per second (each stage timed alone, submit + wait)\n");
-    s.push_str(&format!("{:>10} {:>9}", "particles", "B/part"));
+    s.push_str(&format!(
+        "{:>10} {:>9} {:>10} {:>11}",
+        "particles", "B/part", "B/step", "sorts/step"
+    ));
     for (name, _) in STAGES {
         s.push_str(&format!(" {name:>15}"));
     }
@@ -156,8 +231,8 @@ pub fn format_table(rows: &[BenchRow]) -> String {
     s.push('\n');
     for r in rows {
         s.push_str(&format!(
-            "{:>10} {:>9.0}",
-            r.particles, r.bytes_per_particle
+            "{:>10} {:>9.0} {:>10.0} {:>11.2}",
+            r.particles, r.bytes_per_particle, r.bytes_moved_per_step, r.sorts_per_step
         ));
         for (_, v) in &r.rates {
             s.push_str(&format!(" {v:>15.3e}"));

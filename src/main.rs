@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use splat::gpu::engine::buffer_sizes;
+use splat::gpu::engine::buffer_plan;
 use splat::gpu::schedule::Schedule;
 use splat::gpu::{AdapterRequest, Engine, GpuContext, OperatorConfig};
 use splat::scene::{generate_particles, ParticleSet, Scene};
@@ -108,6 +108,9 @@ enum Command {
         /// Timed repetitions per stage.
         #[arg(long, default_value_t = 5)]
         repeats: usize,
+        /// Where to write the figures as JSON (adapter, then one row per size).
+        #[arg(long, default_value = "bench.json")]
+        json: PathBuf,
     },
 }
 
@@ -243,19 +246,15 @@ fn run_cli(cli: Cli) -> Result<()> {
             let parts = generate_particles(&scene)?;
             print_scene_summary(&scene, &parts);
             let cfg = OperatorConfig::from_scene(&scene);
-            let sizes = buffer_sizes(&cfg, parts.len());
-            let total: u64 = sizes.iter().map(|(_, b)| b).sum();
-            let nbr = sizes
-                .iter()
-                .find(|(n, _)| *n == "nbr_list")
-                .map(|(_, b)| *b)
-                .unwrap_or(0);
-            println!(
-                "  GPU memory estimate {:.1} MiB ({:.0} B/particle; neighbour lists {:.1} MiB)",
-                total as f64 / 1048576.0,
-                total as f64 / parts.len().max(1) as f64,
-                nbr as f64 / 1048576.0
+            let dx = scene.discretisation.dx;
+            let plan = buffer_plan(
+                &cfg,
+                &splat::sim::features(&scene),
+                parts.len(),
+                dx * dx * dx,
+                scene.materials.len(),
             );
+            print!("{}", splat::gpu::engine::format_plan(&plan, parts.len()));
             println!("pass schedule:\n{}", Schedule::for_scene(&scene));
             if no_gpu {
                 return Ok(());
@@ -305,10 +304,22 @@ fn run_cli(cli: Cli) -> Result<()> {
             println!("{}", splat::study::markdown(&study));
             println!("study written to {}", out.display());
         }
-        Command::Bench { sizes, repeats } => {
+        Command::Bench {
+            sizes,
+            repeats,
+            json,
+        } => {
             let ctx = gpu(&cli.adapter)?;
             let rows = splat::bench::run(&ctx, &sizes, repeats.max(1))?;
             println!("{}", splat::bench::format_table(&rows));
+            let report = serde_json::json!({
+                "adapter": ctx.summary,
+                "timing": "wall time of each stage, submit + wait (no timestamp queries)",
+                "rows": rows,
+            });
+            splat::output::write_json(&json, &report)
+                .map_err(|e| anyhow::anyhow!("writing {}: {e}", json.display()))?;
+            println!("wrote {}", json.display());
         }
     }
     Ok(())

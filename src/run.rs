@@ -1114,10 +1114,7 @@ fn host_state_from_vtp(d: &crate::snapshot::VtpData) -> Result<(HostState, Therm
         impulse: vec![[0.0; 4]; n],
         ang_impulse: vec![[0.0; 4]; n],
         energy2: vec![[0.0; 4]; n],
-        stress: pressure
-            .iter()
-            .map(|p| [-p, 0.0, 0.0, 0.0, 0.0, -p, 0.0, 0.0, 0.0, 0.0, -p, 0.0])
-            .collect(),
+        pressure,
     };
     Ok((state, th))
 }

@@ -193,6 +193,8 @@ pub fn features(scene: &Scene) -> Features {
         residual: scene.heat.residual_coefficient as f32,
         pairwise_eta2: scene.heat.pairwise_eta2 as f32,
         dissipation_heating: scene.heat.dissipation_heating,
+        mechanics: scene.mechanics.enabled,
+        clamped: scene.bodies.iter().any(|b| b.fixed_below.is_some()),
     };
     for b in &scene.bodies {
         let m = &scene.materials[&b.material];
@@ -324,8 +326,8 @@ pub struct HostState {
     /// (sxx, syy, szz, sxy, sxz, syz, eps_p, -), Pa.
     pub dev: Vec<[f32; 8]>,
     pub pword: Vec<u32>,
-    /// Stress rows (sigma), Pa.
-    pub stress: Vec<[f32; 12]>,
+    /// Pressure p(rho), Pa: sigma = -p I + s.
+    pub pressure: Vec<f32>,
     /// Impulse absorbed by clamped particles, N s.
     pub impulse: Vec<[f32; 4]>,
     /// Angular impulse absorbed by clamped particles about the origin, N m s.
@@ -345,12 +347,14 @@ impl HostState {
         self.pos.is_empty()
     }
 
-    /// Pressure -tr(sigma)/3, Pa.
+    /// Pressure -tr(sigma)/3 = p (s is traceless), Pa.
     pub fn pressure(&self) -> Vec<f32> {
-        self.stress
-            .iter()
-            .map(|s| -(s[0] + s[5] + s[10]) / 3.0)
-            .collect()
+        self.pressure.clone()
+    }
+
+    /// sigma_zz = s_zz - p, Pa (the stress as the force pass assembles it, WGSL `sigma_rows`).
+    pub fn sigma_zz(&self, i: usize) -> f32 {
+        self.dev[i][2] - self.pressure[i]
     }
 
     /// Specific enthalpy H = H_c + dissipated heat, J/kg (numerics.md section 3; WGSL `enthalpy`).
@@ -525,7 +529,11 @@ impl Simulation {
                     out
                 },
             ),
-            stress: e.field::<12>("stress")?,
+            pressure: e
+                .field::<1>("pressure")?
+                .into_iter()
+                .map(|v| v[0])
+                .collect(),
             impulse: e.field::<4>("impulse")?,
             ang_impulse: e.field::<4>("ang_impulse")?,
             energy2: e.field::<4>("energy2")?,

@@ -4,7 +4,9 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 use encase::ShaderType;
 use splat::gpu::layout::{status_slot, GpuParams};
-use splat::gpu::passes::{full_source, Access, COMMON_WGSL, PASSES, SCAN_BLOCK, WORKGROUP_SIZE};
+use splat::gpu::passes::{
+    bindings, full_source, Access, COMMON_WGSL, PASSES, SCAN_BLOCK, WORKGROUP_SIZE,
+};
 
 fn parse(src: &str, what: &str) -> naga::Module {
     naga::front::wgsl::parse_str(src)
@@ -44,7 +46,7 @@ fn params_struct_matches_wgsl() {
             "n_blocks",
             "n_materials",
             "flags",
-            "_pad0",
+            "mask_words",
             "gravity_x",
             "gravity_y",
             "gravity_z",
@@ -59,8 +61,16 @@ fn params_struct_matches_wgsl() {
             "cfl_thermal",
             "liquid_switch",
             "unit",
-            "_pad2",
-            "_pad3",
+            "search2",
+            "skin_half",
+            "roi_lo_x",
+            "roi_lo_y",
+            "roi_lo_z",
+            "roi_hi_x",
+            "roi_hi_y",
+            "roi_hi_z",
+            "_pad0",
+            "_pad1",
         ],
         "member order of Params (mirrored by GpuParams)"
     );
@@ -140,7 +150,7 @@ fn every_pass_validates_and_matches_its_binding_table() {
         )
         .validate(&module)
         .unwrap_or_else(|e| panic!("{}: {}", def.name, e.emit_to_string(&src)));
-        let mut bound: Vec<(u32, Access)> = module
+        let mut bound: Vec<(u32, String, Access)> = module
             .global_variables
             .iter()
             .filter_map(|(_, g)| {
@@ -156,19 +166,18 @@ fn every_pass_validates_and_matches_its_binding_table() {
                     naga::AddressSpace::Storage { .. } => Access::Read,
                     s => panic!("{}: unexpected space {s:?}", def.name),
                 };
-                Some((b.binding, a))
+                Some((b.binding, g.name.clone().unwrap_or_default(), a))
             })
             .collect();
-        bound.sort_by_key(|(b, _)| *b);
-        let table: Vec<(u32, Access)> = def
-            .bindings
-            .iter()
-            .enumerate()
-            .map(|(i, a)| (i as u32, *a))
+        bound.sort_by_key(|(b, _, _)| *b);
+        // The engine's reflection of the WGSL (bindings by name) must read what naga reads.
+        let table: Vec<(u32, String, Access)> = bindings(def)
+            .into_iter()
+            .map(|b| (b.index, b.name, b.access))
             .collect();
         assert_eq!(
             bound, table,
-            "bindings of shaders/{}.wgsl vs the pass table",
+            "bindings of shaders/{}.wgsl vs the engine's reflection",
             def.name
         );
         for e in def.entries {

@@ -3,6 +3,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 mod common;
 use common::*;
+use splat::gpu::engine::GRID_HEADER_WORDS;
 use splat::gpu::{Engine, OperatorConfig};
 use splat::reference::grid;
 
@@ -58,27 +59,38 @@ fn check_against_brute_force(name: &str, e: &Engine, pos: &[[f32; 3]], support: 
 }
 
 /// Grid passes vs twins (exact), and the reorder is a permutation that moved the data with it.
-fn check_grid_passes(name: &str, e: &Engine, before: &[[f32; 3]], cfg: &OperatorConfig) {
-    let p = cfg.gpu_params(before.len());
-    let m = e.n_buckets();
-    let (keys, counts) = grid::grid_key(before, p.inv_cell, p.n_buckets);
+fn check_grid_passes(name: &str, e: &Engine, before: &[[f32; 3]], _cfg: &OperatorConfig) {
+    let p = e.params;
+    let lo = [p.roi_lo_x, p.roi_lo_y, p.roi_lo_z];
+    let hi = [p.roi_hi_x, p.roi_hi_y, p.roi_hi_z];
+    let cap = p.n_buckets - 1;
+    let g = grid::grid_setup(before, p.inv_cell, lo, hi, cap);
+    let (keys, counts) = grid::grid_key(before, p.inv_cell, lo, hi, &g, cap);
     let starts = grid::grid_scan(&counts);
     let mut sorted = grid::grid_scatter(&keys, &starts);
-    grid::grid_sort_cells(&mut sorted, &starts, &counts);
+    let slot_cell = grid::grid_sort_cells(&mut sorted, &starts);
+    let header = GRID_HEADER_WORDS as usize;
+    let cells = e.read_u32("cells", header + cap as usize + 1).unwrap();
+    assert_eq!(&cells[6..9], &g.dims, "{name}: grid dimensions");
+    assert_eq!(
+        [cells[9] as i32, cells[10] as i32, cells[11] as i32],
+        g.origin,
+        "{name}: grid origin"
+    );
+    assert_eq!(cells[12], g.coarse, "{name}: coarsening");
+    assert_eq!(cells[13], g.cells(), "{name}: cells in use");
+    assert_eq!(&cells[header..], &starts[..], "{name}: cell starts");
     assert_eq!(
         e.read_u32("cell_key", before.len()).unwrap(),
-        keys,
-        "{name}: cell_key"
+        slot_cell,
+        "{name}: cell of each slot"
     );
-    assert_eq!(
-        e.read_u32("cell_count", m).unwrap(),
-        counts,
-        "{name}: cell_count"
-    );
-    assert_eq!(
-        e.read_u32("cell_start", m).unwrap(),
-        starts,
-        "{name}: cell_start"
+    assert!(
+        e.read_u32("cell_count", cap as usize + 1)
+            .unwrap()
+            .iter()
+            .all(|c| *c == 0),
+        "{name}: cell counts are cleared for the next sort"
     );
     assert_eq!(
         e.read_u32("sorted", before.len()).unwrap(),
@@ -234,4 +246,95 @@ fn non_finite_position_is_reported() {
     let st = e.read_status().unwrap();
     assert_eq!(st.bad_positions, 1);
     assert!(st.check(cfg.max_neighbours).is_err());
+}
+
+/// The skin: particles drift by less than half the skin and the masks are not rebuilt, yet the pairs the passes see
+/// equal the brute force at the new positions; past half the skin the GPU sorts again on its own.
+#[test]
+fn skin_keeps_neighbours_exact_between_sorts() {
+    use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
+    use splat::gpu::layout::{GpuMaterial, GpuStep};
+    let pos = to_f32(&random_cloud(600, 6.0, 5));
+    let n = pos.len();
+    let cfg = config(1.0);
+    // Random velocities of unit size: a step of dt moves a particle by at most dt.
+    let vel: Vec<[f32; 3]> = to_f32(&random_cloud(n, 2.0, 9))
+        .iter()
+        .map(|v| {
+            let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-6);
+            [v[0] / l, v[1] / l, v[2] / l]
+        })
+        .collect();
+    let state = ParticleState {
+        pos: pos.clone(),
+        vel,
+        mass: vec![1.0; n],
+        rho: vec![1.0; n],
+        pword: vec![0; n],
+        heat: Vec::new(),
+    };
+    let features = Features {
+        clamped: false,
+        ..Features::default()
+    };
+    let mut e = Engine::with_state(
+        gpu(),
+        &cfg,
+        &PhysicsConfig::default(),
+        features,
+        &state,
+        &[GpuMaterial::unit()],
+    )
+    .unwrap();
+    e.run(&[Stage::Search]).unwrap();
+    let sorts0 = e.sorts().unwrap();
+    // Half the skin is 0.125 h = 0.125: steps of 0.03 move a particle at most 0.03 each. The twin of grid_plan
+    // predicts the step that sorts.
+    let dt = 0.03f32;
+    let mut resorted_at = None;
+    let mut bound = 0.0f32;
+    let mut expected = None;
+    for step in 1..=8 {
+        let (sort, b) = grid::grid_plan(bound, dt, e.params.skin_half, false);
+        bound = b;
+        if sort && expected.is_none() {
+            expected = Some(step);
+        }
+    }
+    for step in 1..=8 {
+        e.write_step(&GpuStep {
+            dt,
+            t_stop: 1.0,
+            ..GpuStep::default()
+        });
+        e.run(&[Stage::Drift, Stage::Neighbours]).unwrap();
+        let sorts = e.sorts().unwrap() - sorts0;
+        let raw = e.read_f32("pos", 4 * n).unwrap();
+        let slot_pos: Vec<[f32; 3]> = raw.chunks(4).map(|c| [c[0], c[1], c[2]]).collect();
+        let mut now = vec![[0.0f32; 3]; n];
+        for (s, id) in e.order().iter().enumerate() {
+            now[*id as usize] = slot_pos[s];
+        }
+        check_against_brute_force(&format!("skin, step {step}"), &e, &now, 2.0 * cfg.h);
+        let bound = step as f32 * dt;
+        if sorts == 0 {
+            assert!(
+                bound <= 0.125 + 1e-6,
+                "step {step}: moved up to {bound} without a sort"
+            );
+        } else if resorted_at.is_none() {
+            resorted_at = Some(step);
+        }
+    }
+    // 0.03 per step: the bound passes 0.125 at step 5, which sorts.
+    assert_eq!(
+        expected,
+        Some(5),
+        "twin: the bound passes half the skin at step 5"
+    );
+    assert_eq!(
+        resorted_at, expected,
+        "the GPU sorts when the bound passes half the skin"
+    );
+    println!("skin 0.25 h, drift 0.03 h per step: sorted again at step 5 of 8, pairs exact at every step");
 }

@@ -139,7 +139,7 @@ fn weight_identities() {
     let p64 = as_f64(&pf);
     let vol = vec![1.0f32; pos.len()];
     let cfg = config(1.2 * dx);
-    let e = engine(&ctx, &cfg, &pf, &vol);
+    let mut e = engine(&ctx, &cfg, &pf, &vol);
     let b = e.bmat().unwrap();
     let cond = e.condition().unwrap();
     let nb = e.neighbour_lists().unwrap();

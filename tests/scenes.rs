@@ -107,3 +107,41 @@ fn malformed_scenes_name_the_key() {
         err_of(&bad_mat)
     );
 }
+
+/// GPU memory of the paper's coarse case (heat on): the plan that `splat check` prints equals what the engine
+/// allocates (summed over the wgpu buffers), and meets the budget of issue 8.
+#[test]
+fn memory_plan_equals_allocation_and_meets_the_budget() {
+    use splat::gpu::engine::{buffer_plan, plan_bytes};
+    /// Budget for the paper's case with heat, bytes per particle (issue 8).
+    const BUDGET_B_PER_PARTICLE: f64 = 400.0;
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper_steel_coarse.toml");
+    let scene = Scene::from_file(&path).unwrap();
+    let n = generate_particles(&scene).unwrap().len();
+    let dx = scene.discretisation.dx;
+    let plan = buffer_plan(
+        &OperatorConfig::from_scene(&scene),
+        &splat::sim::features(&scene),
+        n,
+        dx * dx * dx,
+        scene.materials.len(),
+    );
+    let sim = splat::sim::Simulation::new(gpu(), scene).unwrap();
+    let allocated = sim.engine.memory_bytes();
+    println!(
+        "paper coarse: {n} particles, plan {} B, allocated {allocated} B, {:.0} B/particle",
+        plan_bytes(&plan),
+        allocated as f64 / n as f64
+    );
+    assert_eq!(
+        plan_bytes(&plan),
+        allocated,
+        "the estimate is what the engine allocates"
+    );
+    assert!(
+        (allocated as f64 / n as f64) <= BUDGET_B_PER_PARTICLE,
+        "{:.0} B/particle over the budget",
+        allocated as f64 / n as f64
+    );
+}

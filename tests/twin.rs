@@ -206,7 +206,7 @@ fn cubic_spline_kernel_matches_twin() {
     let vol = vec![1.0f32; pos.len()];
     let mut cfg = config(1.3);
     cfg.kernel = splat::scene::KernelKind::CubicSpline;
-    let e = engine(&ctx, &cfg, &pf, &vol);
+    let mut e = engine(&ctx, &cfg, &pf, &vol);
     let nb = e.neighbour_lists().unwrap();
     let twin = correction(
         &p64,
@@ -321,7 +321,9 @@ fn material_pass_matches_twin() {
                 s,
                 eps_p: 0.0,
                 energy: [0.0; 4],
-                sigma: [[0.0; 3]; 3],
+                // The GPU assembles sigma from the stored state (s, and the pressure buffer, zero before the
+                // first half step): sigma = s - 0 I.
+                sigma: s,
                 liquid: liq,
             },
             li,
@@ -345,7 +347,27 @@ fn material_pass_matches_twin() {
     }
     let rho = e.field::<1>("rho").unwrap();
     let g_dev = e.field::<8>("dev").unwrap();
-    let g_sig = e.field::<12>("stress").unwrap();
+    let g_p = e.field::<1>("pressure").unwrap();
+    // sigma = s - p I, assembled as the force pass does (WGSL `sigma_rows`).
+    let g_sig: Vec<[f32; 12]> = (0..n)
+        .map(|i| {
+            let (d, p) = (g_dev[i], g_p[i][0]);
+            [
+                d[0] - p,
+                d[3],
+                d[4],
+                0.0,
+                d[3],
+                d[1] - p,
+                d[5],
+                0.0,
+                d[4],
+                d[5],
+                d[2] - p,
+                0.0,
+            ]
+        })
+        .collect();
     let g_en = e.field::<4>("energy").unwrap();
     let mut plastic = 0;
     for (i, (st, li)) in twins.iter().enumerate() {
@@ -475,9 +497,8 @@ fn force_pass_matches_twin() {
         [[v[0], v[3], v[4]], [v[3], v[1], v[5]], [v[4], v[5], v[2]]]
     };
     let f32r = |x: f64| x as f32 as f64;
-    let sigma: Vec<[[f64; 3]; 3]> = (0..n)
-        .map(|_| sym(&mut rng, 1e4).map(|r| r.map(f32r)))
-        .collect();
+    // The force pass assembles sigma = s - p I from the deviator and the pressure (WGSL `sigma_rows`, in f32).
+    let pressure: Vec<f32> = (0..n).map(|_| rng.gen_range(-1e4..1e4) as f32).collect();
     let dev: Vec<[[f64; 3]; 3]> = (0..n)
         .map(|_| {
             let mut s = sym(&mut rng, 1e3);
@@ -486,6 +507,15 @@ fn force_pass_matches_twin() {
                 s[k][k] -= tr;
             }
             s.map(|r| r.map(f32r))
+        })
+        .collect();
+    let sigma: Vec<[[f64; 3]; 3]> = (0..n)
+        .map(|i| {
+            let mut m = dev[i];
+            for k in 0..3 {
+                m[k][k] = (dev[i][k][k] as f32 - pressure[i]) as f64;
+            }
+            m
         })
         .collect();
     let vel: Vec<[f64; 3]> = (0..n)
@@ -526,7 +556,7 @@ fn force_pass_matches_twin() {
             }
         })
     };
-    let mut b_stress = vec![0.0f32; 12 * n];
+    let mut b_pressure = vec![0.0f32; n];
     let mut b_vel = vec![0.0f32; 4 * n];
     let mut b_dev = vec![0.0f32; 8 * n];
     let mut b_ref = vec![0.0f32; 4 * n];
@@ -534,7 +564,7 @@ fn force_pass_matches_twin() {
     let mut b_l = vec![0.0f32; 12 * n];
     for (slot, id) in order.iter().enumerate() {
         let i = *id as usize;
-        b_stress[12 * slot..12 * slot + 12].copy_from_slice(&rows12(&sigma[i]));
+        b_pressure[slot] = pressure[i];
         b_def[12 * slot..12 * slot + 12].copy_from_slice(&rows12(&defgrad[i]));
         b_l[12 * slot..12 * slot + 12].copy_from_slice(&rows12(&velgrad[i]));
         for k in 0..3 {
@@ -549,7 +579,7 @@ fn force_pass_matches_twin() {
             b_dev[8 * slot + k] = d[k] as f32;
         }
     }
-    e.write_f32("stress", &b_stress);
+    e.write_f32("pressure", &b_pressure);
     e.write_f32("vel", &b_vel);
     e.write_f32("dev", &b_dev);
     e.write_f32("refpos", &b_ref);
@@ -746,7 +776,13 @@ fn integrate_pass_matches_twin() {
         gpu(),
         &cfg,
         &physics,
-        splat::gpu::engine::Features::default(),
+        // Every optional record on: the kicks book AV and restraint work, the drift adds the shift.
+        splat::gpu::engine::Features {
+            artificial_viscosity: true,
+            hourglass: 1.0,
+            shifting: 1.0,
+            ..Default::default()
+        },
         &state,
         &mats,
     )

@@ -57,7 +57,7 @@ fn precursor_wave(av_alpha: f64) -> (f64, f64) {
                 let p = s.pos[i];
                 (p[0] as f64).abs() < dx && (p[1] as f64).abs() < dx && p[2] < 0.0
             })
-            .map(|i| (-(s.pos[i][2] as f64), -(s.stress[i][10] as f64)))
+            .map(|i| (-(s.pos[i][2] as f64), -(s.sigma_zz(i) as f64)))
             .collect();
         prof.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
         let t_now = s.step.time();

@@ -6,17 +6,17 @@
 // Mirrors `GpuParams` in src/gpu/layout.rs (encase::ShaderType; a layout test pins the size).
 struct Params {
     n: u32,          // particle count
-    n_buckets: u32,  // hash-table size, a power of two
-    max_nbr: u32,    // neighbour-list capacity per particle (self excluded)
+    n_buckets: u32,  // entries of the cell-start scan: the cell capacity of the grid + 1
+    max_nbr: u32,    // largest neighbour count accepted (self excluded); more stops the run
     kernel: u32,     // KERNEL_* below
     h: f32,          // smoothing length, m
-    inv_cell: f32,   // 1 / cell size; cell size = support radius 2h
+    inv_cell: f32,   // 1 / base cell size; base cell = (2h + skin) / 2 (the search reaches two cells each way)
     support2: f32,   // (2h)^2, m^2
     cond_max: f32,   // condition-number threshold of the h-scaled correction matrix
     n_blocks: u32,   // number of SCAN_BLOCK blocks of the bucket prefix sum
     n_materials: u32,
     flags: u32,      // PARAM_* bits
-    _pad0: u32,
+    mask_words: u32, // u32 words of each particle's candidate mask
     gravity_x: f32,  // body force per unit mass b, m/s^2
     gravity_y: f32,
     gravity_z: f32,
@@ -31,8 +31,16 @@ struct Params {
     cfl_thermal: f32, // thermal time-step constant: dt <= C rho c_p h^2 / lambda
     liquid_switch: f32, // liquid-fraction threshold of the rheology (liquid above it)
     unit: f32,       // exactly 1.0, unknown to the compiler: see two_sum_lo
-    _pad2: f32,
-    _pad3: f32,
+    search2: f32,    // (2h + skin)^2: radius of the candidate masks, m^2
+    skin_half: f32,  // half the skin, m: a particle that moved this far since the last sort triggers a re-sort
+    roi_lo_x: i32,   // region of interest in base cells: particles outside are clamped into its border cells
+    roi_lo_y: i32,
+    roi_lo_z: i32,
+    roi_hi_x: i32,
+    roi_hi_y: i32,
+    roi_hi_z: i32,
+    _pad0: u32,
+    _pad1: u32,
 }
 
 const PARAM_AV_COMPRESSION_ONLY: u32 = 1u;
@@ -115,6 +123,11 @@ fn eos_pressure(m: Material, rho: f32) -> f32 {
     return max(p, m.p_floor);
 }
 
+// Rows of the symmetric stress sigma = -p I + s from the packed deviator (xx, yy, zz, xy | xz, yz, eps_p, -).
+fn sigma_rows(a: vec4<f32>, b: vec4<f32>, p: f32) -> array<vec3<f32>, 3> {
+    return array<vec3<f32>, 3>(vec3<f32>(a.x - p, a.w, b.x), vec3<f32>(a.w, a.y - p, b.y), vec3<f32>(b.x, b.y, a.z - p));
+}
+
 const KERNEL_WENDLAND_C2: u32 = 0u;
 const KERNEL_CUBIC_SPLINE: u32 = 1u;
 const PI: f32 = 3.14159265358979;
@@ -129,6 +142,7 @@ const ST_BAD_POS: u32 = 5u;        // particles with a non-finite position
 const ST_BAD_ID: u32 = 6u;         // smallest id of a particle with a non-finite state (reset to 0xffffffff)
 const ST_BAD_FIELD: u32 = 7u;      // BAD_* bits: which fields were non-finite
 const ST_DT_CAND: u32 = 8u;        // f32 bits of the smallest stable dt candidate (reset to FLT_MAX bits)
+const ST_TAIL: u32 = 9u;           // particles with more candidates than their mask holds (tested by distance)
 const ST_SLOTS: u32 = 16u;
 
 const BAD_POSITION: u32 = 1u;
@@ -230,20 +244,52 @@ fn pair_weights(bi: mat4x4<f32>, bj: mat4x4<f32>, vol_i: f32, vol_j: f32, xi: ve
 }
 
 // ---------------------------------------------------------------------------------------------------------------
-// Spatial hash of the cell list. Cells have the support size; cell coordinates are clamped to +-CELL_CLAMP so that a
-// particle flown arbitrarily far still maps to a cell (far particles share edge cells; the distance test keeps the
-// neighbour lists exact). Hash: Teschner et al. 2003, primes 73856093, 19349663, 83492791.
+// Cell grid (numerics.md section 6). Base cells of size (2h + skin) / 2, so the 5 x 5 x 5 cells around a particle's
+// cell hold everything within 2h + skin of it. Cell coordinates are clamped to +-CELL_CLAMP, then into the region of
+// interest (a particle flown arbitrarily far lands in a border cell; distances decide, so the search stays exact).
+// The grid spans the occupied box of base cells, coarsened by an integer factor when it would exceed the cell
+// capacity; cells are numbered linearly, x fastest, so a row of 5 cells along x is one contiguous range of slots.
 const CELL_CLAMP: f32 = 1.0e9;
 
-fn cell_of(p: vec3<f32>, inv_cell: f32) -> vec3<i32> {
-    let c = clamp(floor(p * inv_cell), vec3<f32>(-CELL_CLAMP), vec3<f32>(CELL_CLAMP));
-    return vec3<i32>(c);
+// Header words of the `cells` buffer; the exclusive cell starts follow at G_START.
+const G_MIN: u32 = 0u;      // 3 words: biased atomic minimum of the base cell coordinates
+const G_MAX: u32 = 3u;      // 3 words: biased atomic maximum
+const G_DIMS: u32 = 6u;     // 3 words: grid cells along x, y, z
+const G_ORIGIN: u32 = 9u;   // 3 words: base cell of grid cell 0 (i32 bits)
+const G_COARSE: u32 = 12u;  // base cells per grid cell along each axis
+const G_NCELLS: u32 = 13u;  // grid cells in use
+const G_SORTS: u32 = 14u;   // re-sorts so far
+const G_RESORT: u32 = 15u;  // 1: the current step re-sorts
+const G_MOVED: u32 = 16u;   // f32 bits: bound on any particle's displacement since the last sort, m
+const G_STEPMAX: u32 = 17u; // f32 bits: largest displacement of the current step (drift), m
+const G_ARGS: u32 = 20u;    // 12 words: the search's indirect dispatch sizes (x, y, z) per particle, per cell,
+                            // per scan block and single, written by the host; grid_plan copies them or zeros
+const ARG_PARTICLES: u32 = 0u;
+const ARG_CELLS: u32 = 3u;
+const ARG_BLOCKS: u32 = 6u;
+const ARG_ONE: u32 = 9u;
+const G_START: u32 = 64u;   // first cell start (256 bytes: a storage-offset alignment)
+// Reach of the search in grid cells on each side, and the rows of 2 NBR_REACH + 1 cells it visits.
+const NBR_REACH: i32 = 2;
+const NBR_ROWS: u32 = 25u;
+
+// Base cell of position p (non-finite: the origin's), clamped into the region of interest [lo, hi].
+fn base_cell(p_in: vec3<f32>, inv_cell: f32, lo: vec3<i32>, hi: vec3<i32>) -> vec3<i32> {
+    var p = p_in;
+    if (!is_finite_v3(p)) {
+        p = vec3<f32>(0.0);
+    }
+    let c = vec3<i32>(clamp(floor(p * inv_cell), vec3<f32>(-CELL_CLAMP), vec3<f32>(CELL_CLAMP)));
+    return clamp(c, lo, hi);
 }
 
-fn bucket_of(c: vec3<i32>, n_buckets: u32) -> u32 {
-    let u = bitcast<vec3<u32>>(c);
-    let hsh = (u.x * 73856093u) ^ (u.y * 19349663u) ^ (u.z * 83492791u);
-    return hsh & (n_buckets - 1u);
+// Order-preserving map of i32 onto u32 (for atomic min/max of signed cell coordinates).
+fn bias_i32(x: i32) -> u32 {
+    return bitcast<u32>(x) ^ 0x80000000u;
+}
+
+fn unbias_i32(x: u32) -> i32 {
+    return bitcast<i32>(x ^ 0x80000000u);
 }
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -314,6 +360,8 @@ fn invert4(a_in: mat4x4<f32>) -> Inv4 {
 // Eigenvalues of a symmetric 4x4 matrix by cyclic Jacobi rotations (JACOBI_SWEEPS sweeps; 4x4 converges to f32
 // precision in 4-5, the count leaves margin). Returns them unordered.
 const JACOBI_SWEEPS: u32 = 8u;
+// Squared relative size of the off-diagonal part at which the sweeps stop: (f32 machine epsilon 2^-23)^2.
+const JACOBI_TOL2: f32 = 1.4210855e-14;
 
 fn sym_eigenvalues4(m: mat4x4<f32>) -> vec4<f32> {
     var a: array<array<f32, 4>, 4>;
@@ -323,6 +371,20 @@ fn sym_eigenvalues4(m: mat4x4<f32>) -> vec4<f32> {
         }
     }
     for (var sweep = 0u; sweep < JACOBI_SWEEPS; sweep++) {
+        // Converged when the off-diagonal part is below f32 rounding of the diagonal (the classical stopping test
+        // of cyclic Jacobi, Golub & Van Loan, Matrix Computations, section 8.5): most particles' M^T M is nearly
+        // diagonal and stops after one sweep.
+        var off = 0.0;
+        var dia = 0.0;
+        for (var p = 0u; p < 4u; p++) {
+            dia += a[p][p] * a[p][p];
+            for (var q = p + 1u; q < 4u; q++) {
+                off += a[p][q] * a[p][q];
+            }
+        }
+        if (off <= JACOBI_TOL2 * dia) {
+            break;
+        }
         for (var p = 0u; p < 3u; p++) {
             for (var q = p + 1u; q < 4u; q++) {
                 let apq = a[p][q];

@@ -22,10 +22,13 @@ pub struct OperatorConfig {
     pub h: f64,
     /// Condition threshold of the h-scaled correction matrix (`correction.condition_threshold`).
     pub condition_threshold: f64,
-    /// Neighbour-list capacity (`neighbours.max_neighbours`).
+    /// Largest neighbour count accepted (`neighbours.max_neighbours`); more stops the run.
     pub max_neighbours: u32,
-    /// Hash buckets per particle (`neighbours.hash_load`).
+    /// Grid cells per particle, the capacity of the cell grid (`neighbours.hash_load`).
     pub hash_load: f64,
+    /// Skin of the search, m (`neighbours.skin` times h): candidate masks reach 2h + skin, so the particles may
+    /// move skin/2 before they are sorted again.
+    pub skin: f64,
 }
 
 impl OperatorConfig {
@@ -36,13 +39,37 @@ impl OperatorConfig {
             condition_threshold: scene.correction.condition_threshold,
             max_neighbours: scene.neighbours.max_neighbours,
             hash_load: scene.neighbours.hash_load,
+            skin: scene.neighbours.skin * scene.smoothing_length(),
         }
     }
 
-    /// Hash-table size for n particles: a power of two >= hash_load * n (at least 64).
+    /// Base cell of the grid, m: (2h + skin) / 2, so the search reaches two cells on each side.
+    pub fn base_cell(&self) -> f64 {
+        0.5 * (2.0 * self.h + self.skin)
+    }
+
+    /// Cell capacity of the grid for n particles: hash_load * n, at least [`MIN_CELLS`].
+    pub fn cell_capacity(&self, n: usize) -> u32 {
+        ((n as f64) * self.hash_load)
+            .ceil()
+            .clamp(MIN_CELLS as f64, (u32::MAX / 2) as f64) as u32
+    }
+
+    /// Words of each particle's candidate mask for particles of mean volume `v` (m^3): the lattice estimate of the
+    /// candidates in 5 x 5 x 5 base cells times [`MASK_MARGIN`], in 32-bit words (at least one).
+    pub fn mask_words(&self, v: f64) -> u32 {
+        let c = self.base_cell();
+        let candidates = if v > 0.0 && v.is_finite() {
+            125.0 * c * c * c / v * MASK_MARGIN
+        } else {
+            32.0
+        };
+        ((candidates / 32.0).ceil() as u32).clamp(1, MAX_MASK_WORDS)
+    }
+
+    /// Hash-table size of the old search, now the cell capacity of the grid (kept for the tests' multi-block scan).
     pub fn n_buckets(&self, n: usize) -> u32 {
-        let want = ((n as f64) * self.hash_load).ceil().max(64.0) as u64;
-        want.next_power_of_two().min(1 << 31) as u32
+        self.cell_capacity(n)
     }
 
     pub fn gpu_params(&self, n: usize) -> GpuParams {
@@ -50,25 +77,26 @@ impl OperatorConfig {
     }
 
     pub fn gpu_params_with(&self, n: usize, ph: &PhysicsConfig, n_materials: u32) -> GpuParams {
-        let n_buckets = self.n_buckets(n);
+        let scan = self.cell_capacity(n) + 1;
         let support = 2.0 * self.h;
+        let search = support + self.skin;
         GpuParams {
             n: n as u32,
-            n_buckets,
+            n_buckets: scan,
             max_nbr: self.max_neighbours,
             kernel: crate::reference::kernel::gpu_id(self.kernel),
             h: self.h as f32,
-            inv_cell: (1.0 / support) as f32,
+            inv_cell: (1.0 / self.base_cell()) as f32,
             support2: (support * support) as f32,
             cond_max: self.condition_threshold as f32,
-            n_blocks: n_buckets.div_ceil(SCAN_BLOCK),
+            n_blocks: scan.div_ceil(SCAN_BLOCK),
             n_materials,
             flags: if ph.av_compression_only {
                 PARAM_AV_COMPRESSION_ONLY
             } else {
                 0
             },
-            _pad0: 0,
+            mask_words: 1,
             gravity_x: ph.gravity[0] as f32,
             gravity_y: ph.gravity[1] as f32,
             gravity_z: ph.gravity[2] as f32,
@@ -83,11 +111,30 @@ impl OperatorConfig {
             cfl_thermal: ph.cfl_thermal as f32,
             liquid_switch: ph.liquid_switch as f32,
             unit: GpuParams::UNIT,
-            _pad2: 0.0,
-            _pad3: 0.0,
+            search2: (search * search) as f32,
+            skin_half: (0.5 * self.skin) as f32,
+            roi_lo_x: -(CELL_CLAMP_I),
+            roi_lo_y: -(CELL_CLAMP_I),
+            roi_lo_z: -(CELL_CLAMP_I),
+            roi_hi_x: CELL_CLAMP_I,
+            roi_hi_y: CELL_CLAMP_I,
+            roi_hi_z: CELL_CLAMP_I,
+            _pad0: 0,
+            _pad1: 0,
         }
     }
 }
+
+/// Size of the dummy that stands in for absent optional buffers: at least the largest array element a pass
+/// declares (a mat4x4<f32>, 64 bytes).
+const DUMMY_BYTES: u64 = 256;
+
+/// Smallest cell capacity of the grid.
+pub const MIN_CELLS: u32 = 64;
+/// Largest candidate mask, words (4096 candidates); beyond, candidates are tested by distance.
+pub const MAX_MASK_WORDS: u32 = 128;
+/// WGSL `CELL_CLAMP` as an integer cell coordinate.
+const CELL_CLAMP_I: i32 = 1_000_000_000;
 
 /// Physics parameters of the uniform block (from `[mechanics]` and `[time]`).
 #[derive(Debug, Clone, PartialEq)]
@@ -162,6 +209,10 @@ pub struct Features {
     pub pairwise_eta2: f32,
     /// Dissipated energy heats the material.
     pub dissipation_heating: bool,
+    /// The time step's mechanics passes (false: operators alone, or a heat-only scene).
+    pub mechanics: bool,
+    /// Some particles are clamped (`fixed_below`): the absorbed-impulse records exist.
+    pub clamped: bool,
 }
 
 impl Default for Features {
@@ -180,6 +231,8 @@ impl Default for Features {
             residual: 0.3,
             pairwise_eta2: 0.01,
             dissipation_heating: true,
+            mechanics: true,
+            clamped: true,
         }
     }
 }
@@ -201,100 +254,269 @@ pub struct ParticleState {
     pub heat: Vec<f32>,
 }
 
-/// GPU memory of every buffer for n particles, (label, bytes). Used by `splat check` without a GPU.
-pub fn buffer_sizes(cfg: &OperatorConfig, n: usize) -> Vec<(&'static str, u64)> {
-    let n = n as u64;
-    let m = cfg.n_buckets(n as usize) as u64;
-    let k = cfg.max_neighbours as u64;
-    let blocks = m.div_ceil(SCAN_BLOCK as u64);
-    vec![
-        ("pos", 16 * n),
-        ("pos_tmp", 16 * n),
-        ("vol", 4 * n),
-        ("vol_tmp", 4 * n),
-        ("ids", 4 * n),
-        ("ids_tmp", 4 * n),
-        ("cell_key", 4 * n),
-        ("cell_rank", 4 * n),
-        ("sorted", 4 * n),
-        ("cell_count", 4 * m),
-        ("cell_start", 4 * m),
-        ("block_sums", 4 * blocks),
-        ("nbr_count", 4 * n),
-        ("nbr_list", 4 * n * k),
-        ("bmat", MAT4_BYTES * n),
-        ("cond", 4 * n),
-        ("tmat", MAT4_BYTES * n),
-        ("in_s", 4 * n),
-        ("out_s", 16 * n),
-        ("in_v", 16 * n),
-        ("out_v", 48 * n),
-        ("in_at", 48 * n),
-        ("out_at", 16 * n),
-        ("in_av", 16 * n),
-        ("out_av", 4 * n),
-        ("vel", 16 * n),
-        ("vel_tmp", 16 * n),
-        ("acc", 16 * n),
-        ("f_av", 16 * n),
-        ("mass", 4 * n),
-        ("mass_tmp", 4 * n),
-        ("rho", 4 * n),
-        ("rho_tmp", 4 * n),
-        ("pword", 4 * n),
-        ("pword_tmp", 4 * n),
-        ("velgrad", 48 * n),
-        ("stress", 48 * n),
-        ("dev", 32 * n),
-        ("dev_tmp", 32 * n),
-        ("energy", 16 * n),
-        ("energy_tmp", 16 * n),
-        ("impulse", 16 * n),
-        ("impulse_tmp", 16 * n),
-        ("ang_impulse", 16 * n),
-        ("ang_impulse_tmp", 16 * n),
-        ("refpos", 16 * n),
-        ("refpos_tmp", 16 * n),
-        ("defgrad", 48 * n),
-        ("defgrad_tmp", 48 * n),
-        ("f_hg", 16 * n),
-        ("rho_grad", 16 * n),
-        ("rho_rate", 4 * n),
-        ("shift", 16 * n),
-        ("energy2", 16 * n),
-        ("energy2_tmp", 16 * n),
-        ("heat", 16 * n),
-        ("heat_tmp", 16 * n),
-        ("temp", 4 * n),
-        ("tgrad", 16 * n),
-        ("heat_rate", 4 * n),
-    ]
+/// Words of the grid header at the start of the `cells` buffer (WGSL `G_START`: 256 bytes).
+pub const GRID_HEADER_WORDS: u64 = 64;
+/// WGSL `G_ARGS`: where the host leaves the search's dispatch sizes in the grid header.
+const G_ARGS: usize = 20;
+/// WGSL `G_SORTS`: sorts so far.
+const G_SORTS: usize = 14;
+/// Indirect dispatch arguments of the search: (x, y, z) per particle, per cell, per scan block, single.
+pub const GRID_ARGS_WORDS: u64 = 12;
+/// Byte offsets of those triples in `grid_args` (WGSL `ARG_*`).
+const ARG_PARTICLES: u64 = 0;
+const ARG_CELLS: u64 = 12;
+const ARG_BLOCKS: u64 = 24;
+const ARG_ONE: u64 = 36;
+
+/// Candidates a particle's mask holds, over the lattice estimate 125 c^3 / V of the 5 x 5 x 5 cells (c the base
+/// cell, V the mean particle volume): room for compression and for cells that the lattice fills unevenly. Candidates
+/// beyond it are tested by distance (correct, slower), so the margin trades memory for speed only.
+pub const MASK_MARGIN: f64 = 1.25;
+
+/// One GPU buffer of the engine: its name (the WGSL binding name that binds it), bytes, and what it serves.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct PlannedBuffer {
+    pub name: &'static str,
+    pub bytes: u64,
+    /// The group it belongs to in the memory table (`splat check`, README).
+    pub group: &'static str,
 }
 
-/// Particle fields carried through the reorder: (field, scratch, words per particle).
-const REORDERED: &[(&str, &str, u32)] = &[
-    ("pos", "pos_tmp", 4),
-    ("vol", "vol_tmp", 1),
-    ("ids", "ids_tmp", 1),
-    ("vel", "vel_tmp", 4),
-    ("mass", "mass_tmp", 1),
-    ("rho", "rho_tmp", 1),
-    ("pword", "pword_tmp", 1),
-    ("dev", "dev_tmp", 8),
-    ("energy", "energy_tmp", 4),
-    ("impulse", "impulse_tmp", 4),
-    ("ang_impulse", "ang_impulse_tmp", 4),
-    ("refpos", "refpos_tmp", 4),
-    ("defgrad", "defgrad_tmp", 12),
-    ("energy2", "energy2_tmp", 4),
-    ("heat", "heat_tmp", 4),
+/// Particle fields that survive a re-sort and are carried through the reorder: (field, words per particle).
+/// Everything else is recomputed after the sort.
+const REORDERED: &[(&str, u32)] = &[
+    ("pos", 4),
+    ("vol", 1),
+    ("ids", 1),
+    ("vel", 4),
+    ("mass", 1),
+    ("rho", 1),
+    ("pword", 1),
+    ("dev", 8),
+    ("energy", 4),
+    ("impulse", 4),
+    ("ang_impulse", 4),
+    ("refpos", 4),
+    ("defgrad", 12),
+    ("energy2", 4),
+    ("heat", 4),
 ];
+
+/// Buffers that only some scenes have; a pass whose WGSL names one that the scene lacks gets a dummy in its place
+/// and, by its override switches, never touches it.
+const OPTIONAL: &[&str] = &[
+    "acc",
+    "velgrad",
+    "pressure",
+    "dev",
+    "energy",
+    "impulse",
+    "ang_impulse",
+    "f_av",
+    "refpos",
+    "defgrad",
+    "f_hg",
+    "energy2",
+    "rho_grad",
+    "rho_rate",
+    "shift",
+    "heat",
+    "temp",
+    "tgrad",
+    "heat_rate",
+    "cond",
+    "tmat",
+    "in_s",
+    "out_s",
+    "in_v",
+    "out_v",
+    "in_at",
+    "out_at",
+    "in_av",
+    "out_av",
+    "scratch",
+];
+
+/// Operator scratch of the tests, the bench and `splat check` (allocated on first use, not part of a run).
+const OPERATOR_SCRATCH: &[(&str, u64)] = &[
+    ("in_s", 4),
+    ("out_s", 16),
+    ("in_v", 16),
+    ("out_v", 48),
+    ("in_at", 48),
+    ("out_at", 16),
+    ("in_av", 16),
+    ("out_av", 4),
+    ("cond", 4),
+    ("tmat", MAT4_BYTES),
+];
+
+/// The GPU buffers a scene's physics needs for n particles of mean volume `mean_volume` (m^3): exactly what
+/// [`Engine::with_state`] allocates (a test holds them equal). `splat check` prints it without a GPU.
+pub fn buffer_plan(
+    cfg: &OperatorConfig,
+    f: &Features,
+    n: usize,
+    mean_volume: f64,
+    n_materials: usize,
+) -> Vec<PlannedBuffer> {
+    let n64 = n as u64;
+    let cap = cfg.cell_capacity(n) as u64;
+    let words = cfg.mask_words(mean_volume) as u64;
+    let blocks = (cap + 1).div_ceil(SCAN_BLOCK as u64);
+    let mut out = Vec::new();
+    let mut add = |name: &'static str, per_particle: u64, group: &'static str| {
+        out.push(PlannedBuffer {
+            name,
+            bytes: per_particle * n64,
+            group,
+        })
+    };
+    add("pos", 16, "state");
+    add("vol", 4, "state");
+    add("ids", 4, "state");
+    add("vel", 16, "state");
+    add("mass", 4, "state");
+    add("rho", 4, "state");
+    add("pword", 4, "state");
+    add("bmat", MAT4_BYTES, "correction");
+    add("cell_key", 4, "neighbour search");
+    add("cell_rank", 4, "neighbour search");
+    add("sorted", 4, "neighbour search");
+    add("nbr_mask", 4 * words, "neighbour search");
+    if f.mechanics || f.heat {
+        add("dev", 32, "state");
+        add("energy", 16, "state");
+    }
+    if f.mechanics {
+        add("acc", 16, "mechanics");
+        // Also the scratch of the reorder: L is dead between the first material half step and the search.
+        add("velgrad", 48, "mechanics");
+        add("pressure", 4, "mechanics");
+        if f.clamped {
+            add("impulse", 16, "clamped particles");
+            add("ang_impulse", 16, "clamped particles");
+        }
+        if f.artificial_viscosity {
+            add("f_av", 16, "artificial viscosity");
+        }
+        if f.hourglass > 0.0 {
+            add("refpos", 16, "hourglass restraint");
+            add("defgrad", 48, "hourglass restraint");
+            add("f_hg", 16, "hourglass restraint");
+        }
+        if f.hourglass > 0.0 || f.density_diffusion > 0.0 {
+            add("energy2", 16, "stabilisation energy");
+        }
+        if f.density_diffusion > 0.0 {
+            add("rho_grad", 16, "density diffusion");
+            add("rho_rate", 4, "density diffusion");
+        }
+        if f.shifting > 0.0 {
+            add("shift", 16, "particle shifting");
+        }
+    } else {
+        // The widest reordered field without mechanics: the deviator (8 words) when heat is on, else a vec4.
+        let widest = if f.heat { 8 } else { 4 };
+        add("scratch", 4 * widest, "neighbour search");
+    }
+    if f.heat {
+        add("heat", 16, "heat");
+        add("temp", 4, "heat");
+        add("tgrad", 16, "heat");
+        add("heat_rate", 4, "heat");
+    }
+    for (name, bytes, group) in [
+        ("cell_count", 4 * (cap + 1), "neighbour search"),
+        (
+            "cells",
+            4 * (GRID_HEADER_WORDS + cap + 1),
+            "neighbour search",
+        ),
+        ("block_sums", 4 * blocks, "neighbour search"),
+        ("grid_args", 4 * GRID_ARGS_WORDS, "neighbour search"),
+        ("status", 4 * status_slot::SLOTS as u64, "state"),
+        ("step", std::mem::size_of::<GpuStep>() as u64, "state"),
+        (
+            "materials",
+            (std::mem::size_of::<GpuMaterial>() * n_materials) as u64,
+            "state",
+        ),
+    ] {
+        out.push(PlannedBuffer { name, bytes, group });
+    }
+    out
+}
+
+/// The memory table `splat check` prints: the total, then bytes per particle by group.
+pub fn format_plan(plan: &[PlannedBuffer], n: usize) -> String {
+    let total = plan_bytes(plan);
+    let per = |b: u64| b as f64 / n.max(1) as f64;
+    let mut s = format!(
+        "  GPU memory estimate {:.1} MiB ({:.0} B/particle):\n",
+        total as f64 / 1048576.0,
+        per(total)
+    );
+    let mut groups: Vec<&str> = Vec::new();
+    for b in plan {
+        if !groups.contains(&b.group) {
+            groups.push(b.group);
+        }
+    }
+    for g in groups {
+        let bytes: u64 = plan.iter().filter(|b| b.group == g).map(|b| b.bytes).sum();
+        let names: Vec<&str> = plan
+            .iter()
+            .filter(|b| b.group == g)
+            .map(|b| b.name)
+            .collect();
+        s.push_str(&format!(
+            "    {:<22} {:>6.0} B/particle  ({})\n",
+            g,
+            per(bytes),
+            names.join(", ")
+        ));
+    }
+    s
+}
+
+/// Bytes a buffer of `bytes` is allocated with (wgpu needs a multiple of 4; bindings need at least 16).
+pub fn padded(bytes: u64) -> u64 {
+    bytes.max(16).next_multiple_of(4)
+}
+
+/// Total bytes of a plan, as allocated.
+pub fn plan_bytes(plan: &[PlannedBuffer]) -> u64 {
+    plan.iter().map(|b| padded(b.bytes)).sum()
+}
+
+fn q_init(ctx: &GpuContext, buf: &wgpu::Buffer, bytes: &[u8]) {
+    if !bytes.is_empty() {
+        ctx.queue.write_buffer(buf, 0, bytes);
+    }
+}
+
+fn storage_buffer(device: &wgpu::Device, name: &str, bytes: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(&format!("sph.{name}")),
+        size: padded(bytes),
+        usage: wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
 
 /// Per-pass encoding: which passes run, for the benchmark's per-pass timing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stage {
+    /// Sort into cell order and rebuild the candidate masks, always.
     Search,
+    /// The same, when a particle may have moved half the skin since the last sort (decided on the GPU).
+    Neighbours,
     Correction,
+    /// The correction, also writing the condition numbers and T (operator scratch).
+    CorrectionDiagnostics,
     GradScalar,
     GradVector,
     AdjointVector,
@@ -326,7 +548,7 @@ pub const STEP: &[Stage] = &[
     Stage::MaterialHalf1,
     Stage::Shift,
     Stage::Drift,
-    Stage::Search,
+    Stage::Neighbours,
     Stage::Correction,
     Stage::DensityDiffusion,
     Stage::Heat,
@@ -365,16 +587,143 @@ pub struct Engine {
     pub params: GpuParams,
     n: usize,
     bufs: HashMap<&'static str, wgpu::Buffer>,
+    /// Bytes of every buffer in `bufs` that belongs to the run (operator scratch excluded).
+    run_bytes: u64,
     uniform: wgpu::Buffer,
-    status: wgpu::Buffer,
-    materials: wgpu::Buffer,
-    step: wgpu::Buffer,
+    /// Stand-ins for the buffers of physics the scene does not have, one per name (never touched: override
+    /// switches; one per name so that no dispatch binds one buffer both read-only and read-write).
+    dummies: HashMap<&'static str, wgpu::Buffer>,
     pub features: Features,
     passes: HashMap<&'static str, CompiledPass>,
     groups: HashMap<String, wgpu::BindGroup>,
+    /// Bytes of the buffers each bind group binds (the bench's traffic count).
+    group_bytes: HashMap<String, u64>,
     /// ids[k] = caller's index of the particle in slot k (valid after `read_order`).
     order: Vec<u32>,
+    /// The reordered fields this engine has, with their words per particle.
+    reordered: Vec<(&'static str, u32)>,
 }
+
+/// A bind group of the engine: its key, the pass, and the bindings that take a buffer of another name.
+type GroupSpec = (
+    &'static str,
+    &'static str,
+    &'static [(&'static str, &'static str)],
+);
+
+/// The bind groups of the run. A binding binds the buffer of its own WGSL name unless renamed here.
+const GROUPS: &[GroupSpec] = &[
+    ("grid_plan", "grid_plan", &[]),
+    ("grid_key", "grid_key", &[]),
+    ("grid_scan", "grid_scan", &[]),
+    ("grid_scatter", "grid_scatter", &[]),
+    ("grid_sort_cells", "grid_sort_cells", &[]),
+    ("neighbours", "neighbours", &[]),
+    ("correction", "correction", &[]),
+    (
+        "grad_vel",
+        "gradient",
+        &[("in_v", "vel"), ("out_v", "velgrad")],
+    ),
+    (
+        "grad_rho",
+        "gradient",
+        &[("in_s", "rho"), ("out_s", "rho_grad")],
+    ),
+    (
+        "grad_temp",
+        "gradient",
+        &[("in_s", "temp"), ("out_s", "tgrad")],
+    ),
+    ("material", "material", &[]),
+    ("force", "force", &[]),
+    ("integrate", "integrate", &[]),
+    ("density_diffusion", "density_diffusion", &[]),
+    ("shifting", "shifting", &[]),
+    ("thermal", "thermal", &[("rate_w", "heat_rate")]),
+];
+
+/// The bind groups of the operator scratch (tests, bench, diagnostics), built when the scratch is allocated.
+const SCRATCH_GROUPS: &[GroupSpec] = &[
+    ("gradient", "gradient", &[]),
+    ("adjoint", "adjoint", &[]),
+    ("correction_diag", "correction", &[]),
+];
+
+/// The override constants of a pass for `features`.
+fn pass_constants(name: &str, features: &Features) -> Vec<(&'static str, f64)> {
+    let b = |v: bool| if v { 1.0 } else { 0.0 };
+    match name {
+        "material" => vec![
+            ("HAS_ELASTICITY", b(features.elasticity)),
+            ("HAS_PLASTICITY", b(features.plasticity)),
+            ("HAS_VISCOSITY", b(features.viscosity)),
+            ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
+        ],
+        "force" => vec![
+            ("HAS_AV", b(features.artificial_viscosity)),
+            ("AV_SWITCH", b(features.av_switch)),
+            ("HAS_VISCOSITY", b(features.viscosity)),
+            ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
+            ("HOURGLASS_COEFF", features.hourglass as f64),
+        ],
+        "integrate" => vec![
+            ("HAS_AV", b(features.artificial_viscosity)),
+            ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
+            ("HAS_CLAMP", b(features.clamped)),
+            ("HAS_SHIFT", b(features.shifting > 0.0)),
+        ],
+        "density_diffusion" => vec![("DIFFUSION_DELTA", features.density_diffusion as f64)],
+        "shifting" => vec![("SHIFT_COEFF", features.shifting as f64)],
+        "thermal" => vec![
+            ("CONDUCTION", features.conduction.gpu_id() as f64),
+            ("RESIDUAL_COEFF", features.residual as f64),
+            ("PAIRWISE_ETA2", features.pairwise_eta2 as f64),
+            ("DISSIPATION_HEATING", b(features.dissipation_heating)),
+            (
+                "HAS_ENERGY2",
+                b(features.hourglass > 0.0 || features.density_diffusion > 0.0),
+            ),
+        ],
+        _ => vec![],
+    }
+}
+
+/// Region of interest of a particle set in base cells: its bounding box grown by [`ROI_GROWTH`] times its size
+/// on each side (at least one base cell), clamped to +-[`CELL_CLAMP_I`].
+fn roi_cells(pos: &[[f32; 3]], cell: f64) -> ([i32; 3], [i32; 3]) {
+    let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
+    for p in pos {
+        for k in 0..3 {
+            let x = p[k] as f64;
+            if x.is_finite() {
+                lo[k] = lo[k].min(x);
+                hi[k] = hi[k].max(x);
+            }
+        }
+    }
+    let mut a = [0i32; 3];
+    let mut b = [0i32; 3];
+    for k in 0..3 {
+        if lo[k] > hi[k] {
+            lo[k] = 0.0;
+            hi[k] = 0.0;
+        }
+        let size = (hi[k] - lo[k]).max(cell);
+        let to_cell = |x: f64| {
+            (x / cell)
+                .floor()
+                .clamp(-CELL_CLAMP_I as f64, CELL_CLAMP_I as f64) as i32
+        };
+        a[k] = to_cell(lo[k] - ROI_GROWTH * size);
+        b[k] = to_cell(hi[k] + ROI_GROWTH * size);
+    }
+    (a, b)
+}
+
+/// Growth of the search's region of interest around the initial particles, times their extent on each side (the
+/// simulation's own region of interest uses the same factor, [`crate::sim::REGION_GROWTH`]).
+pub const ROI_GROWTH: f64 = 2.0;
 
 impl Engine {
     /// Uploads particles (positions in m, volumes in m^3) for the operators alone (unit density, mass = volume,
@@ -399,7 +748,11 @@ impl Engine {
             ctx,
             cfg,
             &PhysicsConfig::default(),
-            Features::default(),
+            Features {
+                mechanics: false,
+                clamped: false,
+                ..Features::default()
+            },
             &state,
             &[material],
         )
@@ -422,11 +775,22 @@ impl Engine {
                 && state.pword.len() == n,
             "particle state arrays must have equal lengths"
         );
-        let params = cfg.gpu_params_with(n, physics, materials.len() as u32);
+        let vol: Vec<f32> = state
+            .mass
+            .iter()
+            .zip(&state.rho)
+            .map(|(m, r)| m / r)
+            .collect();
+        let mean_volume = vol.iter().map(|v| *v as f64).sum::<f64>() / n.max(1) as f64;
+        let mut params = cfg.gpu_params_with(n, physics, materials.len() as u32);
+        params.mask_words = cfg.mask_words(mean_volume);
+        let (lo, hi) = roi_cells(&state.pos, cfg.base_cell());
+        (params.roi_lo_x, params.roi_lo_y, params.roi_lo_z) = (lo[0], lo[1], lo[2]);
+        (params.roi_hi_x, params.roi_hi_y, params.roi_hi_z) = (hi[0], hi[1], hi[2]);
         let device = &ctx.device;
-        let sizes = buffer_sizes(cfg, n);
-        for (name, bytes) in &sizes {
-            ctx.check_buffer(name, *bytes)?;
+        let plan = buffer_plan(cfg, &features, n, mean_volume, materials.len());
+        for b in &plan {
+            ctx.check_buffer(b.name, b.bytes)?;
         }
         let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -434,93 +798,63 @@ impl Engine {
             | wgpu::BufferUsages::COPY_SRC
             | wgpu::BufferUsages::COPY_DST;
         let mut bufs = HashMap::new();
-        for (name, bytes) in &sizes {
-            let b = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(&format!("sph.{name}")),
-                size: (*bytes).max(16),
-                usage,
-                mapped_at_creation: false,
-            });
-            bufs.insert(*name, b);
+        for b in &plan {
+            let buf = if b.name == "grid_args" {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("sph.grid_args"),
+                    size: b.bytes,
+                    usage: usage | wgpu::BufferUsages::INDIRECT,
+                    mapped_at_creation: false,
+                })
+            } else {
+                storage_buffer(device, b.name, b.bytes)
+            };
+            bufs.insert(b.name, buf);
         }
+        let run_bytes = plan_bytes(&plan);
         let uniform = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("sph.params"),
             contents: &params.to_bytes(),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
-        let status = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("sph.status"),
-            size: (status_slot::SLOTS * 4) as u64,
-            usage,
-            mapped_at_creation: false,
-        });
-        let b = |v: bool| if v { 1.0 } else { 0.0 };
+        // The plan's status, step and materials buffers start with their contents.
+        q_init(&ctx, &bufs["step"], bytemuck::bytes_of(&GpuStep::default()));
+        q_init(&ctx, &bufs["materials"], bytemuck::cast_slice(materials));
+        let dummies = OPTIONAL
+            .iter()
+            .map(|name| (*name, storage_buffer(device, "dummy", DUMMY_BYTES)))
+            .collect();
         let passes: HashMap<&'static str, CompiledPass> = PASSES
             .iter()
             .map(|d| {
-                let constants: Vec<(&str, f64)> = match d.name {
-                    "material" => vec![
-                        ("HAS_ELASTICITY", b(features.elasticity)),
-                        ("HAS_PLASTICITY", b(features.plasticity)),
-                        ("HAS_VISCOSITY", b(features.viscosity)),
-                        ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
-                    ],
-                    "force" => vec![
-                        ("HAS_AV", b(features.artificial_viscosity)),
-                        ("AV_SWITCH", b(features.av_switch)),
-                        ("HAS_VISCOSITY", b(features.viscosity)),
-                        ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
-                        ("HOURGLASS_COEFF", features.hourglass as f64),
-                    ],
-                    "density_diffusion" => {
-                        vec![("DIFFUSION_DELTA", features.density_diffusion as f64)]
-                    }
-                    "shifting" => vec![("SHIFT_COEFF", features.shifting as f64)],
-                    "thermal" => vec![
-                        ("CONDUCTION", features.conduction.gpu_id() as f64),
-                        ("RESIDUAL_COEFF", features.residual as f64),
-                        ("PAIRWISE_ETA2", features.pairwise_eta2 as f64),
-                        ("DISSIPATION_HEATING", b(features.dissipation_heating)),
-                    ],
-                    _ => vec![],
-                };
+                let constants = pass_constants(d.name, &features);
                 (d.name, CompiledPass::new(device, d, &constants))
             })
             .collect();
-        let materials_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("sph.materials"),
-            contents: bytemuck::cast_slice(materials),
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-        });
-        let step = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("sph.step"),
-            contents: bytemuck::bytes_of(&GpuStep::default()),
-            usage,
-        });
+        let reordered = REORDERED
+            .iter()
+            .filter(|(name, _)| bufs.contains_key(name))
+            .copied()
+            .collect();
         let mut eng = Self {
             ctx: ctx.clone(),
             cfg: *cfg,
             params,
             n,
             bufs,
+            run_bytes,
             uniform,
-            status,
-            materials: materials_buf,
-            step,
+            dummies,
             features,
             passes,
             groups: HashMap::new(),
+            group_bytes: HashMap::new(),
             order: (0..n as u32).collect(),
+            reordered,
         };
-        eng.build_bind_groups();
+        eng.build_groups(GROUPS);
         let pos4: Vec<[f32; 4]> = state.pos.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
         let vel4: Vec<[f32; 4]> = state.vel.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
-        let vol: Vec<f32> = state
-            .mass
-            .iter()
-            .zip(&state.rho)
-            .map(|(m, r)| m / r)
-            .collect();
         let q = &eng.ctx.queue;
         q.write_buffer(&eng.bufs["pos"], 0, bytemuck::cast_slice(&pos4));
         q.write_buffer(&eng.bufs["vel"], 0, bytemuck::cast_slice(&vel4));
@@ -528,27 +862,38 @@ impl Engine {
         q.write_buffer(&eng.bufs["mass"], 0, bytemuck::cast_slice(&state.mass));
         q.write_buffer(&eng.bufs["rho"], 0, bytemuck::cast_slice(&state.rho));
         q.write_buffer(&eng.bufs["pword"], 0, bytemuck::cast_slice(&state.pword));
-        // Heat record (H_c, Kahan remainder, absorbed, first solidification time = -1: never).
-        let heat: Vec<[f32; 4]> = (0..n)
-            .map(|i| [state.heat.get(i).copied().unwrap_or(0.0), 0.0, 0.0, -1.0])
-            .collect();
-        q.write_buffer(&eng.bufs["heat"], 0, bytemuck::cast_slice(&heat));
-        // Reference configuration of the hourglass restraint: the initial positions, F = I.
-        q.write_buffer(&eng.bufs["refpos"], 0, bytemuck::cast_slice(&pos4));
-        let ident: Vec<[f32; 12]> =
-            vec![[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]; n];
-        q.write_buffer(&eng.bufs["defgrad"], 0, bytemuck::cast_slice(&ident));
+        if let Some(b) = eng.bufs.get("heat") {
+            // Heat record (H_c, Kahan remainder, absorbed, first solidification time = -1: never).
+            let heat: Vec<[f32; 4]> = (0..n)
+                .map(|i| [state.heat.get(i).copied().unwrap_or(0.0), 0.0, 0.0, -1.0])
+                .collect();
+            q.write_buffer(b, 0, bytemuck::cast_slice(&heat));
+        }
+        if let Some(b) = eng.bufs.get("refpos") {
+            // Reference configuration of the hourglass restraint: the initial positions, F = I.
+            q.write_buffer(b, 0, bytemuck::cast_slice(&pos4));
+            let ident: Vec<[f32; 12]> =
+                vec![[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]; n];
+            q.write_buffer(&eng.bufs["defgrad"], 0, bytemuck::cast_slice(&ident));
+        }
         let ids: Vec<u32> = (0..n as u32).collect();
-        eng.ctx
-            .queue
-            .write_buffer(&eng.bufs["ids"], 0, bytemuck::cast_slice(&ids));
+        q.write_buffer(&eng.bufs["ids"], 0, bytemuck::cast_slice(&ids));
+        // Grid header: empty bounds (min = all ones, max = 0), no sorts yet.
+        let mut header = vec![0u32; GRID_HEADER_WORDS as usize];
+        header[..3].fill(u32::MAX);
+        let maxd = eng.ctx.max_groups_per_dim();
+        let pp = groups_for(n as u32, maxd);
+        let cg = groups_for(eng.params.n_buckets - 1, maxd);
+        let bl = split_groups(eng.params.n_blocks, maxd);
+        header[G_ARGS..G_ARGS + 12]
+            .copy_from_slice(&[pp.0, pp.1, 1, cg.0, cg.1, 1, bl.0, bl.1, 1, 1, 1, 1]);
+        q.write_buffer(&eng.bufs["cells"], 0, bytemuck::cast_slice(&header));
         eng.reset_status();
         // Scopes pop in reverse order of pushing.
         let validation = pollster::block_on(scope.pop());
         if let Some(err) = pollster::block_on(oom.pop()) {
-            let total: u64 = sizes.iter().map(|(_, b)| b).sum();
             return Err(GpuError::OutOfMemory {
-                needed_mib: total as f64 / 1048576.0,
+                needed_mib: run_bytes as f64 / 1048576.0,
                 message: err.to_string(),
             });
         }
@@ -573,270 +918,97 @@ impl Engine {
         &self.ctx
     }
 
-    /// Total bytes of the engine's GPU buffers.
+    /// Total bytes of the run's GPU buffers, summed over the buffers as wgpu allocated them (operator scratch of
+    /// the tests and diagnostics excluded, the dummies of absent physics too: 256 bytes each).
     pub fn memory_bytes(&self) -> u64 {
-        buffer_sizes(&self.cfg, self.n).iter().map(|(_, b)| b).sum()
-    }
-
-    fn bind(&self, pass: &str, names: &[&str]) -> wgpu::BindGroup {
-        let mut list: Vec<&wgpu::Buffer> = vec![&self.uniform, &self.status];
-        for n in names {
-            list.push(
-                self.bufs
-                    .get(n)
-                    .unwrap_or_else(|| panic!("no buffer named `{n}`")),
-            );
-        }
-        self.passes[pass].bind(&self.ctx.device, &list)
-    }
-
-    fn build_bind_groups(&mut self) {
-        let specs: &[(&'static str, &str, &[&str])] = &[
-            (
-                "grid_key",
-                "grid_key",
-                &["pos", "cell_key", "cell_rank", "cell_count"],
-            ),
-            (
-                "grid_scan",
-                "grid_scan",
-                &["cell_count", "cell_start", "block_sums"],
-            ),
-            (
-                "grid_scatter",
-                "grid_scatter",
-                &["cell_key", "cell_rank", "cell_start", "sorted"],
-            ),
-            (
-                "grid_sort_cells",
-                "grid_sort_cells",
-                &["cell_start", "cell_count", "sorted"],
-            ),
-            (
-                "grad_rho",
-                "gradient",
-                &[
-                    "pos",
-                    "vol",
-                    "nbr_count",
-                    "nbr_list",
-                    "bmat",
-                    "rho",
-                    "rho_grad",
-                    "in_v",
-                    "out_v",
-                ],
-            ),
-            (
-                "grad_vel",
-                "gradient",
-                &[
-                    "pos",
-                    "vol",
-                    "nbr_count",
-                    "nbr_list",
-                    "bmat",
-                    "in_s",
-                    "out_s",
-                    "vel",
-                    "velgrad",
-                ],
-            ),
-            (
-                "grad_temp",
-                "gradient",
-                &[
-                    "pos",
-                    "vol",
-                    "nbr_count",
-                    "nbr_list",
-                    "bmat",
-                    "temp",
-                    "tgrad",
-                    "in_v",
-                    "out_v",
-                ],
-            ),
-            (
-                "neighbours",
-                "neighbours",
-                &["pos", "cell_start", "cell_count", "nbr_count", "nbr_list"],
-            ),
-            (
-                "correction",
-                "correction",
-                &[
-                    "pos",
-                    "vol",
-                    "nbr_count",
-                    "nbr_list",
-                    "bmat",
-                    "cond",
-                    "tmat",
-                ],
-            ),
-            (
-                "gradient",
-                "gradient",
-                &[
-                    "pos",
-                    "vol",
-                    "nbr_count",
-                    "nbr_list",
-                    "bmat",
-                    "in_s",
-                    "out_s",
-                    "in_v",
-                    "out_v",
-                ],
-            ),
-            (
-                "adjoint",
-                "adjoint",
-                &[
-                    "pos",
-                    "vol",
-                    "nbr_count",
-                    "nbr_list",
-                    "bmat",
-                    "in_av",
-                    "out_av",
-                    "in_at",
-                    "out_at",
-                ],
-            ),
-        ];
-        for (key, pass, names) in specs {
-            let g = self.bind(pass, names);
-            self.groups.insert(key.to_string(), g);
-        }
-        for (field, tmp, _) in REORDERED {
-            let g = self.bind("reorder", &["sorted", field, tmp]);
-            self.groups.insert(format!("reorder_{field}"), g);
-        }
-        // The shifting pass binds the step record at 2.
-        {
-            let mut list: Vec<&wgpu::Buffer> = vec![&self.uniform, &self.status, &self.step];
-            for n in [
-                "pos",
-                "vol",
-                "nbr_count",
-                "nbr_list",
-                "vel",
-                "pword",
-                "shift",
-            ] {
-                list.push(&self.bufs[n]);
-            }
-            let g = self.passes["shifting"].bind(&self.ctx.device, &list);
-            self.groups.insert("shifting".to_string(), g);
-        }
-        // Passes that bind the materials and step buffers (bindings 2 and 3).
-        let physics: &[(&'static str, &str, &[&str])] = &[
-            (
-                "material",
-                "material",
-                &[
-                    "pword", "mass", "velgrad", "rho", "vol", "dev", "stress", "energy", "defgrad",
-                ],
-            ),
-            (
-                "force",
-                "force",
-                &[
-                    "pos",
-                    "vol",
-                    "nbr_count",
-                    "nbr_list",
-                    "bmat",
-                    "stress",
-                    "vel",
-                    "mass",
-                    "rho",
-                    "pword",
-                    "dev",
-                    "acc",
-                    "f_av",
-                    "energy",
-                    "refpos",
-                    "defgrad",
-                    "f_hg",
-                    "velgrad",
-                ],
-            ),
-            (
-                "integrate",
-                "integrate",
-                &[
-                    "pos",
-                    "vel",
-                    "acc",
-                    "f_av",
-                    "mass",
-                    "rho",
-                    "pword",
-                    "ids",
-                    "energy",
-                    "impulse",
-                    "f_hg",
-                    "energy2",
-                    "shift",
-                    "ang_impulse",
-                ],
-            ),
-        ];
-        let diffusion: (&'static str, &str, &[&str]) = (
-            "density_diffusion",
-            "density_diffusion",
-            &[
-                "pos",
-                "vol",
-                "nbr_count",
-                "nbr_list",
-                "rho",
-                "rho_grad",
-                "pword",
-                "mass",
-                "rho_rate",
-                "energy2",
-            ],
-        );
-        let thermal: (&'static str, &str, &[&str]) = (
-            "thermal",
-            "thermal",
-            &[
-                "pos",
-                "vol",
-                "nbr_count",
-                "nbr_list",
-                "bmat",
-                "mass",
-                "rho",
-                "pword",
-                "energy",
-                "energy2",
-                "heat",
-                "temp",
-                "tgrad",
-                "heat_rate",
-                "dev",
-                "ids",
-            ],
-        );
-        for (key, pass, names) in physics
+        self.bufs
             .iter()
-            .chain(std::iter::once(&diffusion))
-            .chain(std::iter::once(&thermal))
-        {
-            // Bindings 2 and 3 are the materials and the step record.
-            let mut list: Vec<&wgpu::Buffer> =
-                vec![&self.uniform, &self.status, &self.materials, &self.step];
-            for n in names.iter() {
-                list.push(&self.bufs[n]);
-            }
-            let g = self.passes[*pass].bind(&self.ctx.device, &list);
-            self.groups.insert(key.to_string(), g);
+            .filter(|(name, _)| !OPERATOR_SCRATCH.iter().any(|(s, _)| s == *name))
+            .map(|(_, b)| b.size())
+            .sum()
+    }
+
+    /// The bytes the plan of this engine's scene gave before allocation ([`buffer_plan`]).
+    pub fn planned_bytes(&self) -> u64 {
+        self.run_bytes
+    }
+
+    /// Whether the engine has a buffer of this name (optional physics, operator scratch).
+    pub fn has_buffer(&self, name: &str) -> bool {
+        self.bufs.contains_key(name)
+    }
+
+    /// The buffer bound for a WGSL binding name: the uniform block, a buffer of the engine, or the dummy for
+    /// optional physics the scene does not have.
+    fn resolve(&self, name: &str) -> &wgpu::Buffer {
+        if name == "P" {
+            return &self.uniform;
         }
+        match self.bufs.get(name) {
+            Some(b) => b,
+            None if OPTIONAL.contains(&name) => &self.dummies[name],
+            None => panic!("no buffer named `{name}`"),
+        }
+    }
+
+    fn build_groups(&mut self, specs: &[GroupSpec]) {
+        for (key, pass, renames) in specs {
+            let g = self.passes[pass].bind(&self.ctx.device, key, |binding| {
+                let name = renames
+                    .iter()
+                    .find(|(b, _)| *b == binding)
+                    .map_or(binding, |(_, to)| *to);
+                self.resolve(name)
+            });
+            self.groups.insert(key.to_string(), g);
+            let bytes = self.passes[pass]
+                .bindings
+                .iter()
+                .map(|b| {
+                    let name = renames
+                        .iter()
+                        .find(|(from, _)| *from == b.name)
+                        .map_or(b.name.as_str(), |(_, to)| *to);
+                    if self.bufs.contains_key(name) || name == "P" {
+                        self.resolve(name).size()
+                    } else {
+                        0
+                    }
+                })
+                .sum();
+            self.group_bytes.insert(key.to_string(), bytes);
+        }
+        for (field, _) in &self.reordered {
+            let scratch = if self.bufs.contains_key("velgrad") {
+                "velgrad"
+            } else {
+                "scratch"
+            };
+            let gather = self.passes["reorder"].bind(&self.ctx.device, field, |b| match b {
+                "src" => self.resolve(field),
+                "dst" => self.resolve(scratch),
+                other => self.resolve(other),
+            });
+            let back = self.passes["reorder"].bind(&self.ctx.device, field, |b| match b {
+                "src" => self.resolve(scratch),
+                "dst" => self.resolve(field),
+                other => self.resolve(other),
+            });
+            self.groups.insert(format!("reorder_{field}"), gather);
+            self.groups.insert(format!("copy_{field}"), back);
+        }
+    }
+
+    /// Allocates the operator scratch of the tests, the bench and the diagnostics (once).
+    fn ensure_scratch(&mut self) {
+        if self.bufs.contains_key("in_s") {
+            return;
+        }
+        for (name, per) in OPERATOR_SCRATCH {
+            let b = storage_buffer(&self.ctx.device, name, per * self.n as u64);
+            self.bufs.insert(name, b);
+        }
+        self.build_groups(SCRATCH_GROUPS);
     }
 
     fn dispatch(
@@ -864,48 +1036,77 @@ impl Engine {
             return;
         }
         let pp = self.per_particle();
-        let maxd = self.ctx.max_groups_per_dim();
         match stage {
-            Stage::Search => {
-                enc.clear_buffer(&self.bufs["cell_count"], 0, None);
-                {
-                    let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                        label: Some("sph.neighbour_search"),
-                        timestamp_writes: None,
-                    });
-                    self.dispatch(&mut c, "grid_key", "grid_key", "grid_key", pp);
-                    let blocks = split_groups(self.params.n_blocks, maxd);
-                    self.dispatch(&mut c, "grid_scan", "scan_reduce", "grid_scan", blocks);
-                    self.dispatch(&mut c, "grid_scan", "scan_blocks", "grid_scan", (1, 1));
-                    self.dispatch(&mut c, "grid_scan", "scan_apply", "grid_scan", blocks);
-                    self.dispatch(&mut c, "grid_scatter", "grid_scatter", "grid_scatter", pp);
-                    let bg = groups_for(self.params.n_buckets, maxd);
-                    self.dispatch(
-                        &mut c,
-                        "grid_sort_cells",
-                        "grid_sort_cells",
-                        "grid_sort_cells",
-                        bg,
-                    );
-                    for (field, _, words) in REORDERED {
-                        let entry = match words {
-                            1 => "reorder_x1",
-                            4 => "reorder_x4",
-                            8 => "reorder_x8",
-                            12 => "reorder_x12",
-                            _ => unreachable!("no reorder entry for {words} words"),
-                        };
-                        self.dispatch(&mut c, "reorder", entry, &format!("reorder_{field}"), pp);
-                    }
-                }
-                for (field, tmp, _) in REORDERED {
-                    enc.copy_buffer_to_buffer(&self.bufs[tmp], 0, &self.bufs[field], 0, None);
-                }
+            Stage::Search | Stage::Neighbours => {
                 let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("sph.neighbours"),
+                    label: Some("sph.neighbour_search"),
                     timestamp_writes: None,
                 });
-                self.dispatch(&mut c, "neighbours", "neighbours", "neighbours", pp);
+                let plan = if stage == Stage::Search {
+                    "grid_plan_force"
+                } else {
+                    "grid_plan"
+                };
+                self.dispatch(&mut c, "grid_plan", plan, "grid_plan", (1, 1));
+                let ind = |c: &mut wgpu::ComputePass<'_>,
+                           pass: &str,
+                           entry: &str,
+                           group: &str,
+                           at: u64| {
+                    c.set_pipeline(self.passes[pass].pipeline(entry));
+                    c.set_bind_group(0, &self.groups[group], &[]);
+                    c.dispatch_workgroups_indirect(&self.bufs["grid_args"], at);
+                };
+                ind(&mut c, "grid_key", "grid_bounds", "grid_key", ARG_PARTICLES);
+                ind(&mut c, "grid_key", "grid_setup", "grid_key", ARG_ONE);
+                ind(&mut c, "grid_key", "grid_key", "grid_key", ARG_PARTICLES);
+                ind(&mut c, "grid_scan", "scan_reduce", "grid_scan", ARG_BLOCKS);
+                ind(&mut c, "grid_scan", "scan_blocks", "grid_scan", ARG_ONE);
+                ind(&mut c, "grid_scan", "scan_apply", "grid_scan", ARG_BLOCKS);
+                ind(
+                    &mut c,
+                    "grid_scatter",
+                    "grid_scatter",
+                    "grid_scatter",
+                    ARG_PARTICLES,
+                );
+                ind(
+                    &mut c,
+                    "grid_sort_cells",
+                    "grid_sort_cells",
+                    "grid_sort_cells",
+                    ARG_CELLS,
+                );
+                for (field, words) in &self.reordered {
+                    let (gather, back) = match words {
+                        1 => ("reorder_x1", "copy_x1"),
+                        4 => ("reorder_x4", "copy_x4"),
+                        8 => ("reorder_x8", "copy_x8"),
+                        12 => ("reorder_x12", "copy_x12"),
+                        _ => unreachable!("no reorder entry for {words} words"),
+                    };
+                    ind(
+                        &mut c,
+                        "reorder",
+                        gather,
+                        &format!("reorder_{field}"),
+                        ARG_PARTICLES,
+                    );
+                    ind(
+                        &mut c,
+                        "reorder",
+                        back,
+                        &format!("copy_{field}"),
+                        ARG_PARTICLES,
+                    );
+                }
+                ind(
+                    &mut c,
+                    "neighbours",
+                    "neighbours",
+                    "neighbours",
+                    ARG_PARTICLES,
+                );
             }
             _ => {
                 let list = self.dispatches(stage);
@@ -929,8 +1130,11 @@ impl Engine {
     fn dispatches(&self, stage: Stage) -> Vec<(&'static str, &'static str, &'static str, bool)> {
         let f = &self.features;
         match stage {
-            Stage::Search => unreachable!("the search is encoded on its own"),
+            Stage::Search | Stage::Neighbours => unreachable!("the search is encoded on its own"),
             Stage::Correction => vec![("correction", "correction", "correction", true)],
+            Stage::CorrectionDiagnostics => {
+                vec![("correction", "correction_diag", "correction_diag", true)]
+            }
             Stage::GradScalar => vec![("gradient", "grad_scalar", "gradient", true)],
             Stage::GradVector => vec![("gradient", "grad_vector", "gradient", true)],
             Stage::AdjointVector => vec![("adjoint", "adjoint_vector", "adjoint", true)],
@@ -987,12 +1191,12 @@ impl Engine {
         zeros[status_slot::DT_CAND] = f32::MAX.to_bits();
         self.ctx
             .queue
-            .write_buffer(&self.status, 0, bytemuck::cast_slice(&zeros));
+            .write_buffer(&self.bufs["status"], 0, bytemuck::cast_slice(&zeros));
     }
 
     /// Reads the status word (and leaves it as it is).
     pub fn read_status(&self) -> Result<Status, GpuError> {
-        let w: Vec<u32> = self.read_raw(&self.status, status_slot::SLOTS * 4)?;
+        let w: Vec<u32> = self.read_raw(&self.bufs["status"], status_slot::SLOTS * 4)?;
         Ok(Status::from_words(&w))
     }
 
@@ -1036,13 +1240,16 @@ impl Engine {
 
     /// Reads the time-step record.
     pub fn read_step(&self) -> Result<GpuStep, GpuError> {
-        let v: Vec<GpuStep> = self.read_raw(&self.step, std::mem::size_of::<GpuStep>())?;
+        let v: Vec<GpuStep> = self.read_raw(&self.bufs["step"], std::mem::size_of::<GpuStep>())?;
         Ok(v[0])
     }
 
     /// Re-references the hourglass restraint: X := x and F := I for every particle at once (a coherent reset, so
     /// the pair residuals measure the non-affine motion since now).
     pub fn reset_reference(&self) {
+        if !self.bufs.contains_key("refpos") {
+            return;
+        }
         let mut enc = self
             .ctx
             .device
@@ -1062,7 +1269,7 @@ impl Engine {
     pub fn write_step(&self, st: &GpuStep) {
         self.ctx
             .queue
-            .write_buffer(&self.step, 0, bytemuck::bytes_of(st));
+            .write_buffer(&self.bufs["step"], 0, bytemuck::bytes_of(st));
     }
 
     /// Overwrites a named buffer with raw f32 words in slot order (tests that drive a single pass).
@@ -1085,12 +1292,24 @@ impl Engine {
         };
         self.ctx
             .queue
-            .write_buffer(&self.step, 0, bytemuck::bytes_of(&st));
+            .write_buffer(&self.bufs["step"], 0, bytemuck::bytes_of(&st));
         Ok(())
     }
 
     /// Encodes `count` copies of `stages` into one submission (no host round trip), then waits.
     pub fn run_repeated(&mut self, stages: &[Stage], count: usize) -> Result<(), GpuError> {
+        if stages.iter().any(|s| {
+            matches!(
+                s,
+                Stage::GradScalar
+                    | Stage::GradVector
+                    | Stage::AdjointVector
+                    | Stage::AdjointTensor
+                    | Stage::CorrectionDiagnostics
+            )
+        }) {
+            self.ensure_scratch();
+        }
         let mut enc = self
             .ctx
             .device
@@ -1107,14 +1326,18 @@ impl Engine {
             .device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| GpuError::Readback(e.to_string()))?;
-        if stages.contains(&Stage::Search) {
+        if stages.contains(&Stage::Search) || stages.contains(&Stage::Neighbours) {
             self.order = self.read_u32("ids", self.n)?;
         }
         Ok(())
     }
 
     /// A per-particle field of `W` f32 words, in caller order.
+    /// A buffer this scene does not have reads as zeros.
     pub fn field<const W: usize>(&self, name: &str) -> Result<Vec<[f32; W]>, GpuError> {
+        if !self.bufs.contains_key(name) && OPTIONAL.contains(&name) {
+            return Ok(vec![[0.0; W]; self.n]);
+        }
         let raw = self.read_f32(name, self.n * W)?;
         Ok(self.by_caller::<W>(&raw))
     }
@@ -1134,22 +1357,111 @@ impl Engine {
         &self.order
     }
 
+    /// Bytes bound by the dispatches of `stages` (each binding once per dispatch); a conditional re-sort counts
+    /// its decision only (the bench reports the sorts per step beside it).
+    pub fn bound_bytes(&self, stages: &[Stage]) -> u64 {
+        let mut total = 0;
+        for s in stages {
+            match s {
+                Stage::Neighbours => total += self.group_bytes["grid_plan"],
+                Stage::Search => {
+                    for g in [
+                        "grid_plan",
+                        "grid_key",
+                        "grid_key",
+                        "grid_key",
+                        "grid_scan",
+                        "grid_scatter",
+                    ] {
+                        total += self.group_bytes[g];
+                    }
+                    total += self.group_bytes["grid_sort_cells"] + self.group_bytes["neighbours"];
+                }
+                _ => {
+                    for (_, _, group, _) in self.dispatches(*s) {
+                        total += self.group_bytes.get(group).copied().unwrap_or(0);
+                    }
+                }
+            }
+        }
+        total
+    }
+
+    /// Sorts into cell order so far (forced and decided), read from the grid header.
+    pub fn sorts(&self) -> Result<u32, GpuError> {
+        Ok(self.read_u32("cells", G_SORTS + 1)?[G_SORTS])
+    }
+
     /// Hash-table size.
     pub fn n_buckets(&self) -> usize {
         self.params.n_buckets as usize
     }
 
-    /// Neighbour lists in the caller's indexing: lists[i] = caller indices of i's neighbours (unsorted).
+    /// Neighbour lists in the caller's indexing: lists[i] = caller indices of i's neighbours, in the order the
+    /// passes visit them. Decoded on the host from the grid and the candidate masks, exactly as
+    /// `shaders/common/neighbours.wgsl` iterates them (valid after a search).
     pub fn neighbour_lists(&self) -> Result<Vec<Vec<u32>>, GpuError> {
-        let cnt = self.read_u32("nbr_count", self.n)?;
-        let list = self.read_u32("nbr_list", self.n * self.cfg.max_neighbours as usize)?;
-        let k = self.cfg.max_neighbours as usize;
+        let slots = self.slot_neighbours()?;
         let mut out = vec![Vec::new(); self.n];
-        for s in 0..self.n {
-            let i = self.order[s] as usize;
-            out[i] = (0..cnt[s] as usize)
-                .map(|m| self.order[list[s * k + m] as usize])
-                .collect();
+        for (s, list) in slots.iter().enumerate() {
+            out[self.order[s] as usize] = list.iter().map(|&j| self.order[j as usize]).collect();
+        }
+        Ok(out)
+    }
+
+    /// Neighbour lists in slot order (slot indices), decoded from the grid and the masks.
+    pub fn slot_neighbours(&self) -> Result<Vec<Vec<u32>>, GpuError> {
+        let n = self.n;
+        let cap = self.params.n_buckets as usize;
+        let cells = self.read_u32("cells", GRID_HEADER_WORDS as usize + cap)?;
+        let key = self.read_u32("cell_key", n)?;
+        let words = self.params.mask_words as usize;
+        let mask = self.read_u32("nbr_mask", n * words)?;
+        let pos = self.read_f32("pos", n * 4)?;
+        let g = GRID_HEADER_WORDS as usize;
+        let dims = [cells[6] as i64, cells[7] as i64, cells[8] as i64];
+        let start = |c: usize| cells[g + c] as usize;
+        let support2 = self.params.support2;
+        let mut out = vec![Vec::new(); n];
+        for (i, list) in out.iter_mut().enumerate() {
+            let c = key[i] as i64;
+            let cell = [
+                c % dims[0],
+                (c / dims[0]) % dims[1],
+                c / (dims[0] * dims[1]),
+            ];
+            // The candidate sequence: rows of 5 cells along x, y inner, z outer.
+            let mut k = 0usize;
+            let xi = [pos[4 * i], pos[4 * i + 1], pos[4 * i + 2]];
+            for dz in -2..=2i64 {
+                for dy in -2..=2i64 {
+                    let (y, z) = (cell[1] + dy, cell[2] + dz);
+                    if y < 0 || z < 0 || y >= dims[1] || z >= dims[2] {
+                        continue;
+                    }
+                    let x0 = (cell[0] - 2).max(0);
+                    let x1 = (cell[0] + 2).min(dims[0] - 1);
+                    let base = ((z * dims[1] + y) * dims[0]) as usize;
+                    for j in start(base + x0 as usize)..start(base + x1 as usize + 1) {
+                        let in_mask = k < 32 * words;
+                        let marked = in_mask && (mask[i * words + k / 32] >> (k % 32)) & 1 == 1;
+                        k += 1;
+                        if in_mask && !marked {
+                            continue;
+                        }
+                        // The same f32 arithmetic as WGSL `nbr_within`.
+                        let d = [
+                            pos[4 * j] - xi[0],
+                            pos[4 * j + 1] - xi[1],
+                            pos[4 * j + 2] - xi[2],
+                        ];
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        if j != i && r2 < support2 {
+                            list.push(j as u32);
+                        }
+                    }
+                }
+            }
         }
         Ok(out)
     }
@@ -1192,14 +1504,16 @@ impl Engine {
         Ok(self.by_caller::<16>(&raw))
     }
 
-    /// Moment matrices T (column-major 4x4), caller order.
-    pub fn tmat(&self) -> Result<Vec<[f32; 16]>, GpuError> {
+    /// Moment matrices T (column-major 4x4), caller order (runs the diagnostic correction).
+    pub fn tmat(&mut self) -> Result<Vec<[f32; 16]>, GpuError> {
+        self.run(&[Stage::CorrectionDiagnostics])?;
         let raw = self.read_f32("tmat", self.n * 16)?;
         Ok(self.by_caller::<16>(&raw))
     }
 
     /// Scaled condition numbers (3.4e38 where singular), caller order.
-    pub fn condition(&self) -> Result<Vec<f32>, GpuError> {
+    pub fn condition(&mut self) -> Result<Vec<f32>, GpuError> {
+        self.run(&[Stage::CorrectionDiagnostics])?;
         let raw = self.read_f32("cond", self.n)?;
         Ok(self
             .by_caller::<1>(&raw)
@@ -1210,6 +1524,7 @@ impl Engine {
 
     /// (f~_i, (G f)_i) for a scalar field given in caller order.
     pub fn grad_scalar(&mut self, f: &[f32]) -> Result<Vec<[f32; 4]>, GpuError> {
+        self.ensure_scratch();
         let f1: Vec<[f32; 1]> = f.iter().map(|v| [*v]).collect();
         self.upload_by_caller::<1>("in_s", &f1);
         self.run(&[Stage::GradScalar])?;
@@ -1219,6 +1534,7 @@ impl Engine {
 
     /// L_i = (G v)_i, row-major 3x3, for a vector field in caller order.
     pub fn grad_vector(&mut self, v: &[[f32; 3]]) -> Result<Vec<[f32; 9]>, GpuError> {
+        self.ensure_scratch();
         let v4: Vec<[f32; 4]> = v.iter().map(|a| [a[0], a[1], a[2], 0.0]).collect();
         self.upload_by_caller::<4>("in_v", &v4);
         self.run(&[Stage::GradVector])?;
@@ -1232,6 +1548,7 @@ impl Engine {
 
     /// (A F)_i (scalar) for a vector field F in caller order.
     pub fn adjoint_vector(&mut self, f: &[[f32; 3]]) -> Result<Vec<f32>, GpuError> {
+        self.ensure_scratch();
         let f4: Vec<[f32; 4]> = f.iter().map(|a| [a[0], a[1], a[2], 0.0]).collect();
         self.upload_by_caller::<4>("in_av", &f4);
         self.run(&[Stage::AdjointVector])?;
@@ -1245,6 +1562,7 @@ impl Engine {
 
     /// (A sigma)_i (vector) for a tensor field (row-major 3x3) in caller order.
     pub fn adjoint_tensor(&mut self, s: &[[f32; 9]]) -> Result<Vec<[f32; 3]>, GpuError> {
+        self.ensure_scratch();
         let s12: Vec<[f32; 12]> = s
             .iter()
             .map(|a| {

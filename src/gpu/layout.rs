@@ -8,15 +8,15 @@ use encase::ShaderType;
 pub struct GpuParams {
     /// Particle count.
     pub n: u32,
-    /// Hash-table size (power of two).
+    /// Entries of the cell-start scan: the grid's cell capacity + 1.
     pub n_buckets: u32,
-    /// Neighbour-list capacity per particle, self excluded.
+    /// Largest neighbour count accepted, self excluded.
     pub max_nbr: u32,
     /// Kernel id, see [`crate::kernel::KernelKind::gpu_id`].
     pub kernel: u32,
     /// Smoothing length h, m.
     pub h: f32,
-    /// 1 / cell size, 1/m; the cell size is the support radius 2h.
+    /// 1 / base cell size, 1/m; the base cell is (2h + skin) / 2.
     pub inv_cell: f32,
     /// Square of the support radius, m^2.
     pub support2: f32,
@@ -28,7 +28,8 @@ pub struct GpuParams {
     pub n_materials: u32,
     /// `PARAM_*` bits (WGSL): bit 0 = artificial viscosity on approaching pairs only.
     pub flags: u32,
-    pub _pad0: u32,
+    /// u32 words of each particle's candidate mask.
+    pub mask_words: u32,
     /// Body force per unit mass, m/s^2 (x, y, z).
     pub gravity_x: f32,
     pub gravity_y: f32,
@@ -56,8 +57,19 @@ pub struct GpuParams {
     /// Exactly 1.0 ([`GpuParams::UNIT`]): a runtime factor that keeps shader compilers from reassociating the
     /// compensated sums (WGSL `two_sum_lo`).
     pub unit: f32,
-    pub _pad2: f32,
-    pub _pad3: f32,
+    /// (2h + skin)^2, m^2: the radius of the candidate masks.
+    pub search2: f32,
+    /// Half the skin, m: the largest displacement since the last sort before a re-sort.
+    pub skin_half: f32,
+    /// Region of interest in base cells (inclusive): particles outside are clamped into its border cells.
+    pub roi_lo_x: i32,
+    pub roi_lo_y: i32,
+    pub roi_lo_z: i32,
+    pub roi_hi_x: i32,
+    pub roi_hi_y: i32,
+    pub roi_hi_z: i32,
+    pub _pad0: u32,
+    pub _pad1: u32,
 }
 
 /// WGSL `PARAM_AV_COMPRESSION_ONLY`.
@@ -181,6 +193,8 @@ pub mod status_slot {
     pub const BAD_ID: usize = 6;
     pub const BAD_FIELD: usize = 7;
     pub const DT_CAND: usize = 8;
+    /// Particles with more candidates than their mask holds (tested by distance).
+    pub const TAIL: usize = 9;
     /// Length of the status array (WGSL `ST_SLOTS`).
     pub const SLOTS: usize = 16;
 }

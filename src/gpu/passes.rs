@@ -9,6 +9,9 @@ pub const SCAN_BLOCK: u32 = 1024;
 /// Shared WGSL prepended to every pass (a one-file `#import`).
 pub const COMMON_WGSL: &str = include_str!("../../shaders/common/common.wgsl");
 
+/// Shared neighbour iteration, prepended (after the common code) to the passes that sum over neighbours.
+pub const NEIGHBOURS_WGSL: &str = include_str!("../../shaders/common/neighbours.wgsl");
+
 /// How a pass binds a buffer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Access {
@@ -17,44 +20,108 @@ pub enum Access {
     ReadWrite,
 }
 
-/// One WGSL file: a pass with one or more entry points sharing one bind-group layout.
+/// One binding of a pass, as its WGSL declares it: `@group(0) @binding(index) var<access> name: ...;`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Binding {
+    pub index: u32,
+    pub name: String,
+    pub access: Access,
+}
+
+/// One WGSL file: a pass with one or more entry points sharing one bind-group layout. Its bindings are read from
+/// the WGSL itself ([`bindings`]), so the shader is the one description of what a pass binds.
 #[derive(Debug, Clone, Copy)]
 pub struct PassDef {
     /// Pass name; equals the file stem under `shaders/` and the twin's module function names.
     pub name: &'static str,
     pub source: &'static str,
     pub entries: &'static [&'static str],
-    /// Bindings 0.. of group 0, in order.
-    pub bindings: &'static [Access],
+    /// Sums over neighbours: `shaders/common/neighbours.wgsl` is prepended.
+    pub neighbours: bool,
 }
 
-use Access::{Read, ReadWrite, Uniform};
+/// The bindings of group 0 that a pass's WGSL declares, in binding order. Panics on a declaration it cannot read
+/// (a shader error, caught by the tests that compile every pass).
+pub fn bindings(def: &PassDef) -> Vec<Binding> {
+    let mut out = Vec::new();
+    for line in def.source.lines() {
+        let line = line.trim();
+        let Some(rest) = line.strip_prefix("@group(0) @binding(") else {
+            continue;
+        };
+        let (index, rest) = rest
+            .split_once(')')
+            .unwrap_or_else(|| panic!("pass `{}`: unreadable binding `{line}`", def.name));
+        let index: u32 = index
+            .parse()
+            .unwrap_or_else(|_| panic!("pass `{}`: binding index in `{line}`", def.name));
+        let rest = rest.trim_start();
+        let rest = rest
+            .strip_prefix("var<")
+            .unwrap_or_else(|| panic!("pass `{}`: expected `var<` in `{line}`", def.name));
+        let (space, rest) = rest
+            .split_once('>')
+            .unwrap_or_else(|| panic!("pass `{}`: unreadable address space in `{line}`", def.name));
+        let name = rest
+            .split(':')
+            .next()
+            .map(str::trim)
+            .filter(|n| !n.is_empty())
+            .unwrap_or_else(|| panic!("pass `{}`: no variable name in `{line}`", def.name));
+        let access = match space.replace(' ', "").as_str() {
+            "uniform" => Access::Uniform,
+            "storage" | "storage,read" => Access::Read,
+            "storage,read_write" => Access::ReadWrite,
+            other => panic!("pass `{}`: address space `{other}` in `{line}`", def.name),
+        };
+        out.push(Binding {
+            index,
+            name: name.to_string(),
+            access,
+        });
+    }
+    out.sort_by_key(|b| b.index);
+    for (k, b) in out.iter().enumerate() {
+        assert_eq!(
+            b.index as usize, k,
+            "pass `{}`: bindings must be numbered 0.. without gaps",
+            def.name
+        );
+    }
+    out
+}
 
 /// Every compute pass of splat.
 pub const PASSES: &[PassDef] = &[
     PassDef {
+        name: "grid_plan",
+        source: include_str!("../../shaders/grid_plan.wgsl"),
+        entries: &["grid_plan", "grid_plan_force"],
+        neighbours: false,
+    },
+    PassDef {
         name: "grid_key",
         source: include_str!("../../shaders/grid_key.wgsl"),
-        entries: &["grid_key"],
-        bindings: &[Uniform, ReadWrite, Read, ReadWrite, ReadWrite, ReadWrite],
+        entries: &["grid_bounds", "grid_setup", "grid_key"],
+        neighbours: false,
     },
     PassDef {
         name: "grid_scan",
         source: include_str!("../../shaders/grid_scan.wgsl"),
         entries: &["scan_reduce", "scan_blocks", "scan_apply"],
-        bindings: &[Uniform, ReadWrite, Read, ReadWrite, ReadWrite],
+        neighbours: false,
     },
     PassDef {
         name: "grid_scatter",
         source: include_str!("../../shaders/grid_scatter.wgsl"),
         entries: &["grid_scatter"],
-        bindings: &[Uniform, ReadWrite, Read, Read, Read, ReadWrite],
+        neighbours: false,
     },
     PassDef {
         name: "grid_sort_cells",
         source: include_str!("../../shaders/grid_sort_cells.wgsl"),
         entries: &["grid_sort_cells"],
-        bindings: &[Uniform, ReadWrite, Read, Read, ReadWrite],
+        neighbours: false,
     },
     PassDef {
         name: "reorder",
@@ -65,91 +132,72 @@ pub const PASSES: &[PassDef] = &[
             "reorder_x8",
             "reorder_x12",
             "reorder_x16",
+            "copy_x1",
+            "copy_x4",
+            "copy_x8",
+            "copy_x12",
         ],
-        bindings: &[Uniform, ReadWrite, Read, Read, ReadWrite],
+        neighbours: false,
     },
     PassDef {
         name: "neighbours",
         source: include_str!("../../shaders/neighbours.wgsl"),
         entries: &["neighbours"],
-        bindings: &[Uniform, ReadWrite, Read, Read, Read, ReadWrite, ReadWrite],
+        neighbours: true,
     },
     PassDef {
         name: "correction",
         source: include_str!("../../shaders/correction.wgsl"),
-        entries: &["correction"],
-        bindings: &[
-            Uniform, ReadWrite, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite,
-        ],
+        entries: &["correction", "correction_diag"],
+        neighbours: true,
     },
     PassDef {
         name: "gradient",
         source: include_str!("../../shaders/gradient.wgsl"),
         entries: &["grad_scalar", "grad_vector"],
-        bindings: &[
-            Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, ReadWrite, Read, ReadWrite,
-        ],
+        neighbours: true,
     },
     PassDef {
         name: "adjoint",
         source: include_str!("../../shaders/adjoint.wgsl"),
         entries: &["adjoint_vector", "adjoint_tensor"],
-        bindings: &[
-            Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, ReadWrite, Read, ReadWrite,
-        ],
+        neighbours: true,
     },
     PassDef {
         name: "material",
         source: include_str!("../../shaders/material.wgsl"),
         entries: &["material_half1", "material_half2"],
-        bindings: &[
-            Uniform, ReadWrite, Read, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite,
-            ReadWrite, ReadWrite, ReadWrite,
-        ],
+        neighbours: false,
     },
     PassDef {
         name: "force",
         source: include_str!("../../shaders/force.wgsl"),
         entries: &["force"],
-        bindings: &[
-            Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, Read, Read, Read, Read, Read,
-            Read, Read, ReadWrite, ReadWrite, ReadWrite, Read, Read, ReadWrite, Read,
-        ],
+        neighbours: true,
     },
     PassDef {
         name: "integrate",
         source: include_str!("../../shaders/integrate.wgsl"),
         entries: &["kick1", "drift", "kick2", "step_advance"],
-        bindings: &[
-            Uniform, ReadWrite, Read, ReadWrite, ReadWrite, ReadWrite, Read, Read, Read, Read,
-            Read, Read, ReadWrite, ReadWrite, Read, ReadWrite, Read, ReadWrite,
-        ],
+        neighbours: false,
     },
     PassDef {
         name: "density_diffusion",
         source: include_str!("../../shaders/density_diffusion.wgsl"),
         entries: &["density_rate", "density_apply"],
-        bindings: &[
-            Uniform, ReadWrite, Read, Read, Read, ReadWrite, Read, Read, ReadWrite, Read, Read,
-            Read, ReadWrite, ReadWrite,
-        ],
+        neighbours: true,
     },
     PassDef {
         name: "shifting",
         source: include_str!("../../shaders/shifting.wgsl"),
         entries: &["shift_rate"],
-        bindings: &[
-            Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, Read, ReadWrite,
-        ],
+        neighbours: true,
     },
     PassDef {
         name: "thermal",
         source: include_str!("../../shaders/thermal.wgsl"),
         entries: &["temperature", "heat_rate", "heat_apply"],
-        bindings: &[
-            Uniform, ReadWrite, Read, Read, Read, Read, Read, Read, Read, Read, Read, ReadWrite,
-            ReadWrite, Read, ReadWrite, ReadWrite, Read, ReadWrite, ReadWrite, Read,
-        ],
+        neighbours: true,
     },
 ];
 
@@ -163,8 +211,9 @@ pub fn pass(name: &str) -> &'static PassDef {
 
 /// The full WGSL of a pass: common code, then the pass file.
 pub fn full_source(def: &PassDef) -> String {
+    let nbr = if def.neighbours { NEIGHBOURS_WGSL } else { "" };
     format!(
-        "{COMMON_WGSL}\n// ---- {}.wgsl ----\n{}",
+        "{COMMON_WGSL}\n{nbr}\n// ---- {}.wgsl ----\n{}",
         def.name, def.source
     )
 }
@@ -172,6 +221,8 @@ pub fn full_source(def: &PassDef) -> String {
 /// A compiled pass: its layout and one pipeline per entry point.
 pub struct CompiledPass {
     pub def: &'static PassDef,
+    /// The bindings read from the WGSL.
+    pub bindings: Vec<Binding>,
     pub layout: wgpu::BindGroupLayout,
     pub pipelines: Vec<(&'static str, wgpu::ComputePipeline)>,
 }
@@ -184,12 +235,12 @@ impl CompiledPass {
             label: Some(&label),
             source: wgpu::ShaderSource::Wgsl(full_source(def).into()),
         });
-        let entries: Vec<wgpu::BindGroupLayoutEntry> = def
-            .bindings
+        let bindings = bindings(def);
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = bindings
             .iter()
-            .enumerate()
+            .map(|b| (b.index, &b.access))
             .map(|(i, a)| wgpu::BindGroupLayoutEntry {
-                binding: i as u32,
+                binding: i,
                 visibility: wgpu::ShaderStages::COMPUTE,
                 ty: match a {
                     Access::Uniform => wgpu::BindingType::Buffer {
@@ -237,6 +288,7 @@ impl CompiledPass {
             .collect();
         Self {
             def,
+            bindings,
             layout,
             pipelines,
         }
@@ -251,25 +303,23 @@ impl CompiledPass {
             .1
     }
 
-    /// A bind group over `buffers`, in binding order; their count must match the pass's bindings.
-    pub fn bind(&self, device: &wgpu::Device, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
-        assert_eq!(
-            buffers.len(),
-            self.def.bindings.len(),
-            "pass `{}` binds {} buffers",
-            self.def.name,
-            self.def.bindings.len()
-        );
-        let entries: Vec<wgpu::BindGroupEntry> = buffers
+    /// A bind group that binds each of the pass's bindings to the buffer `resolve` gives for its name.
+    pub fn bind<'a>(
+        &self,
+        device: &wgpu::Device,
+        label: &str,
+        resolve: impl Fn(&str) -> &'a wgpu::Buffer,
+    ) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = self
+            .bindings
             .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32,
-                resource: b.as_entire_binding(),
+            .map(|b| wgpu::BindGroupEntry {
+                binding: b.index,
+                resource: resolve(&b.name).as_entire_binding(),
             })
             .collect();
         device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(&format!("sph.{}", self.def.name)),
+            label: Some(&format!("sph.{}.{label}", self.def.name)),
             layout: &self.layout,
             entries: &entries,
         })

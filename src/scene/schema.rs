@@ -119,11 +119,17 @@ impl Default for Correction {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Neighbours {
-    /// Capacity of each particle's neighbour list (excluding itself), count,
-    /// in [1, 4096]; default 128.
+    /// Largest neighbour count a particle may have (excluding itself), count, in [1, 4096]; default 128. There is
+    /// no neighbour list to fill: a particle with more neighbours stops the run with a clear error, because a
+    /// scene that packs particles this densely has gone wrong.
     pub max_neighbours: u32,
-    /// Hash-table buckets per particle, dimensionless, in [0.5, 64]; default 2.
+    /// Cells of the neighbour grid per particle (its capacity), dimensionless, in [0.5, 64]; default 2. The grid
+    /// spans the occupied box; when the box needs more cells, they are coarsened (slower, still exact).
     pub hash_load: f64,
+    /// Skin of the neighbour search, in units of h, in [0, 2]; default 0.25 (measured in the README: re-sorts
+    /// every ~10 steps in the paper's case). Candidate masks reach 2h + skin h, and the particles are sorted again
+    /// only when one of them has moved skin h / 2 since the last sort. 0 sorts every step.
+    pub skin: f64,
 }
 
 impl Default for Neighbours {
@@ -131,6 +137,7 @@ impl Default for Neighbours {
         Neighbours {
             max_neighbours: 128,
             hash_load: 2.0,
+            skin: 0.25,
         }
     }
 }

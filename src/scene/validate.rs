@@ -89,6 +89,7 @@ pub(crate) fn validate(scene: &Scene) -> Check {
         ));
     }
     in_range("neighbours.hash_load", n.hash_load, 0.5, 64.0)?;
+    in_range("neighbours.skin", n.skin, 0.0, 2.0)?;
     for (name, material) in &scene.materials {
         validate_material(&join_key("materials", name), material)?;
     }

@@ -19,6 +19,8 @@ pub fn config(h: f64) -> OperatorConfig {
         condition_threshold: 20.0,
         max_neighbours: 128,
         hash_load: 2.0,
+        // The scene default (neighbours.skin = 0.25 h): the masks carry candidates past the support.
+        skin: 0.25 * h,
     }
 }
 
