@@ -55,13 +55,17 @@ fn reorder_x16(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     }
 }
 
+fn copy_back(k: u32, words: u32) {
+    for (var c = 0u; c < words; c++) {
+        dst[k * words + c] = src[k * words + c];
+    }
+}
+
 @compute @workgroup_size(256)
 fn copy_x1(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let k = linear_index(gid, nwg);
     if (k < P.n) {
-        for (var c = 0u; c < 1u; c++) {
-            dst[k * 1u + c] = src[k * 1u + c];
-        }
+        copy_back(k, 1u);
     }
 }
 
@@ -69,9 +73,7 @@ fn copy_x1(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
 fn copy_x4(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let k = linear_index(gid, nwg);
     if (k < P.n) {
-        for (var c = 0u; c < 4u; c++) {
-            dst[k * 4u + c] = src[k * 4u + c];
-        }
+        copy_back(k, 4u);
     }
 }
 
@@ -79,9 +81,7 @@ fn copy_x4(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
 fn copy_x8(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let k = linear_index(gid, nwg);
     if (k < P.n) {
-        for (var c = 0u; c < 8u; c++) {
-            dst[k * 8u + c] = src[k * 8u + c];
-        }
+        copy_back(k, 8u);
     }
 }
 
@@ -89,8 +89,6 @@ fn copy_x8(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
 fn copy_x12(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let k = linear_index(gid, nwg);
     if (k < P.n) {
-        for (var c = 0u; c < 12u; c++) {
-            dst[k * 12u + c] = src[k * 12u + c];
-        }
+        copy_back(k, 12u);
     }
 }

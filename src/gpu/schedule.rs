@@ -30,34 +30,39 @@ impl Schedule {
         let f = crate::sim::features(scene);
         let mut passes = vec![
             p(
+                "grid_plan",
+                &["grid_plan"],
+                "re-sort when a particle may have moved half the skin (decided on the GPU)".into(),
+            ),
+            p(
                 "grid_key",
-                &["grid_key"],
-                "cell list: bucket and rank per particle".into(),
+                &["grid_bounds", "grid_setup", "grid_key"],
+                "cell grid: occupied box, dimensions, cell and rank per particle".into(),
             ),
             p(
                 "grid_scan",
                 &["scan_reduce", "scan_blocks", "scan_apply"],
-                "cell list: prefix sum of bucket counts".into(),
+                "cell grid: prefix sum of cell counts".into(),
             ),
             p(
                 "grid_scatter",
                 &["grid_scatter"],
-                "cell list: counting-sort scatter".into(),
+                "cell grid: counting-sort scatter".into(),
             ),
             p(
                 "grid_sort_cells",
                 &["grid_sort_cells"],
-                "cell list: deterministic order in buckets".into(),
+                "cell grid: deterministic order in cells".into(),
             ),
             p(
                 "reorder",
-                &["reorder_x1", "reorder_x4", "reorder_x8", "reorder_x12"],
-                "particle data into cell order".into(),
+                &["reorder_xN", "copy_xN"],
+                "surviving particle fields into cell order, through one scratch buffer".into(),
             ),
             p(
                 "neighbours",
                 &["neighbours"],
-                "27-cell neighbour lists".into(),
+                "candidate masks over the 25 rows of 5 cells (radius 2h + skin)".into(),
             ),
             p(
                 "correction",
