@@ -12,7 +12,7 @@
 @group(0) @binding(3) var<storage, read> vol: array<f32>;
 @group(0) @binding(4) var<storage, read> cells: array<u32>;
 @group(0) @binding(5) var<storage, read> cell_key: array<u32>;
-@group(0) @binding(6) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(6) var<storage, read> nbr: array<u32>;
 @group(0) @binding(7) var<storage, read> bmat: array<mat4x4<f32>>;
 @group(0) @binding(8) var<storage, read> in_av: array<vec4<f32>>;
 @group(0) @binding(9) var<storage, read_write> out_av: array<f32>;
@@ -38,7 +38,10 @@ fn adjoint_vector(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
     let fi = in_av[i].xyz;
     var acc = 0.0;
     var it = nbr_begin(i, pos[i].xyz);
-    while (nbr_next(&it)) {
+    for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+        if (!nbr_take(&it, cand)) {
+            continue;
+        }
         let j = it.j;
         let xj = pos[j].xyz;
         let vj = vol[j];
@@ -67,7 +70,10 @@ fn adjoint_tensor(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
     let si2 = in_at[3u * i + 2u].xyz;
     var acc = vec3<f32>(0.0);
     var it = nbr_begin(i, pos[i].xyz);
-    while (nbr_next(&it)) {
+    for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+        if (!nbr_take(&it, cand)) {
+            continue;
+        }
         let j = it.j;
         let xj = pos[j].xyz;
         let vj = vol[j];

@@ -10,7 +10,7 @@
 @group(0) @binding(3) var<storage, read> vol: array<f32>;
 @group(0) @binding(4) var<storage, read> cells: array<u32>;
 @group(0) @binding(5) var<storage, read> cell_key: array<u32>;
-@group(0) @binding(6) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(6) var<storage, read> nbr: array<u32>;
 @group(0) @binding(7) var<storage, read_write> bmat: array<mat4x4<f32>>;
 @group(0) @binding(8) var<storage, read_write> cond: array<f32>;
 // Condition number and T itself, written by correction_diag only.
@@ -30,7 +30,10 @@ fn correct(i: u32, diagnostics: bool) {
     // Self term: r = 0, w = (W(0), 0, 0, 0), p = (1, 0, 0, 0).
     add_outer(&t, vol[i] * kernel_w4(vec3<f32>(0.0), P.h, P.kernel), vec4<f32>(1.0, 0.0, 0.0, 0.0));
     var it = nbr_begin(i, pos[i].xyz);
-    while (nbr_next(&it)) {
+    for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+        if (!nbr_take(&it, cand)) {
+            continue;
+        }
         let j = it.j;
         let d = pos[j].xyz - xi;
         add_outer(&t, vol[j] * kernel_w4(d, P.h, P.kernel), vec4<f32>(1.0, d));

@@ -16,7 +16,7 @@
 @group(0) @binding(5) var<storage, read_write> vol: array<f32>;
 @group(0) @binding(6) var<storage, read> cells: array<u32>;
 @group(0) @binding(7) var<storage, read> cell_key: array<u32>;
-@group(0) @binding(8) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(8) var<storage, read> nbr: array<u32>;
 @group(0) @binding(9) var<storage, read_write> rho: array<f32>;
 @group(0) @binding(10) var<storage, read> rho_grad: array<vec4<f32>>;
 @group(0) @binding(11) var<storage, read> pword: array<u32>;
@@ -43,7 +43,10 @@ fn density_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_work
         let gi = rho_grad[i].yzw;
         let ci = materials[pw_material(wi)].sound_speed;
         var it = nbr_begin(i, pos[i].xyz);
-        while (nbr_next(&it)) {
+        for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+            if (!nbr_take(&it, cand)) {
+                continue;
+            }
             let j = it.j;
             let wj = pword[j];
             if (!pw_liquid(wj)) {

@@ -10,7 +10,7 @@
 @group(0) @binding(3) var<storage, read> vol: array<f32>;
 @group(0) @binding(4) var<storage, read> cells: array<u32>;
 @group(0) @binding(5) var<storage, read> cell_key: array<u32>;
-@group(0) @binding(6) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(6) var<storage, read> nbr: array<u32>;
 @group(0) @binding(7) var<storage, read> bmat: array<mat4x4<f32>>;
 @group(0) @binding(8) var<storage, read> in_s: array<f32>;
 @group(0) @binding(9) var<storage, read_write> out_s: array<vec4<f32>>;
@@ -37,7 +37,10 @@ fn grad_scalar(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     var value = pair_psi(bi, vol[i], vec3<f32>(0.0), P.h, P.kernel).x * fi;
     var grad = vec3<f32>(0.0);
     var it = nbr_begin(i, pos[i].xyz);
-    while (nbr_next(&it)) {
+    for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+        if (!nbr_take(&it, cand)) {
+            continue;
+        }
         let j = it.j;
         let psi = pair_psi(bi, vol[j], pos[j].xyz - xi, P.h, P.kernel);
         let fj = in_s[j];
@@ -61,7 +64,10 @@ fn grad_vector(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     var r1 = vec3<f32>(0.0);
     var r2 = vec3<f32>(0.0);
     var it = nbr_begin(i, pos[i].xyz);
-    while (nbr_next(&it)) {
+    for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+        if (!nbr_take(&it, cand)) {
+            continue;
+        }
         let j = it.j;
         let g = pair_psi(bi, vol[j], pos[j].xyz - xi, P.h, P.kernel).yzw;
         let dv = in_v[j].xyz - vi;

@@ -1,14 +1,15 @@
-// neighbours: every particle's candidate mask, after the particles have been sorted into cell order. Candidate k
-// (common/neighbours.wgsl: the k-th slot of the rows of cells around the particle's cell) gets bit k when it lies
-// within the search radius 2h + skin (self excluded). Candidates beyond the mask's P.mask_words * 32 bits are
-// counted (ST_TAIL): the passes test them by distance. The neighbours within 2h are counted for the largest
+// neighbours: every particle's candidates, after the particles have been sorted into cell order, as a list or a
+// mask (layouts in common/neighbours.wgsl). Candidate k (the k-th slot of the rows of cells around the particle's
+// cell) is kept when it lies within the search radius 2h + skin (self excluded). Particles whose kept candidates
+// overflow the list (they keep their neighbours within 2h, ST_TIGHT), or whose candidates run past the mask's
+// P.nbr_words * 32 bits (the passes test those by distance), are counted (ST_TAIL). The neighbours within 2h are counted for the largest
 // neighbour count, and more than P.max_nbr stops the run (ST_OVERFLOW). Twin: src/reference/grid.rs::neighbours.
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> cells: array<u32>;
 @group(0) @binding(4) var<storage, read> cell_key: array<u32>;
-@group(0) @binding(5) var<storage, read_write> nbr_mask: array<u32>;
+@group(0) @binding(5) var<storage, read_write> nbr: array<u32>;
 
 @compute @workgroup_size(256)
 fn neighbours(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -20,13 +21,15 @@ fn neighbours(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     if (!is_finite_v3(xi)) {
         xi = vec3<f32>(0.0);
     }
-    var it = nbr_begin(i, xi);
-    let base = i * P.mask_words;
+    var it = nbr_begin_rows(i, xi);
+    let list = NBR_LIST;
+    let base = i * P.nbr_words;
+    let cap = select(P.nbr_words * 32u, P.nbr_words - 1u, list);
     var word = 0u;
     var bits = 0u;
     var k = 0u;
+    var kept = 0u;
     var n = 0u;
-    let cap = P.mask_words * 32u;
     loop {
         if (!nbr_slot(&it, k)) {
             break;
@@ -37,24 +40,49 @@ fn neighbours(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
         if (j != i && r2 < P.support2) {
             n += 1u;
         }
-        if (k < cap) {
+        if (list) {
+            if (j != i && r2 < P.search2) {
+                if (kept < cap) {
+                    nbr[(kept + 1u) * P.n + i] = j;
+                }
+                kept += 1u;
+            }
+        } else if (k < cap) {
             if (j != i && r2 < P.search2) {
                 bits |= 1u << (k % 32u);
             }
             if (k % 32u == 31u) {
-                nbr_mask[base + word] = bits;
+                nbr[base + word] = bits;
                 word += 1u;
                 bits = 0u;
             }
         }
         k += 1u;
     }
-    for (; word < P.mask_words; word++) {
-        nbr_mask[base + word] = bits;
-        bits = 0u;
-    }
-    if (k > cap) {
-        atomicAdd(&status[ST_TAIL], 1u);
+    if (list) {
+        if (kept > cap) {
+            // Too many candidates: keep only the neighbours within 2h (n <= P.max_nbr <= cap, or the run stops),
+            // valid for this step only; grid_plan sorts again next step.
+            var it2 = nbr_begin_rows(i, xi);
+            kept = 0u;
+            for (var c = 0u; c < it2.count; c++) {
+                if (nbr_slot(&it2, c) && nbr_within(&it2, it2.j, P.support2) && kept < cap) {
+                    nbr[(kept + 1u) * P.n + i] = it2.j;
+                    kept += 1u;
+                }
+            }
+            atomicAdd(&status[ST_TAIL], 1u);
+            atomicAdd(&status[ST_TIGHT], 1u);
+        }
+        nbr[i] = kept;
+    } else {
+        for (; word < P.nbr_words; word++) {
+            nbr[base + word] = bits;
+            bits = 0u;
+        }
+        if (k > cap) {
+            atomicAdd(&status[ST_TAIL], 1u);
+        }
     }
     atomicMax(&status[ST_MAX_NBR], n);
     if (n > P.max_nbr) {

@@ -13,7 +13,7 @@
 @group(0) @binding(4) var<storage, read> vol: array<f32>;
 @group(0) @binding(5) var<storage, read> cells: array<u32>;
 @group(0) @binding(6) var<storage, read> cell_key: array<u32>;
-@group(0) @binding(7) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(7) var<storage, read> nbr: array<u32>;
 @group(0) @binding(8) var<storage, read> vel: array<vec4<f32>>;
 @group(0) @binding(9) var<storage, read> pword: array<u32>;
 @group(0) @binding(10) var<storage, read_write> shift: array<vec4<f32>>;
@@ -37,7 +37,10 @@ fn shift_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
         var c = vol[i] * kernel_wf(0.0, P.h, P.kernel).x;
         var gc = vec3<f32>(0.0);
         var it = nbr_begin(i, pos[i].xyz);
-        while (nbr_next(&it)) {
+        for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+            if (!nbr_take(&it, cand)) {
+                continue;
+            }
             let j = it.j;
             if (!pw_liquid(pword[j])) {
                 continue;

@@ -26,7 +26,7 @@
 @group(0) @binding(5) var<storage, read> vol: array<f32>;
 @group(0) @binding(6) var<storage, read> cells: array<u32>;
 @group(0) @binding(7) var<storage, read> cell_key: array<u32>;
-@group(0) @binding(8) var<storage, read> nbr_mask: array<u32>;
+@group(0) @binding(8) var<storage, read> nbr: array<u32>;
 @group(0) @binding(9) var<storage, read> bmat: array<mat4x4<f32>>;
 @group(0) @binding(10) var<storage, read> mass: array<f32>;
 @group(0) @binding(11) var<storage, read> rho: array<f32>;
@@ -116,7 +116,10 @@ fn heat_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     var rate = 0.0;
     var comp = 0.0;
     var it = nbr_begin(i, pos[i].xyz);
-    while (nbr_next(&it)) {
+    for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+        if (!nbr_take(&it, cand)) {
+            continue;
+        }
         let j = it.j;
         let xj = pos[j].xyz;
         let vj = vol[j];

@@ -7,7 +7,7 @@ use std::time::Instant;
 use crate::gpu::engine::{Features, ParticleState, PhysicsConfig};
 use crate::gpu::layout::GpuMaterial;
 use crate::gpu::{Engine, GpuContext, GpuError, OperatorConfig, Stage};
-use crate::scene::{ConductionForm, KernelKind};
+use crate::scene::{ConductionForm, KernelKind, NeighbourMode};
 
 /// Lattice spacing of the benchmark cube (m; the result does not depend on it).
 const BENCH_DX: f64 = 1.0;
@@ -17,6 +17,8 @@ const BENCH_H_OVER_DX: f64 = 1.2;
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct BenchRow {
     pub particles: usize,
+    /// Candidate storage between sorts (`list` or `mask`, the resolved `neighbours.mode`).
+    pub neighbours: &'static str,
     /// GPU memory of the engine, bytes per particle.
     pub bytes_per_particle: f64,
     /// Bytes bound by the dispatches of one full step, per particle (each binding counted once per dispatch:
@@ -26,6 +28,9 @@ pub struct BenchRow {
     pub sorts_per_step: f64,
     /// (stage name, particle-steps per second).
     pub rates: Vec<(&'static str, f64)>,
+    /// Each stage of the full step timed alone: (stage, seconds per step, share of their sum). The search is
+    /// timed as an unconditional sort; the step pays it `sorts_per_step` times.
+    pub step_stages: Vec<(String, f64, f64)>,
 }
 
 const STAGES: &[(&str, Stage)] = &[
@@ -60,9 +65,10 @@ pub fn run(
     ctx: &Arc<GpuContext>,
     sizes: &[usize],
     repeats: usize,
+    modes: &[NeighbourMode],
 ) -> Result<Vec<BenchRow>, GpuError> {
     let mut rows = Vec::new();
-    for &target in sizes {
+    for (&target, &mode) in sizes.iter().flat_map(|s| modes.iter().map(move |m| (s, m))) {
         let side = (target as f64).cbrt().round().max(2.0) as usize;
         let mut pos = Vec::with_capacity(side * side * side);
         for k in 0..side {
@@ -81,6 +87,8 @@ pub fn run(
             max_neighbours: 128,
             hash_load: 2.0,
             skin: BENCH_SKIN * BENCH_H_OVER_DX * BENCH_DX,
+            mode,
+            binding_limit: ctx.limits.max_storage_buffer_binding_size,
         };
         // The paper's physics: mechanics and heat, a hot half (liquid) moving into a cold half (solid).
         let mat = bench_material();
@@ -144,15 +152,50 @@ pub fn run(
             rates.push((*name, (n * repeats) as f64 / dt));
         }
         rates.push(("full_step", step_rate));
+        let mut step_stages = Vec::new();
+        let mut seen = Vec::new();
+        for stage in crate::gpu::engine::STEP {
+            if seen.contains(stage) {
+                continue;
+            }
+            seen.push(*stage);
+            let s = if *stage == Stage::Neighbours {
+                Stage::Search
+            } else {
+                *stage
+            };
+            eng.run(&[s])?;
+            let t0 = Instant::now();
+            for _ in 0..repeats {
+                eng.run(&[s])?;
+            }
+            let per = t0.elapsed().as_secs_f64() / repeats as f64;
+            // A stage that runs twice per step (the velocity gradient) costs twice.
+            let times = crate::gpu::engine::STEP
+                .iter()
+                .filter(|x| *x == stage)
+                .count() as f64;
+            step_stages.push((format!("{s:?}"), per * times, 0.0));
+        }
+        let total: f64 = step_stages.iter().map(|s| s.1).sum();
+        for s in &mut step_stages {
+            s.2 = s.1 / total;
+        }
         for (name, form) in HEAT_FORMS {
             rates.push((*name, heat_stage_rate(ctx, &cfg, &pos, *form, repeats)?));
         }
         rows.push(BenchRow {
             particles: n,
+            neighbours: if eng.nbr_layout().is_list() {
+                "list"
+            } else {
+                "mask"
+            },
             bytes_per_particle: eng.memory_bytes() as f64 / n as f64,
             bytes_moved_per_step: eng.bound_bytes(crate::gpu::engine::STEP) as f64 / n as f64,
             sorts_per_step: sorts as f64 / repeats as f64,
             rates,
+            step_stages,
         });
     }
     Ok(rows)
@@ -218,8 +261,8 @@ fn heat_stage_rate(
 pub fn format_table(rows: &[BenchRow]) -> String {
     let mut s = String::from("particle-steps per second (each stage timed alone, submit + wait)\n");
     s.push_str(&format!(
-        "{:>10} {:>9} {:>10} {:>11}",
-        "particles", "B/part", "B/step", "sorts/step"
+        "{:>10} {:>5} {:>9} {:>10} {:>11}",
+        "particles", "nbrs", "B/part", "B/step", "sorts/step"
     ));
     for (name, _) in STAGES {
         s.push_str(&format!(" {name:>15}"));
@@ -231,12 +274,29 @@ pub fn format_table(rows: &[BenchRow]) -> String {
     s.push('\n');
     for r in rows {
         s.push_str(&format!(
-            "{:>10} {:>9.0} {:>10.0} {:>11.2}",
-            r.particles, r.bytes_per_particle, r.bytes_moved_per_step, r.sorts_per_step
+            "{:>10} {:>5} {:>9.0} {:>10.0} {:>11.2}",
+            r.particles,
+            r.neighbours,
+            r.bytes_per_particle,
+            r.bytes_moved_per_step,
+            r.sorts_per_step
         ));
         for (_, v) in &r.rates {
             s.push_str(&format!(" {v:>15.3e}"));
         }
+        s.push('\n');
+    }
+    for r in rows {
+        s.push_str(&format!(
+            "stages of the full step, {} particles, {} (each alone, wall time): ",
+            r.particles, r.neighbours
+        ));
+        let parts: Vec<String> = r
+            .step_stages
+            .iter()
+            .map(|(name, t, share)| format!("{name} {:.2} ms ({:.0} %)", t * 1e3, share * 100.0))
+            .collect();
+        s.push_str(&parts.join(", "));
         s.push('\n');
     }
     s

@@ -111,6 +111,9 @@ enum Command {
         /// Where to write the figures as JSON (adapter, then one row per size).
         #[arg(long, default_value = "bench.json")]
         json: PathBuf,
+        /// Candidate storage to time (`neighbours.mode`): auto, list or mask; comma-separated for several.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![String::from("auto")])]
+        neighbours: Vec<String>,
     },
 }
 
@@ -125,6 +128,7 @@ fn load_scene(path: Option<&Path>, set: &[String]) -> Result<Scene> {
 fn gpu(adapter: &Option<String>) -> Result<Arc<GpuContext>> {
     let ctx = GpuContext::new(&AdapterRequest {
         name_filter: adapter.clone(),
+        ..Default::default()
     })?;
     eprintln!("adapter: {}", ctx.summary);
     Ok(Arc::new(ctx))
@@ -255,6 +259,16 @@ fn run_cli(cli: Cli) -> Result<()> {
                 scene.materials.len(),
             );
             print!("{}", splat::gpu::engine::format_plan(&plan, parts.len()));
+            println!(
+                "neighbour candidates: {} (neighbours.mode = {:?}; auto assumes a {} MiB storage binding here, the \
+                 run uses the adapter's)",
+                match cfg.nbr_layout(parts.len(), dx * dx * dx) {
+                    splat::gpu::engine::NbrLayout::List { cap } => format!("lists of {cap}"),
+                    splat::gpu::engine::NbrLayout::Mask { words } => format!("masks of {words} words"),
+                },
+                scene.neighbours.mode,
+                cfg.binding_limit >> 20
+            );
             println!("pass schedule:\n{}", Schedule::for_scene(&scene));
             if no_gpu {
                 return Ok(());
@@ -308,9 +322,21 @@ fn run_cli(cli: Cli) -> Result<()> {
             sizes,
             repeats,
             json,
+            neighbours,
         } => {
+            let modes = neighbours
+                .iter()
+                .map(|m| match m.as_str() {
+                    "auto" => Ok(splat::scene::NeighbourMode::Auto),
+                    "list" => Ok(splat::scene::NeighbourMode::List),
+                    "mask" => Ok(splat::scene::NeighbourMode::Mask),
+                    other => Err(anyhow::anyhow!(
+                        "--neighbours: `{other}` is not a candidate storage (auto, list or mask)"
+                    )),
+                })
+                .collect::<Result<Vec<_>>>()?;
             let ctx = gpu(&cli.adapter)?;
-            let rows = splat::bench::run(&ctx, &sizes, repeats.max(1))?;
+            let rows = splat::bench::run(&ctx, &sizes, repeats.max(1), &modes)?;
             println!("{}", splat::bench::format_table(&rows));
             let report = serde_json::json!({
                 "adapter": ctx.summary,

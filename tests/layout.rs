@@ -46,7 +46,7 @@ fn params_struct_matches_wgsl() {
             "n_blocks",
             "n_materials",
             "flags",
-            "mask_words",
+            "nbr_words",
             "gravity_x",
             "gravity_y",
             "gravity_z",

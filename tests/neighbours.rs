@@ -6,6 +6,7 @@ use common::*;
 use splat::gpu::engine::GRID_HEADER_WORDS;
 use splat::gpu::{Engine, OperatorConfig};
 use splat::reference::grid;
+use splat::scene::NeighbourMode;
 
 /// Pairs whose squared distance is this close (relative) to the squared support radius may be decided either way
 /// by f32 rounding; they are reported, and allowed on either side.
@@ -122,7 +123,15 @@ fn check_grid_passes(name: &str, e: &Engine, before: &[[f32; 3]], _cfg: &Operato
     }
 }
 
+/// Runs a case with both candidate layouts (lists and masks).
 fn run_case(name: &str, pos: &[[f32; 3]], cfg: &OperatorConfig) {
+    for mode in [NeighbourMode::List, NeighbourMode::Mask] {
+        let cfg = OperatorConfig { mode, ..*cfg };
+        run_case_in(&format!("{name} ({mode:?})"), pos, &cfg);
+    }
+}
+
+fn run_case_in(name: &str, pos: &[[f32; 3]], cfg: &OperatorConfig) {
     let ctx = gpu();
     let vol = vec![1.0f32; pos.len()];
     let mut e = Engine::new(ctx, cfg, pos, &vol).unwrap();
@@ -252,11 +261,22 @@ fn non_finite_position_is_reported() {
 /// equal the brute force at the new positions; past half the skin the GPU sorts again on its own.
 #[test]
 fn skin_keeps_neighbours_exact_between_sorts() {
+    skin_case(NeighbourMode::List);
+    skin_case(NeighbourMode::Mask);
+}
+
+fn skin_case(mode: NeighbourMode) {
     use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
+    use splat::gpu::layout::status_slot;
     use splat::gpu::layout::{GpuMaterial, GpuStep};
     let pos = to_f32(&random_cloud(600, 6.0, 5));
     let n = pos.len();
-    let cfg = config(1.0);
+    // Lists of 256: a random cloud's densest spots then fit (a tight list would sort every step, tested below).
+    let cfg = OperatorConfig {
+        mode,
+        max_neighbours: 256,
+        ..config(1.0)
+    };
     // Random velocities of unit size: a step of dt moves a particle by at most dt.
     let vel: Vec<[f32; 3]> = to_f32(&random_cloud(n, 2.0, 9))
         .iter()
@@ -287,6 +307,8 @@ fn skin_keeps_neighbours_exact_between_sorts() {
     )
     .unwrap();
     e.run(&[Stage::Search]).unwrap();
+    let tight = e.read_u32("status", status_slot::SLOTS).unwrap()[status_slot::TIGHT];
+    assert_eq!(tight, 0, "{mode:?}: no particle's candidates overflow");
     let sorts0 = e.sorts().unwrap();
     // Half the skin is 0.125 h = 0.125: steps of 0.03 move a particle at most 0.03 each. The twin of grid_plan
     // predicts the step that sorts.
@@ -295,7 +317,7 @@ fn skin_keeps_neighbours_exact_between_sorts() {
     let mut bound = 0.0f32;
     let mut expected = None;
     for step in 1..=8 {
-        let (sort, b) = grid::grid_plan(bound, dt, e.params.skin_half, false);
+        let (sort, b) = grid::grid_plan(bound, dt, e.params.skin_half, false, false);
         bound = b;
         if sort && expected.is_none() {
             expected = Some(step);
@@ -337,4 +359,48 @@ fn skin_keeps_neighbours_exact_between_sorts() {
         "the GPU sorts when the bound passes half the skin"
     );
     println!("skin 0.25 h, drift 0.03 h per step: sorted again at step 5 of 8, pairs exact at every step");
+}
+
+/// A list too short for a particle's candidates (the scene is denser than the mean volume says): that particle keeps
+/// exactly its neighbours within 2h, counted, and the next step sorts again although nothing moved.
+#[test]
+fn overfull_list_keeps_the_neighbours_and_sorts_again() {
+    use splat::gpu::engine::NbrLayout;
+    use splat::gpu::layout::status_slot;
+    let p = to_f32(&lattice([9, 9, 9], 1.0, [0.0; 3]));
+    // h = 1.2: 56 lattice neighbours within 2h at most; within 2h + skin (2.7) up to 80 candidates.
+    let mut cfg = OperatorConfig {
+        mode: NeighbourMode::List,
+        ..config(1.2)
+    };
+    cfg.max_neighbours = 60;
+    // Volumes 8x the lattice cell: the estimate of the candidates is 1/8 of the truth, so the list holds
+    // max_neighbours = 60 entries.
+    let vol = vec![8.0f32; p.len()];
+    let mut e = Engine::new(gpu(), &cfg, &p, &vol).unwrap();
+    assert_eq!(e.nbr_layout(), NbrLayout::List { cap: 60 });
+    e.run(&[splat::gpu::Stage::Search]).unwrap();
+    let st = e.read_status().unwrap();
+    st.check(cfg.max_neighbours).unwrap();
+    let words = e.read_u32("status", status_slot::SLOTS).unwrap();
+    assert!(
+        words[status_slot::TAIL] > 0 && words[status_slot::TIGHT] == words[status_slot::TAIL],
+        "interior particles overflow the list and are marked: tail {}, tight {}",
+        words[status_slot::TAIL],
+        words[status_slot::TIGHT]
+    );
+    check_against_brute_force("overfull list", &e, &p, 2.0 * cfg.h);
+    let sorts0 = e.sorts().unwrap();
+    e.run(&[splat::gpu::Stage::Neighbours]).unwrap();
+    assert_eq!(
+        e.sorts().unwrap(),
+        sorts0 + 1,
+        "a tight list holds for one step: the next sorts"
+    );
+    check_against_brute_force("overfull list, sorted again", &e, &p, 2.0 * cfg.h);
+    println!(
+        "overfull list: {} of {} particles kept only their neighbours",
+        words[status_slot::TIGHT],
+        p.len()
+    );
 }

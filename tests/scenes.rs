@@ -117,31 +117,43 @@ fn memory_plan_equals_allocation_and_meets_the_budget() {
     const BUDGET_B_PER_PARTICLE: f64 = 400.0;
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper_steel_coarse.toml");
-    let scene = Scene::from_file(&path).unwrap();
-    let n = generate_particles(&scene).unwrap().len();
-    let dx = scene.discretisation.dx;
-    let plan = buffer_plan(
-        &OperatorConfig::from_scene(&scene),
-        &splat::sim::features(&scene),
-        n,
-        dx * dx * dx,
-        scene.materials.len(),
-    );
-    let sim = splat::sim::Simulation::new(gpu(), scene).unwrap();
-    let allocated = sim.engine.memory_bytes();
-    println!(
-        "paper coarse: {n} particles, plan {} B, allocated {allocated} B, {:.0} B/particle",
-        plan_bytes(&plan),
-        allocated as f64 / n as f64
-    );
-    assert_eq!(
-        plan_bytes(&plan),
-        allocated,
-        "the estimate is what the engine allocates"
-    );
-    assert!(
-        (allocated as f64 / n as f64) <= BUDGET_B_PER_PARTICLE,
-        "{:.0} B/particle over the budget",
-        allocated as f64 / n as f64
-    );
+    let ctx = gpu();
+    // The lean layout (candidate masks) meets the budget; the default (lists where they fit one binding) is
+    // planned as exactly, and is larger.
+    for mode in ["mask", "auto"] {
+        let scene =
+            Scene::from_file_with_overrides(&path, &[format!("neighbours.mode=\"{mode}\"")])
+                .unwrap();
+        let n = generate_particles(&scene).unwrap().len();
+        let dx = scene.discretisation.dx;
+        let mut cfg = OperatorConfig::from_scene(&scene);
+        cfg.binding_limit = ctx.limits.max_storage_buffer_binding_size;
+        let plan = buffer_plan(
+            &cfg,
+            &splat::sim::features(&scene),
+            n,
+            dx * dx * dx,
+            scene.materials.len(),
+        );
+        let sim = splat::sim::Simulation::new(ctx.clone(), scene).unwrap();
+        let allocated = sim.engine.memory_bytes();
+        let per = allocated as f64 / n as f64;
+        println!(
+            "paper coarse, neighbours.mode = {mode} ({:?}): {n} particles, plan {} B, allocated {allocated} B, \
+             {per:.0} B/particle",
+            cfg.nbr_layout(n, dx * dx * dx),
+            plan_bytes(&plan),
+        );
+        assert_eq!(
+            plan_bytes(&plan),
+            allocated,
+            "{mode}: the estimate is what the engine allocates"
+        );
+        if mode == "mask" {
+            assert!(
+                per <= BUDGET_B_PER_PARTICLE,
+                "{per:.0} B/particle over the budget"
+            );
+        }
+    }
 }

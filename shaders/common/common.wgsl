@@ -16,7 +16,7 @@ struct Params {
     n_blocks: u32,   // number of SCAN_BLOCK blocks of the bucket prefix sum
     n_materials: u32,
     flags: u32,      // PARAM_* bits
-    mask_words: u32, // u32 words of each particle's candidate mask
+    nbr_words: u32,  // u32 words per particle of `nbr`: mask words, or list capacity + 1 (NBR_LIST)
     gravity_x: f32,  // body force per unit mass b, m/s^2
     gravity_y: f32,
     gravity_z: f32,
@@ -142,7 +142,8 @@ const ST_BAD_POS: u32 = 5u;        // particles with a non-finite position
 const ST_BAD_ID: u32 = 6u;         // smallest id of a particle with a non-finite state (reset to 0xffffffff)
 const ST_BAD_FIELD: u32 = 7u;      // BAD_* bits: which fields were non-finite
 const ST_DT_CAND: u32 = 8u;        // f32 bits of the smallest stable dt candidate (reset to FLT_MAX bits)
-const ST_TAIL: u32 = 9u;           // particles with more candidates than their mask holds (tested by distance)
+const ST_TAIL: u32 = 9u;           // particles with more candidates than their list or mask holds
+const ST_TIGHT: u32 = 15u;         // particles whose list holds only their neighbours (kept over status resets)
 const ST_SLOTS: u32 = 16u;
 
 const BAD_POSITION: u32 = 1u;

@@ -1,29 +1,38 @@
 // Neighbour iteration shared by every pass that sums over neighbours (prepended after common.wgsl to those passes
 // only; src/gpu/passes.rs). It needs four bindings in the pass, by these names:
-//   pos: array<vec4<f32>>  positions;            cells: array<u32>     grid header + cell starts (grid_*.wgsl);
-//   cell_key: array<u32>   grid cell of a slot;  nbr_mask: array<u32>  candidate masks (neighbours.wgsl).
+//   pos: array<vec4<f32>>  positions;            cells: array<u32>  grid header + cell starts (grid_*.wgsl);
+//   cell_key: array<u32>   grid cell of a slot;  nbr: array<u32>    candidate lists or masks (neighbours.wgsl).
 // The candidates of particle i are the slots of the NBR_ROWS rows of 2 NBR_REACH + 1 cells around its cell, taken
-// in row order: candidate k is the k-th slot of that sequence. Bit k of i's mask (P.mask_words words) is set when
-// candidate k lay within the search radius 2h + skin at the last sort. Candidates beyond the mask's capacity are
-// tested by distance instead, so a full mask costs time, never neighbours. Every pair is yielded only while
-// |x_j - x_i|^2 < (2h)^2 now: the same set as an exact neighbour list, symmetric in i and j. Usage:
+// in row order: candidate k is the k-th slot of that sequence. The `nbr` buffer keeps those that lay within the
+// search radius 2h + skin at the last sort, in one of two layouts (the override NBR_LIST, fixed per pipeline):
+//   list: word i holds the count c of particle i, words (k + 1) n + i (k < c) its candidates' slots (column-major,
+//         so neighbouring threads read neighbouring words). A particle with more candidates than the list holds
+//         keeps only its neighbours within 2h (at most P.max_nbr, which the list holds) and the next step sorts
+//         again (ST_TIGHT, grid_plan.wgsl);
+//   mask: bit k of i's P.nbr_words words is set for candidate k; candidates past the mask's end are all visited.
+// So a full list or mask costs time, never neighbours. A pair is taken only while |x_j - x_i|^2 < (2h)^2 now: the same set as an exact
+// neighbour list, symmetric in i and j. Usage (a plain counted loop: on SIMD CPUs an iterator that returns from
+// inside a loop measured 1.75x slower, README "The engine for large cases"):
 //   var it = nbr_begin(i, xi);
-//   while (nbr_next(&it)) { let j = it.j; ... }
+//   for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+//       if (!nbr_take(&it, cand)) { continue; }
+//       let j = it.j; ...
+//   }
+
+// The layout of `nbr`: lists (true) or masks, fixed per pipeline so that the unused path compiles away.
+override NBR_LIST: bool = false;
 
 struct Nbr {
     i: u32,
     xi: vec3<f32>,
+    count: u32,    // candidate indices to visit: the list's length, or all candidates of the rows
     cell: vec3<i32>,
     dims: vec3<i32>,
     row: u32,      // next row to open
     row_j0: u32,   // first slot of the open row
     row_k0: u32,   // candidate index of that slot
     row_k1: u32,   // candidate index one past the open row
-    word: u32,     // mask word being consumed
-    bits: u32,     // its bits not yet visited
-    tail: bool,    // past the mask: candidates tested by distance
-    k: u32,        // next candidate of the tail
-    j: u32,        // the neighbour yielded
+    j: u32,        // the neighbour taken
 }
 
 fn grid_dims() -> vec3<i32> {
@@ -36,35 +45,37 @@ fn cell_coords(c: u32, dims: vec3<i32>) -> vec3<i32> {
     return vec3<i32>(i32(c % ux), i32((c / ux) % uy), i32(c / (ux * uy)));
 }
 
-// Opens the next row of the search (rows outside the grid are skipped); false when none is left.
-fn nbr_open_row(it: ptr<function, Nbr>) -> bool {
-    loop {
-        if ((*it).row >= NBR_ROWS) {
-            return false;
-        }
-        let r = (*it).row;
-        (*it).row = r + 1u;
-        let span = u32(2 * NBR_REACH + 1);
-        let y = (*it).cell.y + i32(r % span) - NBR_REACH;
-        let z = (*it).cell.z + i32(r / span) - NBR_REACH;
-        let d = (*it).dims;
-        if (y < 0 || z < 0 || y >= d.y || z >= d.z) {
-            continue;
-        }
-        let x0 = max((*it).cell.x - NBR_REACH, 0);
-        let x1 = min((*it).cell.x + NBR_REACH, d.x - 1);
-        let base = (u32(z) * u32(d.y) + u32(y)) * u32(d.x);
-        let s0 = cells[G_START + base + u32(x0)];
-        let s1 = cells[G_START + base + u32(x1) + 1u];
-        (*it).row_j0 = s0;
-        (*it).row_k0 = (*it).row_k1;
-        (*it).row_k1 = (*it).row_k0 + (s1 - s0);
-        return true;
+// First slot and length of row r of the search around `cell` (length 0 outside the grid).
+fn nbr_row(cell: vec3<i32>, dims: vec3<i32>, r: u32) -> vec2<u32> {
+    let span = u32(2 * NBR_REACH + 1);
+    let y = cell.y + i32(r % span) - NBR_REACH;
+    let z = cell.z + i32(r / span) - NBR_REACH;
+    if (y < 0 || z < 0 || y >= dims.y || z >= dims.z) {
+        return vec2<u32>(0u);
     }
-    return false;
+    let x0 = max(cell.x - NBR_REACH, 0);
+    let x1 = min(cell.x + NBR_REACH, dims.x - 1);
+    let base = (u32(z) * u32(dims.y) + u32(y)) * u32(dims.x);
+    let s0 = cells[G_START + base + u32(x0)];
+    let s1 = cells[G_START + base + u32(x1) + 1u];
+    return vec2<u32>(s0, s1 - s0);
 }
 
-// The slot of candidate k (k at or past the open row's start); false when the rows run out first.
+// Opens the next row of the search; false when none is left.
+fn nbr_open_row(it: ptr<function, Nbr>) -> bool {
+    if ((*it).row >= NBR_ROWS) {
+        return false;
+    }
+    let s = nbr_row((*it).cell, (*it).dims, (*it).row);
+    (*it).row += 1u;
+    (*it).row_j0 = s.x;
+    (*it).row_k0 = (*it).row_k1;
+    (*it).row_k1 = (*it).row_k0 + s.y;
+    return true;
+}
+
+// The slot of candidate k (k at or past the open row's start, candidates visited in increasing order) into
+// it.j; false when the rows run out first.
 fn nbr_slot(it: ptr<function, Nbr>, k: u32) -> bool {
     while (k >= (*it).row_k1) {
         if (!nbr_open_row(it)) {
@@ -80,56 +91,79 @@ fn nbr_within(it: ptr<function, Nbr>, j: u32, r2max: f32) -> bool {
     return j != (*it).i && dot(d, d) < r2max;
 }
 
-fn nbr_begin(i: u32, xi: vec3<f32>) -> Nbr {
-    let dims = grid_dims();
+// The candidates of particle i at xi (finite) from the rows of cells around it: all of them, in row order.
+fn nbr_begin_rows(i: u32, xi: vec3<f32>) -> Nbr {
     var it: Nbr;
     it.i = i;
     it.xi = xi;
-    it.dims = dims;
-    it.cell = cell_coords(cell_key[i], dims);
+    it.count = 0u;
     it.row = 0u;
     it.row_j0 = 0u;
     it.row_k0 = 0u;
     it.row_k1 = 0u;
-    it.word = 0u;
-    it.bits = nbr_mask[i * P.mask_words];
-    it.tail = false;
-    it.k = 0u;
     it.j = 0u;
+    it.dims = grid_dims();
+    it.cell = cell_coords(cell_key[i], it.dims);
+    for (var r = 0u; r < NBR_ROWS; r++) {
+        it.count += nbr_row(it.cell, it.dims, r).y;
+    }
     return it;
 }
 
-fn nbr_next(it: ptr<function, Nbr>) -> bool {
-    loop {
-        if (!(*it).tail) {
-            if ((*it).bits == 0u) {
-                (*it).word += 1u;
-                if ((*it).word >= P.mask_words) {
-                    (*it).tail = true;
-                    (*it).k = P.mask_words * 32u;
-                } else {
-                    (*it).bits = nbr_mask[(*it).i * P.mask_words + (*it).word];
-                }
-                continue;
-            }
-            let b = firstTrailingBit((*it).bits);
-            (*it).bits &= (*it).bits - 1u;
-            if (!nbr_slot(it, (*it).word * 32u + b)) {
-                return false;
-            }
-            if (nbr_within(it, (*it).j, P.support2)) {
-                return true;
-            }
-            continue;
-        }
-        let k = (*it).k;
-        (*it).k = k + 1u;
-        if (!nbr_slot(it, k)) {
-            return false;
-        }
-        if (nbr_within(it, (*it).j, P.support2)) {
-            return true;
-        }
+// Starts the candidates of particle i at xi (finite): its list, or the rows of its mask.
+fn nbr_begin(i: u32, xi: vec3<f32>) -> Nbr {
+    if (NBR_LIST) {
+        var it: Nbr;
+        it.i = i;
+        it.xi = xi;
+        it.count = nbr[i];
+        it.j = 0u;
+        return it;
     }
-    return false;
+    return nbr_begin_rows(i, xi);
+}
+
+// The first candidate index at or past k0 that may be a neighbour: k0 itself for lists and past the mask, else
+// the next marked bit (P.nbr_words * 32 when the mask has none left).
+fn nbr_from(it: ptr<function, Nbr>, k0: u32) -> u32 {
+    let cap = P.nbr_words * 32u;
+    if (NBR_LIST || k0 >= cap) {
+        return k0;
+    }
+    let base = (*it).i * P.nbr_words;
+    var w = k0 / 32u;
+    var bits = nbr[base + w] & (0xffffffffu << (k0 % 32u));
+    loop {
+        if (bits != 0u) {
+            return w * 32u + firstTrailingBit(bits);
+        }
+        w += 1u;
+        if (w >= P.nbr_words) {
+            return cap;
+        }
+        bits = nbr[base + w];
+    }
+    return cap;
+}
+
+fn nbr_first(it: ptr<function, Nbr>) -> u32 {
+    return nbr_from(it, 0u);
+}
+
+fn nbr_after(it: ptr<function, Nbr>, k: u32) -> u32 {
+    return nbr_from(it, k + 1u);
+}
+
+// Candidate k into it.j; true when it is a neighbour now (within 2h, not i itself).
+fn nbr_take(it: ptr<function, Nbr>, k: u32) -> bool {
+    if (NBR_LIST) {
+        let j = nbr[(k + 1u) * P.n + (*it).i];
+        (*it).j = j;
+        let d = pos[j].xyz - (*it).xi;
+        return dot(d, d) < P.support2;
+    }
+    if (!nbr_slot(it, k)) {
+        return false;
+    }
+    return nbr_within(it, (*it).j, P.support2);
 }

@@ -72,10 +72,12 @@ impl fmt::Display for AdapterSummary {
 }
 
 /// Adapter selection. `name_filter`: case-insensitive substring of the adapter name (CLI `--adapter`, or the
-/// `SPLAT_ADAPTER` environment variable). Backends come from `WGPU_BACKEND` when set (e.g. `vulkan`, `gl`).
+/// `SPLAT_ADAPTER` environment variable). Backends: `backends` when set, else `WGPU_BACKEND` when set (e.g.
+/// `vulkan`, `gl`), else the native ones, and GL only when there is none.
 #[derive(Debug, Clone, Default)]
 pub struct AdapterRequest {
     pub name_filter: Option<String>,
+    pub backends: Option<wgpu::Backends>,
 }
 
 pub struct GpuContext {
@@ -124,7 +126,7 @@ impl GpuContext {
             .filter(|s| !s.is_empty());
         // Native backends first; GL only when nothing else is there (or when WGPU_BACKEND asks for it). One
         // instance per backend set, so a machine with a native driver is not probed for GL.
-        let adapters = match wgpu::Backends::from_env() {
+        let adapters = match req.backends.or_else(wgpu::Backends::from_env) {
             Some(b) => enumerate(b).await,
             None => {
                 let native = enumerate(wgpu::Backends::PRIMARY).await;

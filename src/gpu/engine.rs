@@ -12,7 +12,9 @@ use super::layout::{
 };
 use super::passes::{groups_for, split_groups, CompiledPass, PASSES, SCAN_BLOCK};
 use super::status::Status;
-use crate::scene::{ConductionForm, Heat, KernelKind, Mechanics, Scene, TimeStepping};
+use crate::scene::{
+    ConductionForm, Heat, KernelKind, Mechanics, NeighbourMode, Scene, TimeStepping,
+};
 
 /// Parameters of the operators, resolved from a scene (`[discretisation]`, `[correction]`, `[neighbours]`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,6 +31,34 @@ pub struct OperatorConfig {
     /// Skin of the search, m (`neighbours.skin` times h): candidate masks reach 2h + skin, so the particles may
     /// move skin/2 before they are sorted again.
     pub skin: f64,
+    /// Storage of the candidates between sorts (`neighbours.mode`); `Auto` is resolved with `binding_limit`.
+    pub mode: NeighbourMode,
+    /// Largest storage binding of the adapter, bytes: `Auto` picks the list only when it fits one. Defaults to
+    /// wgpu's portable limit; the engine sets the adapter's own.
+    pub binding_limit: u64,
+}
+
+/// How the candidates of every particle are stored between sorts, resolved for one particle set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NbrLayout {
+    /// Explicit slot indices, `cap` per particle (column k of particle i at word (k + 1) n + i, its count at i).
+    List { cap: u32 },
+    /// `words` 32-bit words of candidate bits per particle.
+    Mask { words: u32 },
+}
+
+impl NbrLayout {
+    /// 32-bit words per particle of the `nbr` buffer.
+    pub fn words(&self) -> u32 {
+        match *self {
+            NbrLayout::List { cap } => cap + 1,
+            NbrLayout::Mask { words } => words,
+        }
+    }
+
+    pub fn is_list(&self) -> bool {
+        matches!(self, NbrLayout::List { .. })
+    }
 }
 
 impl OperatorConfig {
@@ -40,6 +70,43 @@ impl OperatorConfig {
             max_neighbours: scene.neighbours.max_neighbours,
             hash_load: scene.neighbours.hash_load,
             skin: scene.neighbours.skin * scene.smoothing_length(),
+            mode: scene.neighbours.mode,
+            binding_limit: wgpu::Limits::default().max_storage_buffer_binding_size,
+        }
+    }
+
+    /// Candidates a particle's list holds for particles of mean volume `v` (m^3): the lattice estimate of the
+    /// particles within the search radius 2h + skin times [`LIST_MARGIN`], and at least `max_neighbours`, so that
+    /// a particle's neighbours within 2h always fit (a particle with more stops the run).
+    pub fn list_cap(&self, v: f64) -> u32 {
+        let r = 2.0 * self.h + self.skin;
+        let candidates = if v > 0.0 && v.is_finite() {
+            4.0 / 3.0 * std::f64::consts::PI * r * r * r / v * LIST_MARGIN
+        } else {
+            0.0
+        };
+        (candidates.ceil().min(u32::MAX as f64) as u32).max(self.max_neighbours)
+    }
+
+    /// The storage of the candidates for n particles of mean volume `v` (m^3): `neighbours.mode`, with `Auto`
+    /// taking the list when n (cap + 1) words fit one binding of `binding_limit` bytes.
+    pub fn nbr_layout(&self, n: usize, v: f64) -> NbrLayout {
+        let list = NbrLayout::List {
+            cap: self.list_cap(v),
+        };
+        let mask = NbrLayout::Mask {
+            words: self.mask_words(v),
+        };
+        match self.mode {
+            NeighbourMode::List => list,
+            NeighbourMode::Mask => mask,
+            NeighbourMode::Auto => {
+                if 4 * list.words() as u64 * n as u64 <= self.binding_limit {
+                    list
+                } else {
+                    mask
+                }
+            }
         }
     }
 
@@ -96,7 +163,7 @@ impl OperatorConfig {
             } else {
                 0
             },
-            mask_words: 1,
+            nbr_words: 1,
             gravity_x: ph.gravity[0] as f32,
             gravity_y: ph.gravity[1] as f32,
             gravity_z: ph.gravity[2] as f32,
@@ -273,6 +340,10 @@ const ARG_ONE: u64 = 36;
 /// beyond it are tested by distance (correct, slower), so the margin trades memory for speed only.
 pub const MASK_MARGIN: f64 = 1.25;
 
+/// Candidates a particle's list holds, over the lattice estimate 4/3 pi (2h + skin)^3 / V: room for compression.
+/// A particle with more keeps only its neighbours within 2h, and the next step sorts again (correct, slower).
+pub const LIST_MARGIN: f64 = 1.25;
+
 /// One GPU buffer of the engine: its name (the WGSL binding name that binds it), bytes, and what it serves.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct PlannedBuffer {
@@ -362,7 +433,7 @@ pub fn buffer_plan(
 ) -> Vec<PlannedBuffer> {
     let n64 = n as u64;
     let cap = cfg.cell_capacity(n) as u64;
-    let words = cfg.mask_words(mean_volume) as u64;
+    let words = cfg.nbr_layout(n, mean_volume).words() as u64;
     let blocks = (cap + 1).div_ceil(SCAN_BLOCK as u64);
     let mut out = Vec::new();
     let mut add = |name: &'static str, per_particle: u64, group: &'static str| {
@@ -383,7 +454,7 @@ pub fn buffer_plan(
     add("cell_key", 4, "neighbour search");
     add("cell_rank", 4, "neighbour search");
     add("sorted", 4, "neighbour search");
-    add("nbr_mask", 4 * words, "neighbour search");
+    add("nbr", 4 * words, "neighbour search");
     if f.mechanics || f.heat {
         add("dev", 32, "state");
         add("energy", 16, "state");
@@ -602,6 +673,8 @@ pub struct Engine {
     order: Vec<u32>,
     /// The reordered fields this engine has, with their words per particle.
     reordered: Vec<(&'static str, u32)>,
+    /// How the candidates are stored between sorts (resolved from `neighbours.mode` and the adapter).
+    nbr_layout: NbrLayout,
 }
 
 /// A bind group of the engine: its key, the pass, and the bindings that take a buffer of another name.
@@ -637,6 +710,8 @@ const GROUPS: &[GroupSpec] = &[
     ),
     ("material", "material", &[]),
     ("force", "force", &[]),
+    ("viscosity_av", "viscosity_av", &[]),
+    ("hourglass", "hourglass", &[]),
     ("integrate", "integrate", &[]),
     ("density_diffusion", "density_diffusion", &[]),
     ("shifting", "shifting", &[]),
@@ -660,13 +735,9 @@ fn pass_constants(name: &str, features: &Features) -> Vec<(&'static str, f64)> {
             ("HAS_VISCOSITY", b(features.viscosity)),
             ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
         ],
-        "force" => vec![
-            ("HAS_AV", b(features.artificial_viscosity)),
-            ("AV_SWITCH", b(features.av_switch)),
-            ("HAS_VISCOSITY", b(features.viscosity)),
-            ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
-            ("HOURGLASS_COEFF", features.hourglass as f64),
-        ],
+        "force" => vec![("HAS_VISCOSITY", b(features.viscosity))],
+        "viscosity_av" => vec![("AV_SWITCH", b(features.av_switch))],
+        "hourglass" => vec![("HOURGLASS_COEFF", features.hourglass as f64)],
         "integrate" => vec![
             ("HAS_AV", b(features.artificial_viscosity)),
             ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
@@ -686,6 +757,22 @@ fn pass_constants(name: &str, features: &Features) -> Vec<(&'static str, f64)> {
             ),
         ],
         _ => vec![],
+    }
+}
+
+/// Key of the bind group of entry point `entry` in group `group`.
+fn group_key(group: &str, entry: &str) -> String {
+    format!("{group}/{entry}")
+}
+
+/// The reorder pass's gather and copy-back entry points for a field of `words` 32-bit words per particle.
+fn reorder_entries(words: u32) -> (&'static str, &'static str) {
+    match words {
+        1 => ("reorder_x1", "copy_x1"),
+        4 => ("reorder_x4", "copy_x4"),
+        8 => ("reorder_x8", "copy_x8"),
+        12 => ("reorder_x12", "copy_x12"),
+        _ => unreachable!("no reorder entry for {words} words"),
     }
 }
 
@@ -782,8 +869,12 @@ impl Engine {
             .map(|(m, r)| m / r)
             .collect();
         let mean_volume = vol.iter().map(|v| *v as f64).sum::<f64>() / n.max(1) as f64;
+        let mut cfg = *cfg;
+        cfg.binding_limit = ctx.limits.max_storage_buffer_binding_size;
+        let cfg = &cfg;
         let mut params = cfg.gpu_params_with(n, physics, materials.len() as u32);
-        params.mask_words = cfg.mask_words(mean_volume);
+        let layout = cfg.nbr_layout(n, mean_volume);
+        params.nbr_words = layout.words();
         let (lo, hi) = roi_cells(&state.pos, cfg.base_cell());
         (params.roi_lo_x, params.roi_lo_y, params.roi_lo_z) = (lo[0], lo[1], lo[2]);
         (params.roi_hi_x, params.roi_hi_y, params.roi_hi_z) = (hi[0], hi[1], hi[2]);
@@ -827,7 +918,10 @@ impl Engine {
         let passes: HashMap<&'static str, CompiledPass> = PASSES
             .iter()
             .map(|d| {
-                let constants = pass_constants(d.name, &features);
+                let mut constants = pass_constants(d.name, &features);
+                if d.neighbours {
+                    constants.push(("NBR_LIST", if layout.is_list() { 1.0 } else { 0.0 }));
+                }
                 (d.name, CompiledPass::new(device, d, &constants))
             })
             .collect();
@@ -851,6 +945,7 @@ impl Engine {
             group_bytes: HashMap::new(),
             order: (0..n as u32).collect(),
             reordered,
+            nbr_layout: layout,
         };
         eng.build_groups(GROUPS);
         let pos4: Vec<[f32; 4]> = state.pos.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
@@ -951,52 +1046,77 @@ impl Engine {
         }
     }
 
+    /// Builds the bind groups of `specs`, one per entry point of each group's pass (keyed `group/entry`, see
+    /// [`group_key`]), each binding only what that entry uses.
     fn build_groups(&mut self, specs: &[GroupSpec]) {
+        let mut built = Vec::new();
         for (key, pass, renames) in specs {
-            let g = self.passes[pass].bind(&self.ctx.device, key, |binding| {
-                let name = renames
+            let rename = |binding: &str| -> &'static str {
+                renames
                     .iter()
                     .find(|(b, _)| *b == binding)
-                    .map_or(binding, |(_, to)| *to);
-                self.resolve(name)
-            });
-            self.groups.insert(key.to_string(), g);
-            let bytes = self.passes[pass]
-                .bindings
-                .iter()
-                .map(|b| {
-                    let name = renames
-                        .iter()
-                        .find(|(from, _)| *from == b.name)
-                        .map_or(b.name.as_str(), |(_, to)| *to);
-                    if self.bufs.contains_key(name) || name == "P" {
-                        self.resolve(name).size()
-                    } else {
-                        0
-                    }
-                })
-                .sum();
-            self.group_bytes.insert(key.to_string(), bytes);
+                    .map_or_else(|| self.static_name(binding), |(_, to)| *to)
+            };
+            for e in &self.passes[pass].entries {
+                let g = self.passes[pass].bind(&self.ctx.device, e.name, key, |binding| {
+                    self.resolve(rename(binding))
+                });
+                let bytes = e
+                    .bindings
+                    .iter()
+                    .map(|b| {
+                        let name = rename(&b.name);
+                        if self.bufs.contains_key(name) || name == "P" {
+                            self.resolve(name).size()
+                        } else {
+                            0
+                        }
+                    })
+                    .sum();
+                built.push((group_key(key, e.name), g, bytes));
+            }
         }
-        for (field, _) in &self.reordered {
+        for (k, g, bytes) in built {
+            self.groups.insert(k.clone(), g);
+            self.group_bytes.insert(k, bytes);
+        }
+        for (field, words) in &self.reordered {
             let scratch = if self.bufs.contains_key("velgrad") {
                 "velgrad"
             } else {
                 "scratch"
             };
-            let gather = self.passes["reorder"].bind(&self.ctx.device, field, |b| match b {
-                "src" => self.resolve(field),
-                "dst" => self.resolve(scratch),
-                other => self.resolve(other),
-            });
-            let back = self.passes["reorder"].bind(&self.ctx.device, field, |b| match b {
-                "src" => self.resolve(scratch),
-                "dst" => self.resolve(field),
-                other => self.resolve(other),
-            });
-            self.groups.insert(format!("reorder_{field}"), gather);
-            self.groups.insert(format!("copy_{field}"), back);
+            let (gather_entry, back_entry) = reorder_entries(*words);
+            let gather =
+                self.passes["reorder"].bind(&self.ctx.device, gather_entry, field, |b| match b {
+                    "src" => self.resolve(field),
+                    "dst" => self.resolve(scratch),
+                    other => self.resolve(other),
+                });
+            let back =
+                self.passes["reorder"].bind(&self.ctx.device, back_entry, field, |b| match b {
+                    "src" => self.resolve(scratch),
+                    "dst" => self.resolve(field),
+                    other => self.resolve(other),
+                });
+            self.groups
+                .insert(group_key(&format!("reorder_{field}"), gather_entry), gather);
+            self.groups
+                .insert(group_key(&format!("copy_{field}"), back_entry), back);
         }
+    }
+
+    /// The engine's own spelling of a buffer or binding name (a `&'static str` for the maps).
+    fn static_name(&self, name: &str) -> &'static str {
+        if name == "P" {
+            return "P";
+        }
+        self.bufs
+            .keys()
+            .chain(OPTIONAL.iter())
+            .find(|k| **k == name)
+            .copied()
+            .unwrap_or_else(|| panic!("no buffer named `{name}`"))
     }
 
     /// Allocates the operator scratch of the tests, the bench and the diagnostics (once).
@@ -1021,7 +1141,7 @@ impl Engine {
     ) {
         cpass.push_debug_group(&format!("{pass}.{entry}"));
         cpass.set_pipeline(self.passes[pass].pipeline(entry));
-        cpass.set_bind_group(0, &self.groups[group], &[]);
+        cpass.set_bind_group(0, &self.groups[&group_key(group, entry)], &[]);
         cpass.dispatch_workgroups(groups.0, groups.1, 1);
         cpass.pop_debug_group();
     }
@@ -1054,7 +1174,7 @@ impl Engine {
                            group: &str,
                            at: u64| {
                     c.set_pipeline(self.passes[pass].pipeline(entry));
-                    c.set_bind_group(0, &self.groups[group], &[]);
+                    c.set_bind_group(0, &self.groups[&group_key(group, entry)], &[]);
                     c.dispatch_workgroups_indirect(&self.bufs["grid_args"], at);
                 };
                 ind(&mut c, "grid_key", "grid_bounds", "grid_key", ARG_PARTICLES);
@@ -1078,13 +1198,7 @@ impl Engine {
                     ARG_CELLS,
                 );
                 for (field, words) in &self.reordered {
-                    let (gather, back) = match words {
-                        1 => ("reorder_x1", "copy_x1"),
-                        4 => ("reorder_x4", "copy_x4"),
-                        8 => ("reorder_x8", "copy_x8"),
-                        12 => ("reorder_x12", "copy_x12"),
-                        _ => unreachable!("no reorder entry for {words} words"),
-                    };
+                    let (gather, back) = reorder_entries(*words);
                     ind(
                         &mut c,
                         "reorder",
@@ -1167,7 +1281,16 @@ impl Engine {
                 ("thermal", "heat_apply", "thermal", true),
             ],
             Stage::Heat => vec![],
-            Stage::Force => vec![("force", "force", "force", true)],
+            Stage::Force => {
+                let mut d = vec![("force", "force", "force", true)];
+                if f.artificial_viscosity {
+                    d.push(("viscosity_av", "viscosity_av", "viscosity_av", true));
+                }
+                if f.hourglass > 0.0 {
+                    d.push(("hourglass", "hourglass", "hourglass", true));
+                }
+                d
+            }
             Stage::Kick1 => vec![("integrate", "kick1", "integrate", true)],
             Stage::Drift => vec![("integrate", "drift", "integrate", true)],
             Stage::Kick2 => vec![("integrate", "kick2", "integrate", true)],
@@ -1185,8 +1308,9 @@ impl Engine {
         self.run(&[Stage::Search, Stage::Correction])
     }
 
+    /// Clears the report slots of the status word (all but [`status_slot::TIGHT`], which the GPU keeps).
     pub fn reset_status(&self) {
-        let mut zeros = [0u32; status_slot::SLOTS];
+        let mut zeros = [0u32; status_slot::TIGHT];
         zeros[status_slot::BAD_ID] = u32::MAX;
         zeros[status_slot::DT_CAND] = f32::MAX.to_bits();
         self.ctx
@@ -1363,23 +1487,30 @@ impl Engine {
         let mut total = 0;
         for s in stages {
             match s {
-                Stage::Neighbours => total += self.group_bytes["grid_plan"],
+                Stage::Neighbours => total += self.group_bytes["grid_plan/grid_plan"],
                 Stage::Search => {
                     for g in [
-                        "grid_plan",
-                        "grid_key",
-                        "grid_key",
-                        "grid_key",
-                        "grid_scan",
-                        "grid_scatter",
+                        "grid_plan/grid_plan_force",
+                        "grid_key/grid_bounds",
+                        "grid_key/grid_setup",
+                        "grid_key/grid_key",
+                        "grid_scan/scan_reduce",
+                        "grid_scan/scan_blocks",
+                        "grid_scan/scan_apply",
+                        "grid_scatter/grid_scatter",
+                        "grid_sort_cells/grid_sort_cells",
+                        "neighbours/neighbours",
                     ] {
                         total += self.group_bytes[g];
                     }
-                    total += self.group_bytes["grid_sort_cells"] + self.group_bytes["neighbours"];
                 }
                 _ => {
-                    for (_, _, group, _) in self.dispatches(*s) {
-                        total += self.group_bytes.get(group).copied().unwrap_or(0);
+                    for (_, entry, group, _) in self.dispatches(*s) {
+                        total += self
+                            .group_bytes
+                            .get(&group_key(group, entry))
+                            .copied()
+                            .unwrap_or(0);
                     }
                 }
             }
@@ -1390,6 +1521,11 @@ impl Engine {
     /// Sorts into cell order so far (forced and decided), read from the grid header.
     pub fn sorts(&self) -> Result<u32, GpuError> {
         Ok(self.read_u32("cells", G_SORTS + 1)?[G_SORTS])
+    }
+
+    /// How the candidates are stored between sorts.
+    pub fn nbr_layout(&self) -> NbrLayout {
+        self.nbr_layout
     }
 
     /// Hash-table size.
@@ -1415,15 +1551,36 @@ impl Engine {
         let cap = self.params.n_buckets as usize;
         let cells = self.read_u32("cells", GRID_HEADER_WORDS as usize + cap)?;
         let key = self.read_u32("cell_key", n)?;
-        let words = self.params.mask_words as usize;
-        let mask = self.read_u32("nbr_mask", n * words)?;
+        let words = self.params.nbr_words as usize;
+        let nbr = self.read_u32("nbr", n * words)?;
+        let is_list = self.nbr_layout.is_list();
         let pos = self.read_f32("pos", n * 4)?;
         let g = GRID_HEADER_WORDS as usize;
         let dims = [cells[6] as i64, cells[7] as i64, cells[8] as i64];
         let start = |c: usize| cells[g + c] as usize;
         let support2 = self.params.support2;
         let mut out = vec![Vec::new(); n];
+        // The same f32 arithmetic as WGSL `nbr_next`.
+        let within = |i: usize, j: usize| {
+            let d = [
+                pos[4 * j] - pos[4 * i],
+                pos[4 * j + 1] - pos[4 * i + 1],
+                pos[4 * j + 2] - pos[4 * i + 2],
+            ];
+            j != i && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < support2
+        };
         for (i, list) in out.iter_mut().enumerate() {
+            if is_list {
+                for k in 0..nbr[i] as usize {
+                    let j = nbr[(k + 1) * n + i] as usize;
+                    if within(i, j) {
+                        list.push(j as u32);
+                    }
+                }
+                continue;
+            }
+            // Masks: the marked candidates of the rows, and all of them past the mask's end.
+            let masked = 32 * words;
             let c = key[i] as i64;
             let cell = [
                 c % dims[0],
@@ -1432,7 +1589,6 @@ impl Engine {
             ];
             // The candidate sequence: rows of 5 cells along x, y inner, z outer.
             let mut k = 0usize;
-            let xi = [pos[4 * i], pos[4 * i + 1], pos[4 * i + 2]];
             for dz in -2..=2i64 {
                 for dy in -2..=2i64 {
                     let (y, z) = (cell[1] + dy, cell[2] + dz);
@@ -1443,20 +1599,13 @@ impl Engine {
                     let x1 = (cell[0] + 2).min(dims[0] - 1);
                     let base = ((z * dims[1] + y) * dims[0]) as usize;
                     for j in start(base + x0 as usize)..start(base + x1 as usize + 1) {
-                        let in_mask = k < 32 * words;
-                        let marked = in_mask && (mask[i * words + k / 32] >> (k % 32)) & 1 == 1;
+                        let in_mask = k < masked;
+                        let marked = in_mask && (nbr[i * words + k / 32] >> (k % 32)) & 1 == 1;
                         k += 1;
                         if in_mask && !marked {
                             continue;
                         }
-                        // The same f32 arithmetic as WGSL `nbr_within`.
-                        let d = [
-                            pos[4 * j] - xi[0],
-                            pos[4 * j + 1] - xi[1],
-                            pos[4 * j + 2] - xi[2],
-                        ];
-                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        if j != i && r2 < support2 {
+                        if within(i, j) {
                             list.push(j as u32);
                         }
                     }

@@ -28,8 +28,8 @@ pub struct GpuParams {
     pub n_materials: u32,
     /// `PARAM_*` bits (WGSL): bit 0 = artificial viscosity on approaching pairs only.
     pub flags: u32,
-    /// u32 words of each particle's candidate mask.
-    pub mask_words: u32,
+    /// u32 words per particle of the `nbr` buffer: candidate mask words, or list capacity + 1 (WGSL override `NBR_LIST`).
+    pub nbr_words: u32,
     /// Body force per unit mass, m/s^2 (x, y, z).
     pub gravity_x: f32,
     pub gravity_y: f32,
@@ -193,8 +193,11 @@ pub mod status_slot {
     pub const BAD_ID: usize = 6;
     pub const BAD_FIELD: usize = 7;
     pub const DT_CAND: usize = 8;
-    /// Particles with more candidates than their mask holds (tested by distance).
+    /// Particles with more candidates than their list or mask holds (summed over sorts since the last reset).
     pub const TAIL: usize = 9;
+    /// Particles whose list held only their neighbours within 2h at the last sort: the next step sorts again.
+    /// The GPU's own state, not a report: [`crate::gpu::Engine::reset_status`] leaves it (the last slot) alone.
+    pub const TIGHT: usize = 15;
     /// Length of the status array (WGSL `ST_SLOTS`).
     pub const SLOTS: usize = 16;
 }

@@ -176,6 +176,18 @@ pub const PASSES: &[PassDef] = &[
         neighbours: true,
     },
     PassDef {
+        name: "viscosity_av",
+        source: include_str!("../../shaders/viscosity_av.wgsl"),
+        entries: &["viscosity_av"],
+        neighbours: true,
+    },
+    PassDef {
+        name: "hourglass",
+        source: include_str!("../../shaders/hourglass.wgsl"),
+        entries: &["hourglass"],
+        neighbours: true,
+    },
+    PassDef {
         name: "integrate",
         source: include_str!("../../shaders/integrate.wgsl"),
         entries: &["kick1", "drift", "kick2", "step_advance"],
@@ -218,13 +230,57 @@ pub fn full_source(def: &PassDef) -> String {
     )
 }
 
-/// A compiled pass: its layout and one pipeline per entry point.
+/// The bindings each entry point of a pass uses (statically, whatever its override switches), by binding index,
+/// read from naga's validation of the full source: one entry point's layout holds only those, so a pass file may
+/// declare more than an adapter allows per stage (16 storage buffers on GL) as long as no entry uses more.
+pub fn entry_bindings(def: &PassDef) -> Vec<(&'static str, Vec<u32>)> {
+    use wgpu::naga;
+    let src = full_source(def);
+    let module = naga::front::wgsl::parse_str(&src)
+        .unwrap_or_else(|e| panic!("pass `{}`: {}", def.name, e.emit_to_string(&src)));
+    let info = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .unwrap_or_else(|e| panic!("pass `{}`: {e:?}", def.name));
+    def.entries
+        .iter()
+        .map(|name| {
+            let k = module
+                .entry_points
+                .iter()
+                .position(|ep| ep.name == *name)
+                .unwrap_or_else(|| panic!("pass `{}` has no entry point `{name}`", def.name));
+            let fi = info.get_entry_point(k);
+            let mut used: Vec<u32> = module
+                .global_variables
+                .iter()
+                .filter(|(h, _)| !fi[*h].is_empty())
+                .filter_map(|(_, v)| v.binding.as_ref())
+                .filter(|b| b.group == 0)
+                .map(|b| b.binding)
+                .collect();
+            used.sort_unstable();
+            (*name, used)
+        })
+        .collect()
+}
+
+/// One entry point of a compiled pass: its pipeline, the layout of the bindings it uses, and those bindings.
+pub struct CompiledEntry {
+    pub name: &'static str,
+    pub pipeline: wgpu::ComputePipeline,
+    pub layout: wgpu::BindGroupLayout,
+    pub bindings: Vec<Binding>,
+}
+
+/// A compiled pass: one pipeline and layout per entry point.
 pub struct CompiledPass {
     pub def: &'static PassDef,
-    /// The bindings read from the WGSL.
+    /// The bindings read from the WGSL (all entries).
     pub bindings: Vec<Binding>,
-    pub layout: wgpu::BindGroupLayout,
-    pub pipelines: Vec<(&'static str, wgpu::ComputePipeline)>,
+    pub entries: Vec<CompiledEntry>,
 }
 
 impl CompiledPass {
@@ -236,81 +292,94 @@ impl CompiledPass {
             source: wgpu::ShaderSource::Wgsl(full_source(def).into()),
         });
         let bindings = bindings(def);
-        let entries: Vec<wgpu::BindGroupLayoutEntry> = bindings
-            .iter()
-            .map(|b| (b.index, &b.access))
-            .map(|(i, a)| wgpu::BindGroupLayoutEntry {
-                binding: i,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: match a {
-                    Access::Uniform => wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    Access::Read | Access::ReadWrite => wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage {
-                            read_only: *a == Access::Read,
+        let entries = entry_bindings(def)
+            .into_iter()
+            .map(|(name, used)| {
+                let mine: Vec<Binding> = bindings
+                    .iter()
+                    .filter(|b| used.contains(&b.index))
+                    .cloned()
+                    .collect();
+                let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = mine
+                    .iter()
+                    .map(|b| wgpu::BindGroupLayoutEntry {
+                        binding: b.index,
+                        visibility: wgpu::ShaderStages::COMPUTE,
+                        ty: match b.access {
+                            Access::Uniform => wgpu::BindingType::Buffer {
+                                ty: wgpu::BufferBindingType::Uniform,
+                                has_dynamic_offset: false,
+                                min_binding_size: None,
+                            },
+                            Access::Read | Access::ReadWrite => wgpu::BindingType::Buffer {
+                                ty: wgpu::BufferBindingType::Storage {
+                                    read_only: b.access == Access::Read,
+                                },
+                                has_dynamic_offset: false,
+                                min_binding_size: None,
+                            },
                         },
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                },
-                count: None,
-            })
-            .collect();
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some(&label),
-            entries: &entries,
-        });
-        let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some(&label),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let pipelines = def
-            .entries
-            .iter()
-            .map(|e| {
-                let p = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(&format!("sph.{}.{}", def.name, e)),
+                        count: None,
+                    })
+                    .collect();
+                let entry_label = format!("sph.{}.{name}", def.name);
+                let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                    label: Some(&entry_label),
+                    entries: &layout_entries,
+                });
+                let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some(&entry_label),
+                    bind_group_layouts: &[Some(&layout)],
+                    immediate_size: 0,
+                });
+                let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(&entry_label),
                     layout: Some(&pl),
                     module: &module,
-                    entry_point: Some(e),
+                    entry_point: Some(name),
                     compilation_options: wgpu::PipelineCompilationOptions {
                         constants,
                         zero_initialize_workgroup_memory: true,
                     },
                     cache: None,
                 });
-                (*e, p)
+                CompiledEntry {
+                    name,
+                    pipeline,
+                    layout,
+                    bindings: mine,
+                }
             })
             .collect();
         Self {
             def,
             bindings,
-            layout,
-            pipelines,
+            entries,
         }
     }
 
-    pub fn pipeline(&self, entry: &str) -> &wgpu::ComputePipeline {
-        &self
-            .pipelines
+    pub fn entry(&self, entry: &str) -> &CompiledEntry {
+        self.entries
             .iter()
-            .find(|(e, _)| *e == entry)
+            .find(|e| e.name == entry)
             .unwrap_or_else(|| panic!("pass `{}` has no entry `{entry}`", self.def.name))
-            .1
     }
 
-    /// A bind group that binds each of the pass's bindings to the buffer `resolve` gives for its name.
+    pub fn pipeline(&self, entry: &str) -> &wgpu::ComputePipeline {
+        &self.entry(entry).pipeline
+    }
+
+    /// A bind group for entry point `entry` that binds each binding it uses to the buffer `resolve` gives for its
+    /// name.
     pub fn bind<'a>(
         &self,
         device: &wgpu::Device,
+        entry: &str,
         label: &str,
         resolve: impl Fn(&str) -> &'a wgpu::Buffer,
     ) -> wgpu::BindGroup {
-        let entries: Vec<wgpu::BindGroupEntry> = self
+        let e = self.entry(entry);
+        let entries: Vec<wgpu::BindGroupEntry> = e
             .bindings
             .iter()
             .map(|b| wgpu::BindGroupEntry {
@@ -319,8 +388,8 @@ impl CompiledPass {
             })
             .collect();
         device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(&format!("sph.{}.{label}", self.def.name)),
-            layout: &self.layout,
+            label: Some(&format!("sph.{}.{entry}.{label}", self.def.name)),
+            layout: &e.layout,
             entries: &entries,
         })
     }

@@ -123,20 +123,26 @@ impl Schedule {
             passes.push(p(
                 "force",
                 &["force"],
-                format!(
-                    "m a = A sigma + m b; book dt/2 V sigma:L (artificial viscosity {}, hourglass restraint {})",
-                    if f.artificial_viscosity {
-                        format!(
-                            "alpha {}{}",
-                            scene.mechanics.av_alpha,
-                            if f.av_switch { ", Balsara switch" } else { "" }
-                        )
-                    } else {
-                        "off".into()
-                    },
-                    if f.hourglass > 0.0 { format!("{}", f.hourglass) } else { "off".into() }
-                ),
+                "m a = A sigma + m b; book dt/2 V sigma:L".into(),
             ));
+            if f.artificial_viscosity {
+                passes.push(p(
+                    "viscosity_av",
+                    &["viscosity_av"],
+                    format!(
+                        "m a += F_av (alpha {}{})",
+                        scene.mechanics.av_alpha,
+                        if f.av_switch { ", Balsara switch" } else { "" }
+                    ),
+                ));
+            }
+            if f.hourglass > 0.0 {
+                passes.push(p(
+                    "hourglass",
+                    &["hourglass"],
+                    format!("m a += F_hg (restraint c_hg {})", f.hourglass),
+                ));
+            }
             passes.push(p(
                 "integrate",
                 &["kick2", "step_advance"],

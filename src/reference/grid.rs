@@ -161,11 +161,18 @@ pub fn brute_force_neighbours(pos: &[[f32; 3]], support: f64) -> Vec<Vec<u32>> {
 }
 
 /// grid_plan: whether a step sorts, and the displacement bound carried to the next step. `moved` is the bound
-/// since the last sort, `step_max` the largest drift of this step, `skin_half` half the skin (m).
-pub fn grid_plan(moved: f32, step_max: f32, skin_half: f32, force: bool) -> (bool, f32) {
+/// since the last sort, `step_max` the largest drift of this step, `skin_half` half the skin (m); `tight`: some
+/// particle's list held only its neighbours at the last sort (WGSL `ST_TIGHT`), which then hold for one step only.
+pub fn grid_plan(
+    moved: f32,
+    step_max: f32,
+    skin_half: f32,
+    force: bool,
+    tight: bool,
+) -> (bool, f32) {
     let bound = moved + step_max;
     // NaN compares false, as in the shader: a non-finite displacement sorts.
     let within = bound <= skin_half && skin_half > 0.0;
-    let sort = force || !within;
+    let sort = force || tight || !within;
     (sort, if sort { 0.0 } else { bound })
 }

@@ -29,8 +29,8 @@ mod validate;
 pub use fill::{generate_particles, material_index, ParticleSet, MAX_PARTICLES};
 pub use schema::{
     Body, BodyRole, ConductionForm, Conservation, Correction, Discretisation, EosKind, Heat,
-    KernelKind, Material, Mechanics, Neighbours, Output, Run, Scene, Shape, TimeStepping, CAMERAS,
-    DEFAULT_H_OVER_DX, FRAME_FIELDS,
+    KernelKind, Material, Mechanics, NeighbourMode, Neighbours, Output, Run, Scene, Shape,
+    TimeStepping, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS,
 };
 
 use schema::RawScene;

@@ -130,6 +130,25 @@ pub struct Neighbours {
     /// every ~10 steps in the paper's case). Candidate masks reach 2h + skin h, and the particles are sorted again
     /// only when one of them has moved skin h / 2 since the last sort. 0 sorts every step.
     pub skin: f64,
+    /// How each particle's candidates are stored between sorts: `"list"` (explicit indices, fastest, about
+    /// 4 (1.25 x 4/3 pi (2 + skin)^3 (h/dx)^3 + 1) bytes per particle), `"mask"` (one bit per candidate cell slot,
+    /// about 48 bytes per particle at the default skin, 2-4x slower neighbour passes on the fallback adapter), or
+    /// `"auto"` (default): the list when it fits one storage binding of the adapter, else the mask. Both give the
+    /// same neighbours; this trades memory for speed only (README, "The engine for large cases").
+    pub mode: NeighbourMode,
+}
+
+/// Storage of the candidates between sorts (`neighbours.mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum NeighbourMode {
+    /// The list when it fits one storage binding, else the mask.
+    #[default]
+    Auto,
+    /// Explicit candidate indices.
+    List,
+    /// Candidate bit masks over the rows of cells.
+    Mask,
 }
 
 impl Default for Neighbours {
@@ -138,6 +157,7 @@ impl Default for Neighbours {
             max_neighbours: 128,
             hash_load: 2.0,
             skin: 0.25,
+            mode: NeighbourMode::Auto,
         }
     }
 }

@@ -21,6 +21,8 @@ pub fn config(h: f64) -> OperatorConfig {
         hash_load: 2.0,
         // The scene default (neighbours.skin = 0.25 h): the masks carry candidates past the support.
         skin: 0.25 * h,
+        mode: splat::scene::NeighbourMode::Auto,
+        binding_limit: 128 << 20,
     }
 }
 

@@ -1,0 +1,78 @@
+// hourglass: the elastic residual (hourglass) restraint of solids, after the force pass and only for scenes that
+// have it (after Ganzenmueller 2015). Between solid particles of the same body that never melted, the pair's
+// separation error against its reference separation mapped by the average deformation gradient,
+//   e_ij = (x_j - x_i) - (F_i + F_j) (X_j - X_i) / 2,   zero for every linear displacement field,
+// is projected on the pair direction n_ij and restored with stiffness c_hg G V_i V_j W_ij / |X_ij|^2:
+//   f_i += c_hg G V_i V_j W_ij / |X_ij|^2 (e_ij . n_ij) n_ij   (central and antisymmetric: momentum and angular
+// momentum exact). It writes f_hg (its power is booked by the kicks, energy2.x) and adds f_hg / m to the
+// acceleration. Twin: src/reference/force.rs::force (its f_hg).
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
+@group(0) @binding(2) var<storage, read> materials: array<Material>;
+@group(0) @binding(3) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> vol: array<f32>;
+@group(0) @binding(5) var<storage, read> cells: array<u32>;
+@group(0) @binding(6) var<storage, read> cell_key: array<u32>;
+@group(0) @binding(7) var<storage, read> nbr: array<u32>;
+@group(0) @binding(8) var<storage, read> mass: array<f32>;
+@group(0) @binding(9) var<storage, read> pword: array<u32>;
+@group(0) @binding(10) var<storage, read_write> acc: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read> refpos: array<vec4<f32>>;
+@group(0) @binding(12) var<storage, read> defgrad: array<vec4<f32>>;
+@group(0) @binding(13) var<storage, read_write> f_hg: array<vec4<f32>>;
+
+override HOURGLASS_COEFF: f32 = 0.0;
+
+fn load_f(k: u32) -> mat3x3<f32> {
+    return transpose(mat3x3<f32>(defgrad[3u * k].xyz, defgrad[3u * k + 1u].xyz, defgrad[3u * k + 2u].xyz));
+}
+
+@compute @workgroup_size(256)
+fn hourglass(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    let wi = pword[i];
+    var fhg = vec3<f32>(0.0);
+    // The restraint's reference configuration is the initial one: only particles that never melted have it.
+    let solid_i = !pw_liquid(wi) && (wi & PW_MELTED) == 0u;
+    if (solid_i) {
+        let xi = pos[i].xyz;
+        let vi = vol[i];
+        let body_i = wi >> PW_BODY_SHIFT;
+        let gi = materials[pw_material(wi)].shear;
+        let fi_def = load_f(i);
+        let xref_i = refpos[i].xyz;
+        var it = nbr_begin(i, xi);
+        for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+            if (!nbr_take(&it, cand)) {
+                continue;
+            }
+            let j = it.j;
+            let wj = pword[j];
+            if (!pw_liquid(wj) && (wj & PW_MELTED) == 0u && (wj >> PW_BODY_SHIFT) == body_i) {
+                let xj = pos[j].xyz;
+                let dref = refpos[j].xyz - xref_i;
+                let dcur = xj - xi;
+                let e = dcur - 0.5 * ((fi_def + load_f(j)) * dref);
+                let r = sqrt(dot(dcur, dcur));
+                let r2ref = dot(dref, dref);
+                if (r > 0.0 && r2ref > 0.0) {
+                    let nrm = dcur / r;
+                    let gij = 0.5 * (gi + materials[pw_material(wj)].shear);
+                    let kappa = HOURGLASS_COEFF * gij * vi * vol[j] * kernel_wf(r, P.h, P.kernel).x / r2ref;
+                    fhg += (kappa * dot(e, nrm)) * nrm;
+                }
+            }
+        }
+    }
+    f_hg[i] = vec4<f32>(fhg, 0.0);
+    let a_i = acc[i].xyz + fhg / mass[i];
+    acc[i] = vec4<f32>(a_i, 0.0);
+    if (!is_finite_v3(a_i)) {
+        atomicOr(&status[ST_FLAGS], FLAG_NAN);
+        atomicAdd(&status[ST_NAN], 1u);
+        atomicOr(&status[ST_BAD_FIELD], BAD_ACCELERATION);
+    }
+}
