@@ -404,3 +404,44 @@ fn overfull_list_keeps_the_neighbours_and_sorts_again() {
         p.len()
     );
 }
+
+/// Lists and masks hold the same candidates in the same (row) order, so every pass sums the same pairs in the
+/// same order: a moving, heated run with the artificial viscosity and the hourglass restraint on ends bit for bit
+/// equal in both layouts.
+#[test]
+fn list_and_mask_runs_are_bit_identical() {
+    use splat::scene::Scene;
+    use splat::sim::Simulation;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/tiny_box.toml");
+    let run = |mode: &str| {
+        let scene = Scene::from_file_with_overrides(
+            &path,
+            &[
+                format!("neighbours.mode=\"{mode}\""),
+                "bodies.0.velocity=[30.0, 0.0, -20.0]".into(),
+                "bodies.0.temperature=1400".into(),
+                "mechanics.av_alpha=0.1".into(),
+                "mechanics.hourglass=0.05".into(),
+                "run.t_end=2e-9".into(),
+            ],
+        )
+        .unwrap();
+        let t_end = scene.run.t_end;
+        let mut sim = Simulation::new(gpu(), scene).unwrap();
+        let is_list = sim.engine.nbr_layout().is_list();
+        let s = sim.advance_to(t_end, |_| {}).unwrap();
+        (is_list, s)
+    };
+    let (l_is_list, l) = run("list");
+    let (m_is_list, m) = run("mask");
+    assert!(l_is_list && !m_is_list, "the layouts asked for");
+    assert!(
+        l.step.steps > 0 && l.step.steps == m.step.steps,
+        "same steps"
+    );
+    assert_eq!(l.pos, m.pos, "positions");
+    assert_eq!(l.vel, m.vel, "velocities");
+    assert_eq!(l.energy, m.energy, "energy ledger");
+    assert_eq!(l.dev, m.dev, "deviatoric stress");
+    println!("list and mask: {} steps, bit-identical state", l.step.steps);
+}
