@@ -53,13 +53,32 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
         let j = it.j;
         let xj = pos[j].xyz;
         let vj = vol[j];
-        let pw = pair_weights(bi, bmat[j], vi, vj, xi, xj, P.h, P.kernel);
-        let g_ij = pw.g_ij;
-        let g_ji = pw.g_ji;
+        let bj = bmat[j];
         let sj = sigma_of(j);
-        let a = vi * vec3<f32>(dot(si[0], g_ij), dot(si[1], g_ij), dot(si[2], g_ij));
-        let b = vj * vec3<f32>(dot(sj[0], g_ji), dot(sj[1], g_ji), dot(sj[2], g_ji));
-        f += a - b;
+        // The pair term in canonical order, t = V_lo sigma_lo g_lo,hi - V_hi sigma_hi g_hi,lo with lo = min(i, j):
+        // both threads of a pair evaluate the same operations on the same operands, so their terms are exact
+        // negatives whatever FMA contraction a shader compiler applies (numerics.md section 1, pair symmetry).
+        let lo = i < j;
+        var b_lo = bj;
+        var b_hi = bi;
+        var s_lo = sj;
+        var s_hi = si;
+        if (lo) {
+            b_lo = bi;
+            b_hi = bj;
+            s_lo = si;
+            s_hi = sj;
+        }
+        let v_lo = select(vj, vi, lo);
+        let v_hi = select(vi, vj, lo);
+        let x_lo = select(xj, xi, lo);
+        let x_hi = select(xi, xj, lo);
+        let pw = pair_weights(b_lo, b_hi, v_lo, v_hi, x_lo, x_hi, P.h, P.kernel);
+        let a = v_lo * vec3<f32>(dot(s_lo[0], pw.g_ij), dot(s_lo[1], pw.g_ij), dot(s_lo[2], pw.g_ij));
+        let b = v_hi * vec3<f32>(dot(s_hi[0], pw.g_ji), dot(s_hi[1], pw.g_ji), dot(s_hi[2], pw.g_ji));
+        let t = a - b;
+        f += select(-t, t, lo);
+        let g_ij = select(pw.g_ji, pw.g_ij, lo);
         let dv = vel[j].xyz - vi_h;
         l0 += dv.x * g_ij;
         l1 += dv.y * g_ij;

@@ -125,19 +125,40 @@ fn heat_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
         let vj = vol[j];
         let lj = materials[pw_material(pword[j])].conductivity;
         let gj = tgrad[j].yzw;
-        var term = 0.0;
+        // Every pair term in canonical order (lo = min(i, j)), t(lo, hi), then signed for this thread: the two
+        // threads of a pair evaluate the same operations on the same operands, so their terms cancel exactly
+        // whatever FMA contraction a shader compiler applies.
+        let lo = i < j;
+        let v_lo = select(vj, vi, lo);
+        let v_hi = select(vi, vj, lo);
+        let l_lo = select(lj, li, lo);
+        let l_hi = select(li, lj, lo);
+        let x_lo = select(xj, xi, lo);
+        let x_hi = select(xi, xj, lo);
+        let g_lo = select(gj, gi, lo);
+        let g_hi = select(gi, gj, lo);
+        let t_lo = select(temp[j], ti, lo);
+        let t_hi = select(ti, temp[j], lo);
+        var canon = 0.0;
         if (CONDUCTION != CONDUCTION_PAIRWISE) {
-            let pw = pair_weights(bi, bmat[j], vi, vj, xi, xj, P.h, P.kernel);
-            term = vi * li * dot(gi, pw.g_ij) - vj * lj * dot(gj, pw.g_ji);
+            var b_lo = bmat[j];
+            var b_hi = bi;
+            if (lo) {
+                b_lo = bi;
+                b_hi = bmat[j];
+            }
+            let pw = pair_weights(b_lo, b_hi, v_lo, v_hi, x_lo, x_hi, P.h, P.kernel);
+            canon = v_lo * l_lo * dot(g_lo, pw.g_ij) - v_hi * l_hi * dot(g_hi, pw.g_ji);
         }
         if (CONDUCTION == CONDUCTION_PAIRWISE) {
-            term = pair_conductance(vi, vj, li, lj, xj - xi) * (ti - temp[j]);
+            canon = pair_conductance(v_lo, v_hi, l_lo, l_hi, x_hi - x_lo) * (t_lo - t_hi);
         }
         if (CONDUCTION == CONDUCTION_ADJOINT_RESIDUAL) {
-            let d = xj - xi;
-            let resid = (temp[j] - ti) - 0.5 * dot(gi + gj, d);
-            term -= RESIDUAL_COEFF * pair_conductance(vi, vj, li, lj, d) * resid;
+            let d = x_hi - x_lo;
+            let resid = (t_hi - t_lo) - 0.5 * dot(g_lo + g_hi, d);
+            canon -= RESIDUAL_COEFF * pair_conductance(v_lo, v_hi, l_lo, l_hi, d) * resid;
         }
+        let term = select(-canon, canon, lo);
         let t = rate + term;
         comp += select((term - t) + rate, (rate - t) + term, abs(rate) >= abs(term));
         rate = t;

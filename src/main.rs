@@ -260,13 +260,13 @@ fn run_cli(cli: Cli) -> Result<()> {
             );
             print!("{}", splat::gpu::engine::format_plan(&plan, parts.len()));
             println!(
-                "neighbour candidates: {} (neighbours.mode = {:?}; auto assumes a {} MiB storage binding here, the \
-                 run uses the adapter's)",
+                "neighbour candidates: {} (neighbours.mode = \"{}\"; auto assumes a {} MiB storage binding here, \
+                 the run uses the adapter's)",
                 match cfg.nbr_layout(parts.len(), dx * dx * dx) {
                     splat::gpu::engine::NbrLayout::List { cap } => format!("lists of {cap}"),
                     splat::gpu::engine::NbrLayout::Mask { words } => format!("masks of {words} words"),
                 },
-                scene.neighbours.mode,
+                format!("{:?}", scene.neighbours.mode).to_lowercase(),
                 cfg.binding_limit >> 20
             );
             println!("pass schedule:\n{}", Schedule::for_scene(&scene));

@@ -409,6 +409,8 @@ pub struct Simulation {
     pub last_fallback: u32,
     /// Step of the last re-referencing of the hourglass restraint.
     last_reset: u64,
+    /// The step record after the last batch (None before the first): sizes the next batch.
+    last_step: Option<GpuStep>,
     /// The stages of one time step (mechanics and heat, or heat alone).
     pub step_stages: &'static [Stage],
     /// Per body: a droplet in the splat analytics.
@@ -418,6 +420,35 @@ pub struct Simulation {
 /// Region of interest around the initial particles: their bounding box grown by this many times its size on each
 /// side. Fragments can fly far; they are counted when they leave it.
 pub const REGION_GROWTH: f64 = 2.0;
+
+/// The stages of a scene's initial evaluation and of one time step: mechanics (with heat when on), or heat alone.
+pub fn step_stages(scene: &Scene) -> (&'static [Stage], &'static [Stage]) {
+    if scene.mechanics.enabled {
+        (INITIAL, STEP)
+    } else {
+        (HEAT_INITIAL, HEAT_STEP)
+    }
+}
+
+/// Steps to encode in one batch: `interval` (`run.readback_interval`), or fewer when `remaining` simulated
+/// seconds at the current `dt` need fewer, plus one for the rounding of the last step. dt may change within the
+/// batch: when it grows the batch ends with a few no-op steps, when it shrinks the next batch goes on.
+pub fn batch_steps(interval: usize, remaining: f64, dt: f64) -> usize {
+    let interval = interval.max(1);
+    if remaining <= 0.0 {
+        return 1;
+    }
+    let sized = dt.is_finite() && dt > 0.0 && remaining.is_finite();
+    if !sized {
+        return interval;
+    }
+    let needed = (remaining / dt).ceil() + 1.0;
+    if needed < interval as f64 {
+        needed as usize
+    } else {
+        interval
+    }
+}
 
 impl Simulation {
     pub fn new(ctx: Arc<GpuContext>, scene: Scene) -> Result<Self, SimError> {
@@ -475,11 +506,7 @@ impl Simulation {
             }
             (a, b)
         };
-        let (initial, step_stages) = if scene.mechanics.enabled {
-            (INITIAL, STEP)
-        } else {
-            (HEAT_INITIAL, HEAT_STEP)
-        };
+        let (initial, step_stages) = step_stages(&scene);
         engine.run_repeated(initial, 1)?;
         let droplet_body = (0..scene.bodies.len())
             .map(|b| scene.is_droplet(b))
@@ -494,6 +521,7 @@ impl Simulation {
             region,
             last_fallback: 0,
             last_reset: 0,
+            last_step: None,
             step_stages,
             droplet_body,
         };
@@ -643,10 +671,19 @@ impl Simulation {
     /// the status word and the time-step guards. Returns the step record and whether `t_stop` is reached.
     pub fn step_batch(&mut self, t_stop: f64) -> Result<(GpuStep, bool), SimError> {
         self.engine.set_stop_time(t_stop)?;
-        let batch = self.scene.run.readback_interval as usize;
+        let last = match self.last_step {
+            Some(s) => s,
+            None => self.engine.read_step()?,
+        };
+        let batch = batch_steps(
+            self.scene.run.readback_interval as usize,
+            t_stop - last.time(),
+            last.dt as f64,
+        );
         self.engine.reset_status();
         self.engine.run_repeated(self.step_stages, batch)?;
         let step = self.engine.read_step()?;
+        self.last_step = Some(step);
         let st = self.engine.read_status()?;
         // Every encoded step ran the correction, also the no-op ones after the stop.
         self.last_fallback = st.fallback / batch as u32;
@@ -686,6 +723,8 @@ impl Simulation {
     }
 
     /// Advances to `t_stop` (s) in batches (see [`Self::step_batch`]); `on_batch` sees every batch's step record.
+    /// Each batch encodes at most `run.readback_interval` steps, and no more than reaching `t_stop` at the
+    /// current dt needs ([`batch_steps`]): steps past the stop would run as no-ops.
     /// Returns the state read at the end.
     pub fn advance_to(
         &mut self,
@@ -748,4 +787,23 @@ pub struct Drifts {
     pub energy_error_rel_kinetic: f64,
     pub shadow_error_rel_kinetic: f64,
     pub stored_gap_rel_kinetic: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::batch_steps;
+
+    #[test]
+    fn batches_stop_at_the_steps_needed() {
+        assert_eq!(
+            batch_steps(50, 1.0, 0.1),
+            11,
+            "10 steps and one for rounding"
+        );
+        assert_eq!(batch_steps(50, 100.0, 0.1), 50, "capped at the interval");
+        assert_eq!(batch_steps(50, 1.0, 0.0), 50, "no dt yet: the interval");
+        assert_eq!(batch_steps(50, f64::NAN, 0.1), 50);
+        assert_eq!(batch_steps(50, 0.0, 0.1), 1, "at the stop: one no-op step");
+        assert_eq!(batch_steps(0, 1.0, 0.1), 1, "at least one step");
+    }
 }

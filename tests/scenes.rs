@@ -157,3 +157,44 @@ fn memory_plan_equals_allocation_and_meets_the_budget() {
         }
     }
 }
+
+/// One schedule: the dispatches the engine encodes for a time step are, pass by pass, the list `splat check` prints,
+/// for a mechanics + heat scene, a heat-only scene, and one with the artificial viscosity and hourglass restraint.
+#[test]
+fn printed_schedule_is_what_the_engine_runs() {
+    use splat::gpu::schedule::Schedule;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let cases: [(&str, Vec<String>); 3] = [
+        ("paper_steel_coarse.toml", vec![]),
+        ("freezing_column.toml", vec![]),
+        (
+            "tiny_box.toml",
+            vec![
+                "mechanics.av_alpha=0.1".into(),
+                "mechanics.hourglass=0.05".into(),
+            ],
+        ),
+    ];
+    let ctx = gpu();
+    for (file, set) in cases {
+        let scene = Scene::from_file_with_overrides(&dir.join(file), &set).unwrap();
+        let printed: Vec<(&str, &str)> = Schedule::for_scene(&scene)
+            .passes
+            .iter()
+            .map(|p| (p.pass, p.entries[0]))
+            .collect();
+        let sim = splat::sim::Simulation::new(ctx.clone(), scene).unwrap();
+        let run: Vec<(&str, &str)> = sim
+            .step_stages
+            .iter()
+            .flat_map(|s| sim.engine.dispatches(*s))
+            .map(|d| (d.pass, d.entry))
+            .collect();
+        assert!(!run.is_empty(), "{file}: a step runs something");
+        assert_eq!(
+            printed, run,
+            "{file}: printed schedule vs the engine's step"
+        );
+        println!("{file}: {} dispatches per step", run.len());
+    }
+}

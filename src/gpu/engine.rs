@@ -192,6 +192,10 @@ impl OperatorConfig {
     }
 }
 
+/// Staging buffers kept for reuse by the readbacks (the largest ones; a readback of the full state uses about as many
+/// sizes as fields).
+const STAGING_POOL: usize = 8;
+
 /// Size of the dummy that stands in for absent optional buffers: at least the largest array element a pass
 /// declares (a mat4x4<f32>, 64 bytes).
 const DUMMY_BYTES: u64 = 256;
@@ -675,6 +679,8 @@ pub struct Engine {
     reordered: Vec<(&'static str, u32)>,
     /// How the candidates are stored between sorts (resolved from `neighbours.mode` and the adapter).
     nbr_layout: NbrLayout,
+    /// Mappable staging buffers of the readbacks, reused (host-visible memory, not in the plan).
+    staging: std::sync::Mutex<Vec<wgpu::Buffer>>,
 }
 
 /// A bind group of the engine: its key, the pass, and the bindings that take a buffer of another name.
@@ -757,6 +763,139 @@ fn pass_constants(name: &str, features: &Features) -> Vec<(&'static str, f64)> {
             ),
         ],
         _ => vec![],
+    }
+}
+
+/// How many workgroups a dispatch runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Size {
+    /// One thread per particle.
+    Particles,
+    /// A single workgroup.
+    One,
+    /// Indirect, from `grid_args` at this byte offset (written by `grid_plan`: zeros when the step does not sort).
+    Indirect(u64),
+    /// The reorder: a gather and a copy-back per reordered field, indirect over the particles.
+    Reorder,
+}
+
+/// One dispatch of the schedule: a pass's entry point with a bind group.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Dispatch {
+    pub pass: &'static str,
+    pub entry: &'static str,
+    pub group: &'static str,
+    pub size: Size,
+}
+
+const fn dispatch(
+    pass: &'static str,
+    entry: &'static str,
+    group: &'static str,
+    size: Size,
+) -> Dispatch {
+    Dispatch {
+        pass,
+        entry,
+        group,
+        size,
+    }
+}
+
+/// The dispatches of a stage for a scene's physics `f`, in order: the one description of what runs. The engine
+/// encodes exactly these, and `splat check` prints them ([`super::schedule::Schedule`]). Optional physics that the
+/// scene does not use has none.
+pub fn stage_dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
+    use Size::*;
+    let pp = |pass, entry, group| dispatch(pass, entry, group, Particles);
+    match stage {
+        Stage::Search | Stage::Neighbours => vec![
+            dispatch(
+                "grid_plan",
+                if stage == Stage::Search {
+                    "grid_plan_force"
+                } else {
+                    "grid_plan"
+                },
+                "grid_plan",
+                One,
+            ),
+            dispatch(
+                "grid_key",
+                "grid_bounds",
+                "grid_key",
+                Indirect(ARG_PARTICLES),
+            ),
+            dispatch("grid_key", "grid_setup", "grid_key", Indirect(ARG_ONE)),
+            dispatch("grid_key", "grid_key", "grid_key", Indirect(ARG_PARTICLES)),
+            dispatch(
+                "grid_scan",
+                "scan_reduce",
+                "grid_scan",
+                Indirect(ARG_BLOCKS),
+            ),
+            dispatch("grid_scan", "scan_blocks", "grid_scan", Indirect(ARG_ONE)),
+            dispatch("grid_scan", "scan_apply", "grid_scan", Indirect(ARG_BLOCKS)),
+            dispatch(
+                "grid_scatter",
+                "grid_scatter",
+                "grid_scatter",
+                Indirect(ARG_PARTICLES),
+            ),
+            dispatch(
+                "grid_sort_cells",
+                "grid_sort_cells",
+                "grid_sort_cells",
+                Indirect(ARG_CELLS),
+            ),
+            dispatch("reorder", "reorder_xN", "reorder", Reorder),
+            dispatch(
+                "neighbours",
+                "neighbours",
+                "neighbours",
+                Indirect(ARG_PARTICLES),
+            ),
+        ],
+        Stage::Correction => vec![pp("correction", "correction", "correction")],
+        Stage::CorrectionDiagnostics => {
+            vec![pp("correction", "correction_diag", "correction_diag")]
+        }
+        Stage::GradScalar => vec![pp("gradient", "grad_scalar", "gradient")],
+        Stage::GradVector => vec![pp("gradient", "grad_vector", "gradient")],
+        Stage::AdjointVector => vec![pp("adjoint", "adjoint_vector", "adjoint")],
+        Stage::AdjointTensor => vec![pp("adjoint", "adjoint_tensor", "adjoint")],
+        Stage::VelocityGradient => vec![pp("gradient", "grad_vector", "grad_vel")],
+        Stage::MaterialHalf1 => vec![pp("material", "material_half1", "material")],
+        Stage::MaterialHalf2 => vec![pp("material", "material_half2", "material")],
+        Stage::Shift if f.shifting > 0.0 => vec![pp("shifting", "shift_rate", "shifting")],
+        Stage::Shift => vec![],
+        Stage::DensityDiffusion if f.density_diffusion > 0.0 => vec![
+            pp("gradient", "grad_scalar", "grad_rho"),
+            pp("density_diffusion", "density_rate", "density_diffusion"),
+            pp("density_diffusion", "density_apply", "density_diffusion"),
+        ],
+        Stage::DensityDiffusion => vec![],
+        Stage::Heat if f.heat => vec![
+            pp("thermal", "temperature", "thermal"),
+            pp("gradient", "grad_scalar", "grad_temp"),
+            pp("thermal", "heat_rate", "thermal"),
+            pp("thermal", "heat_apply", "thermal"),
+        ],
+        Stage::Heat => vec![],
+        Stage::Force => {
+            let mut d = vec![pp("force", "force", "force")];
+            if f.artificial_viscosity {
+                d.push(pp("viscosity_av", "viscosity_av", "viscosity_av"));
+            }
+            if f.hourglass > 0.0 {
+                d.push(pp("hourglass", "hourglass", "hourglass"));
+            }
+            d
+        }
+        Stage::Kick1 => vec![pp("integrate", "kick1", "integrate")],
+        Stage::Drift => vec![pp("integrate", "drift", "integrate")],
+        Stage::Kick2 => vec![pp("integrate", "kick2", "integrate")],
+        Stage::StepAdvance => vec![dispatch("integrate", "step_advance", "integrate", One)],
     }
 }
 
@@ -946,6 +1085,7 @@ impl Engine {
             order: (0..n as u32).collect(),
             reordered,
             nbr_layout: layout,
+            staging: std::sync::Mutex::new(Vec::new()),
         };
         eng.build_groups(GROUPS);
         let pos4: Vec<[f32; 4]> = state.pos.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
@@ -1155,147 +1295,41 @@ impl Engine {
         if self.n == 0 {
             return;
         }
+        let list = self.dispatches(stage);
+        if list.is_empty() {
+            return;
+        }
         let pp = self.per_particle();
-        match stage {
-            Stage::Search | Stage::Neighbours => {
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("sph.neighbour_search"),
-                    timestamp_writes: None,
-                });
-                let plan = if stage == Stage::Search {
-                    "grid_plan_force"
-                } else {
-                    "grid_plan"
-                };
-                self.dispatch(&mut c, "grid_plan", plan, "grid_plan", (1, 1));
-                let ind = |c: &mut wgpu::ComputePass<'_>,
-                           pass: &str,
-                           entry: &str,
-                           group: &str,
-                           at: u64| {
-                    c.set_pipeline(self.passes[pass].pipeline(entry));
-                    c.set_bind_group(0, &self.groups[&group_key(group, entry)], &[]);
-                    c.dispatch_workgroups_indirect(&self.bufs["grid_args"], at);
-                };
-                ind(&mut c, "grid_key", "grid_bounds", "grid_key", ARG_PARTICLES);
-                ind(&mut c, "grid_key", "grid_setup", "grid_key", ARG_ONE);
-                ind(&mut c, "grid_key", "grid_key", "grid_key", ARG_PARTICLES);
-                ind(&mut c, "grid_scan", "scan_reduce", "grid_scan", ARG_BLOCKS);
-                ind(&mut c, "grid_scan", "scan_blocks", "grid_scan", ARG_ONE);
-                ind(&mut c, "grid_scan", "scan_apply", "grid_scan", ARG_BLOCKS);
-                ind(
-                    &mut c,
-                    "grid_scatter",
-                    "grid_scatter",
-                    "grid_scatter",
-                    ARG_PARTICLES,
-                );
-                ind(
-                    &mut c,
-                    "grid_sort_cells",
-                    "grid_sort_cells",
-                    "grid_sort_cells",
-                    ARG_CELLS,
-                );
-                for (field, words) in &self.reordered {
-                    let (gather, back) = reorder_entries(*words);
-                    ind(
-                        &mut c,
-                        "reorder",
-                        gather,
-                        &format!("reorder_{field}"),
-                        ARG_PARTICLES,
-                    );
-                    ind(
-                        &mut c,
-                        "reorder",
-                        back,
-                        &format!("copy_{field}"),
-                        ARG_PARTICLES,
-                    );
-                }
-                ind(
-                    &mut c,
-                    "neighbours",
-                    "neighbours",
-                    "neighbours",
-                    ARG_PARTICLES,
-                );
-            }
-            _ => {
-                let list = self.dispatches(stage);
-                if list.is_empty() {
-                    return;
-                }
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some(&format!("sph.{stage:?}")),
-                    timestamp_writes: None,
-                });
-                for (pass, entry, group, per_particle) in list {
-                    let g = if per_particle { pp } else { (1, 1) };
-                    self.dispatch(&mut c, pass, entry, group, g);
+        let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(&format!("sph.{stage:?}")),
+            timestamp_writes: None,
+        });
+        let ind = |c: &mut wgpu::ComputePass<'_>, pass: &str, entry: &str, group: &str, at: u64| {
+            c.set_pipeline(self.passes[pass].pipeline(entry));
+            c.set_bind_group(0, &self.groups[&group_key(group, entry)], &[]);
+            c.dispatch_workgroups_indirect(&self.bufs["grid_args"], at);
+        };
+        for d in list {
+            match d.size {
+                Size::Particles => self.dispatch(&mut c, d.pass, d.entry, d.group, pp),
+                Size::One => self.dispatch(&mut c, d.pass, d.entry, d.group, (1, 1)),
+                Size::Indirect(at) => ind(&mut c, d.pass, d.entry, d.group, at),
+                Size::Reorder => {
+                    for (field, words) in &self.reordered {
+                        let (gather, back) = reorder_entries(*words);
+                        let g = format!("reorder_{field}");
+                        ind(&mut c, d.pass, gather, &g, ARG_PARTICLES);
+                        let g = format!("copy_{field}");
+                        ind(&mut c, d.pass, back, &g, ARG_PARTICLES);
+                    }
                 }
             }
         }
     }
 
-    /// The dispatches of a stage other than the search: (pass, entry point, bind group, one thread per
-    /// particle (else a single workgroup)). Optional physics that the scene does not use has none.
-    fn dispatches(&self, stage: Stage) -> Vec<(&'static str, &'static str, &'static str, bool)> {
-        let f = &self.features;
-        match stage {
-            Stage::Search | Stage::Neighbours => unreachable!("the search is encoded on its own"),
-            Stage::Correction => vec![("correction", "correction", "correction", true)],
-            Stage::CorrectionDiagnostics => {
-                vec![("correction", "correction_diag", "correction_diag", true)]
-            }
-            Stage::GradScalar => vec![("gradient", "grad_scalar", "gradient", true)],
-            Stage::GradVector => vec![("gradient", "grad_vector", "gradient", true)],
-            Stage::AdjointVector => vec![("adjoint", "adjoint_vector", "adjoint", true)],
-            Stage::AdjointTensor => vec![("adjoint", "adjoint_tensor", "adjoint", true)],
-            Stage::VelocityGradient => vec![("gradient", "grad_vector", "grad_vel", true)],
-            Stage::MaterialHalf1 => vec![("material", "material_half1", "material", true)],
-            Stage::MaterialHalf2 => vec![("material", "material_half2", "material", true)],
-            Stage::Shift if f.shifting > 0.0 => vec![("shifting", "shift_rate", "shifting", true)],
-            Stage::Shift => vec![],
-            Stage::DensityDiffusion if f.density_diffusion > 0.0 => vec![
-                ("gradient", "grad_scalar", "grad_rho", true),
-                (
-                    "density_diffusion",
-                    "density_rate",
-                    "density_diffusion",
-                    true,
-                ),
-                (
-                    "density_diffusion",
-                    "density_apply",
-                    "density_diffusion",
-                    true,
-                ),
-            ],
-            Stage::DensityDiffusion => vec![],
-            Stage::Heat if f.heat => vec![
-                ("thermal", "temperature", "thermal", true),
-                ("gradient", "grad_scalar", "grad_temp", true),
-                ("thermal", "heat_rate", "thermal", true),
-                ("thermal", "heat_apply", "thermal", true),
-            ],
-            Stage::Heat => vec![],
-            Stage::Force => {
-                let mut d = vec![("force", "force", "force", true)];
-                if f.artificial_viscosity {
-                    d.push(("viscosity_av", "viscosity_av", "viscosity_av", true));
-                }
-                if f.hourglass > 0.0 {
-                    d.push(("hourglass", "hourglass", "hourglass", true));
-                }
-                d
-            }
-            Stage::Kick1 => vec![("integrate", "kick1", "integrate", true)],
-            Stage::Drift => vec![("integrate", "drift", "integrate", true)],
-            Stage::Kick2 => vec![("integrate", "kick2", "integrate", true)],
-            Stage::StepAdvance => vec![("integrate", "step_advance", "integrate", false)],
-        }
+    /// The dispatches of a stage for this engine's physics ([`stage_dispatches`]).
+    pub fn dispatches(&self, stage: Stage) -> Vec<Dispatch> {
+        stage_dispatches(stage, &self.features)
     }
 
     /// Encodes and submits stages, waiting for completion.
@@ -1333,12 +1367,19 @@ impl Engine {
             return Ok(Vec::new());
         }
         let dev = &self.ctx.device;
-        let staging = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("sph.readback"),
-            size: bytes as u64,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        // A staging buffer of the pool that is large enough, else a new one of the next power of two.
+        let staging = {
+            let mut pool = self.staging.lock().unwrap_or_else(|p| p.into_inner());
+            match pool.iter().position(|b| b.size() >= bytes as u64) {
+                Some(k) => pool.swap_remove(k),
+                None => dev.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("sph.readback"),
+                    size: (bytes as u64).next_power_of_two().max(256),
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                }),
+            }
+        };
         let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("sph.readback"),
         });
@@ -1356,9 +1397,16 @@ impl Engine {
         let view = staging
             .get_mapped_range(..)
             .map_err(|e| GpuError::Readback(e.to_string()))?;
-        let out = bytemuck::cast_slice::<u8, T>(&view).to_vec();
+        let out = bytemuck::cast_slice::<u8, T>(&view[..bytes]).to_vec();
         drop(view);
         staging.unmap();
+        let mut pool = self.staging.lock().unwrap_or_else(|p| p.into_inner());
+        pool.push(staging);
+        if pool.len() > STAGING_POOL {
+            // Keep the largest: they serve every smaller readback.
+            pool.sort_by_key(|b| std::cmp::Reverse(b.size()));
+            pool.truncate(STAGING_POOL);
+        }
         Ok(out)
     }
 
@@ -1486,33 +1534,17 @@ impl Engine {
     pub fn bound_bytes(&self, stages: &[Stage]) -> u64 {
         let mut total = 0;
         for s in stages {
-            match s {
-                Stage::Neighbours => total += self.group_bytes["grid_plan/grid_plan"],
-                Stage::Search => {
-                    for g in [
-                        "grid_plan/grid_plan_force",
-                        "grid_key/grid_bounds",
-                        "grid_key/grid_setup",
-                        "grid_key/grid_key",
-                        "grid_scan/scan_reduce",
-                        "grid_scan/scan_blocks",
-                        "grid_scan/scan_apply",
-                        "grid_scatter/grid_scatter",
-                        "grid_sort_cells/grid_sort_cells",
-                        "neighbours/neighbours",
-                    ] {
-                        total += self.group_bytes[g];
-                    }
+            for d in self.dispatches(*s) {
+                // The conditional search binds only grid_plan unless it sorts; the reorder binds per field.
+                let conditional = *s == Stage::Neighbours && d.size != Size::One;
+                if conditional || d.size == Size::Reorder {
+                    continue;
                 }
-                _ => {
-                    for (_, entry, group, _) in self.dispatches(*s) {
-                        total += self
-                            .group_bytes
-                            .get(&group_key(group, entry))
-                            .copied()
-                            .unwrap_or(0);
-                    }
-                }
+                total += self
+                    .group_bytes
+                    .get(&group_key(d.group, d.entry))
+                    .copied()
+                    .unwrap_or(0);
             }
         }
         total

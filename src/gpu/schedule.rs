@@ -1,5 +1,6 @@
 //! The pass schedule, built from the scene as data: what runs, in order, and why. `splat check` prints it.
 
+use crate::gpu::engine::{stage_dispatches, Features, Stage};
 use crate::scene::Scene;
 
 /// One scheduled dispatch group: a pass of the table and the entry points it runs.
@@ -19,191 +20,98 @@ pub struct Schedule {
 }
 
 impl Schedule {
-    /// The schedule a scene requires: the neighbour search and correction always; the time step's passes when
-    /// `[mechanics]` is enabled, each compiled with only the physics the scene's bodies need.
+    /// The schedule a scene runs: one time step ([`crate::sim::step_stages`]: mechanics and heat, or heat alone),
+    /// each dispatch from [`stage_dispatches`], the list the engine encodes, with why the scene needs it.
     pub fn for_scene(scene: &Scene) -> Self {
-        let p = |pass, entries: &[&'static str], reason: String| ScheduledPass {
-            pass,
-            entries: entries.to_vec(),
-            reason,
-        };
         let f = crate::sim::features(scene);
-        let mut passes = vec![
-            p(
-                "grid_plan",
-                &["grid_plan"],
-                "re-sort when a particle may have moved half the skin (decided on the GPU)".into(),
-            ),
-            p(
-                "grid_key",
-                &["grid_bounds", "grid_setup", "grid_key"],
-                "cell grid: occupied box, dimensions, cell and rank per particle".into(),
-            ),
-            p(
-                "grid_scan",
-                &["scan_reduce", "scan_blocks", "scan_apply"],
-                "cell grid: prefix sum of cell counts".into(),
-            ),
-            p(
-                "grid_scatter",
-                &["grid_scatter"],
-                "cell grid: counting-sort scatter".into(),
-            ),
-            p(
-                "grid_sort_cells",
-                &["grid_sort_cells"],
-                "cell grid: deterministic order in cells".into(),
-            ),
-            p(
-                "reorder",
-                &["reorder_xN", "copy_xN"],
-                "surviving particle fields into cell order, through one scratch buffer".into(),
-            ),
-            p(
-                "neighbours",
-                &["neighbours"],
-                "candidate masks over the 25 rows of 5 cells (radius 2h + skin)".into(),
-            ),
-            p(
-                "correction",
-                &["correction"],
-                "T_i, B_i = T_i^-1, condition check and fallback".into(),
-            ),
-        ];
-        if scene.mechanics.enabled && scene.run.t_end > 0.0 {
-            let on = |b: bool| if b { "on" } else { "off" };
-            passes.insert(0, p("integrate", &["kick1"], "v_h = v + dt/2 a".into()));
-            passes.insert(
-                1,
-                p(
-                    "gradient",
-                    &["grad_vector"],
-                    "L = G v_h (positions n)".into(),
-                ),
-            );
-            passes.insert(
-                2,
-                p(
-                    "material",
-                    &["material_half1"],
-                    format!(
-                        "book dt/2 V sigma:L, advance rho, s by dt/2 (elasticity {}, plasticity {}, viscosity {})",
-                        on(f.elasticity),
-                        on(f.plasticity),
-                        on(f.viscosity)
-                    ),
-                ),
-            );
-            let mut at = 3;
-            if f.shifting > 0.0 {
-                passes.insert(
-                    at,
-                    p(
-                        "shifting",
-                        &["shift_rate"],
-                        format!("melt particle shifting, A {}", f.shifting),
-                    ),
-                );
-                at += 1;
-            }
-            passes.insert(
-                at,
-                p("integrate", &["drift"], "x += dt v_h (+ shift)".into()),
-            );
-            passes.push(p(
-                "gradient",
-                &["grad_vector"],
-                "L = G v_h (positions n+1)".into(),
-            ));
-            passes.push(p(
-                "material",
-                &["material_half2"],
-                "advance rho, s by dt/2; sigma = -p I + s".into(),
-            ));
-            passes.push(p(
-                "force",
-                &["force"],
-                "m a = A sigma + m b; book dt/2 V sigma:L".into(),
-            ));
-            if f.artificial_viscosity {
-                passes.push(p(
-                    "viscosity_av",
-                    &["viscosity_av"],
-                    format!(
-                        "m a += F_av (alpha {}{})",
-                        scene.mechanics.av_alpha,
-                        if f.av_switch { ", Balsara switch" } else { "" }
-                    ),
-                ));
-            }
-            if f.hourglass > 0.0 {
-                passes.push(p(
-                    "hourglass",
-                    &["hourglass"],
-                    format!("m a += F_hg (restraint c_hg {})", f.hourglass),
-                ));
-            }
-            passes.push(p(
-                "integrate",
-                &["kick2", "step_advance"],
-                "v = v_h + dt/2 a; next dt".into(),
-            ));
-        }
-        if f.heat && scene.run.t_end > 0.0 {
-            let heat = vec![
-                p(
-                    "thermal",
-                    &["temperature"],
-                    "T from the enthalpy H = H_c + dissipated heat".into(),
-                ),
-                p("gradient", &["grad_scalar"], "(G T)".into()),
-                p(
-                    "thermal",
-                    &["heat_rate"],
-                    format!(
-                        "conduction m dH/dt ({:?}{})",
-                        f.conduction,
-                        if f.conduction == crate::scene::ConductionForm::AdjointResidual {
-                            format!(", residual coefficient {}", f.residual)
-                        } else {
-                            String::new()
-                        }
-                    ),
-                ),
-                p(
-                    "thermal",
-                    &["heat_apply"],
-                    format!(
-                        "H_c += dt rate / m, phase switch at liquid fraction {}, thermal dt limit{}",
-                        scene.heat.liquid_fraction_switch,
-                        if f.dissipation_heating {
-                            "; dissipation heats"
-                        } else {
-                            ""
-                        }
-                    ),
-                ),
-            ];
-            if scene.mechanics.enabled {
-                // After the correction at the new positions, before the second material half step.
-                let at = passes
-                    .iter()
-                    .position(|q| q.pass == "correction")
-                    .map_or(passes.len(), |k| k + 1);
-                for (k, q) in heat.into_iter().enumerate() {
-                    passes.insert(at + k, q);
-                }
-            } else {
-                passes.extend(heat);
-                passes.push(p(
-                    "integrate",
-                    &["step_advance"],
-                    "next dt (heat only: static particles)".into(),
-                ));
+        let mut passes = Vec::new();
+        let (_, step) = crate::sim::step_stages(scene);
+        for stage in step {
+            for d in stage_dispatches(*stage, &f) {
+                passes.push(ScheduledPass {
+                    pass: d.pass,
+                    entries: vec![d.entry],
+                    reason: reason(*stage, d.entry, d.group, scene, &f),
+                });
             }
         }
         Self { passes }
     }
+}
+
+/// Why the scene runs a dispatch, for the printed schedule.
+fn reason(stage: Stage, entry: &str, group: &str, scene: &Scene, f: &Features) -> String {
+    let on = |b: bool| if b { "on" } else { "off" };
+    let sorts = if stage == Stage::Neighbours && entry != "grid_plan" {
+        " (when grid_plan sorts)"
+    } else {
+        ""
+    };
+    let text: String = match (entry, group) {
+        ("grid_plan", _) => "re-sort when a particle may have moved half the skin (decided on the GPU)".into(),
+        ("grid_plan_force", _) => "sort now".into(),
+        ("grid_bounds", _) => "cell grid: occupied box".into(),
+        ("grid_setup", _) => "cell grid: dimensions, coarsening within the cell capacity".into(),
+        ("grid_key", _) => "cell grid: cell and rank per particle".into(),
+        ("scan_reduce", _) | ("scan_blocks", _) | ("scan_apply", _) => {
+            "cell grid: prefix sum of cell counts".into()
+        }
+        ("grid_scatter", _) => "cell grid: counting-sort scatter".into(),
+        ("grid_sort_cells", _) => "cell grid: deterministic order in cells".into(),
+        ("reorder_xN", _) => "surviving particle fields into cell order, through one scratch buffer".into(),
+        ("neighbours", _) => format!(
+            "candidates within 2h + skin ({} h) over the 25 rows of 5 cells, as lists or masks (neighbours.mode \
+             \"{}\")",
+            scene.neighbours.skin,
+            format!("{:?}", scene.neighbours.mode).to_lowercase()
+        ),
+        ("correction", _) => "T_i, B_i = T_i^-1, condition check and fallback".into(),
+        ("kick1", _) => "v_h = v + dt/2 a".into(),
+        ("grad_vector", "grad_vel") => "L = G v_h".into(),
+        ("material_half1", _) => format!(
+            "book dt/2 V sigma:L, advance rho, s by dt/2 (elasticity {}, plasticity {}, viscosity {})",
+            on(f.elasticity),
+            on(f.plasticity),
+            on(f.viscosity)
+        ),
+        ("shift_rate", _) => format!("melt particle shifting, A {}", f.shifting),
+        ("drift", _) => "x += dt v_h (+ shift)".into(),
+        ("grad_scalar", "grad_rho") => "(G rho) for the density diffusion".into(),
+        ("density_rate", _) => format!("density diffusion rate, delta {}", f.density_diffusion),
+        ("density_apply", _) => "rho += dt rate".into(),
+        ("temperature", _) => "T from the enthalpy H = H_c + dissipated heat".into(),
+        ("grad_scalar", "grad_temp") => "(G T)".into(),
+        ("heat_rate", _) => format!(
+            "conduction m dH/dt ({:?}{})",
+            f.conduction,
+            if f.conduction == crate::scene::ConductionForm::AdjointResidual {
+                format!(", residual coefficient {}", f.residual)
+            } else {
+                String::new()
+            }
+        ),
+        ("heat_apply", _) => format!(
+            "H_c += dt rate / m, phase switch at liquid fraction {}, thermal dt limit{}",
+            scene.heat.liquid_fraction_switch,
+            if f.dissipation_heating {
+                "; dissipation heats"
+            } else {
+                ""
+            }
+        ),
+        ("material_half2", _) => "advance rho, s by dt/2; sigma = -p I + s".into(),
+        ("force", _) => "m a = A sigma + m b; book dt/2 V sigma:L".into(),
+        ("viscosity_av", _) => format!(
+            "m a += F_av (alpha {}{})",
+            scene.mechanics.av_alpha,
+            if f.av_switch { ", Balsara switch" } else { "" }
+        ),
+        ("hourglass", _) => format!("m a += F_hg (restraint c_hg {})", f.hourglass),
+        ("kick2", _) => "v = v_h + dt/2 a".into(),
+        ("step_advance", _) => "t += dt; next dt".into(),
+        (e, g) => format!("{e} ({g})"),
+    };
+    format!("{text}{sorts}")
 }
 
 impl std::fmt::Display for Schedule {
