@@ -3,7 +3,9 @@
 //   material_half1: books the stress power of the first kick with the stress, volume and G of the force that
 //                   made it (e += dt/2 V sigma:L / m), then advances rho and s by dt/2.
 //   material_half2: advances rho and s by dt/2 with L at the new positions and evaluates sigma = -p(rho) I + s.
-// Density: rho *= exp(-dt/2 tr L) (multiplicative: never negative). Liquid: s = 2 mu D'. Solid: Jaumann rate
+// Density: rho *= exp(-dt/2 tr L) (multiplicative: never negative), carried as rho + rho_lo with the increment
+// rho expm1(-dt/2 tr L) added by a compensated sum, so slow compression (|dt tr L| ~ 1e-8, below an f32 ulp) still
+// accumulates, and p is evaluated from both (common.wgsl `eos_pressure_lo`). Liquid: s = 2 mu D'. Solid: Jaumann rate
 // ds/dt = 2 G D' + Omega s - s Omega, radial return to sqrt(3/2 s:s) <= Y + H eps_p; the plastic work
 // (Y + H eps_p) d eps_p is booked as heat (paper eq. 16). Override constants drop what a scene does not need.
 // Twin: src/reference/mechanics.rs::{material_half1, material_half2} (tests/twin.rs).
@@ -21,6 +23,8 @@
 @group(0) @binding(11) var<storage, read_write> energy: array<vec4<f32>>;
 // Deformation gradient F (rows), dF/dt = L F, for the hourglass restraint of solids.
 @group(0) @binding(12) var<storage, read_write> defgrad: array<vec4<f32>>;
+// The part of the density that rho cannot hold (rho + rho_lo is the density), kg/m^3.
+@group(0) @binding(13) var<storage, read_write> rho_lo: array<f32>;
 
 override HAS_HOURGLASS: bool = false;
 
@@ -56,7 +60,11 @@ fn deviator(a: mat3x3<f32>) -> mat3x3<f32> {
 // Advances rho and s by hdt with velocity gradient l; returns the plastic work per unit mass of the update.
 fn advance(i: u32, m: Material, liquid: bool, hdt: f32, l: mat3x3<f32>) -> f32 {
     let trl = l[0][0] + l[1][1] + l[2][2];
-    let r = rho[i] * exp(-hdt * trl);
+    let r0 = rho[i];
+    let lo0 = rho_lo[i];
+    let y = lo0 + (r0 + lo0) * expm1_f(-hdt * trl);
+    let r = r0 + y;
+    rho_lo[i] = two_sum_lo(r0, y, r, P.unit);
     rho[i] = r;
     vol[i] = mass[i] / r;
     var work = 0.0;
@@ -95,7 +103,7 @@ fn write_stress(i: u32, m: Material, liquid: bool, l: mat3x3<f32>) {
         s = 2.0 * m.viscosity * deviator(0.5 * (l + transpose(l)));
         store_s(i, s, dev[2u * i + 1u].z);
     }
-    let p = eos_pressure(m, rho[i]);
+    let p = eos_pressure_lo(m, rho[i], rho_lo[i]);
     pressure[i] = p;
     let sig = load_sigma(i);
     let ok = is_finite_f(rho[i]) && is_finite_v3(sig[0]) && is_finite_v3(sig[1]) && is_finite_v3(sig[2]);

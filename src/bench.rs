@@ -88,7 +88,7 @@ pub fn run(
             hash_load: 2.0,
             skin: BENCH_SKIN * BENCH_H_OVER_DX * BENCH_DX,
             mode,
-            binding_limit: ctx.limits.max_storage_buffer_binding_size,
+            binding_limit: ctx.binding_limit(),
         };
         // The paper's physics: mechanics and heat, a hot half (liquid) moving into a cold half (solid).
         let mat = bench_material();

@@ -213,3 +213,93 @@ fn particle_shifting_keeps_momentum_and_energy() {
     assert!(p <= MOMENTUM_TOL, "momentum drift {p:e}");
     assert!(e <= ENERGY_TOL, "energy error {e:e} of KE0");
 }
+
+/// Slow uniform compression, |dt tr L| ~ 1e-8 per half step: below an f32 ulp of the density (6e-8 of it), so a
+/// plain rho *= exp(-dt/2 tr L) never changes rho and the pressure stays 0. Carried with its remainder, the density
+/// accumulates, and after N half steps p = K expm1(N dt/2 |tr L|) per particle (computed here in f64 from each
+/// particle's own tr L).
+#[test]
+fn slow_uniform_compression_accumulates_below_an_ulp() {
+    use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
+    use splat::gpu::layout::{GpuMaterial, GpuStep};
+    use splat::gpu::Engine;
+    /// Half steps of the compression.
+    const HALF_STEPS: usize = 4000;
+    /// |dt/2 tr L| per half step.
+    const STRAIN_PER_HALF_STEP: f64 = 1e-8;
+    /// Relative pressure error accepted: f32 rounding of the accumulated increments and of L.
+    const PRESSURE_REL_TOL: f64 = 1e-3;
+    let dx = 1e-6;
+    let pos = to_f32(&lattice([8, 8, 8], dx, [0.0; 3]));
+    let n = pos.len();
+    let c = 3.5 * dx as f32;
+    let dt = 1e-9f32;
+    // v = -eps (x - c): tr L = -3 eps, dt/2 tr L = -1e-8.
+    let eps = (STRAIN_PER_HALF_STEP / (3.0 * 0.5 * dt as f64)) as f32;
+    let vel: Vec<[f32; 3]> = pos
+        .iter()
+        .map(|p| [-eps * (p[0] - c), -eps * (p[1] - c), -eps * (p[2] - c)])
+        .collect();
+    let rho0 = 7870.0f32;
+    let bulk = 466.7e9f32;
+    let vol = (dx * dx * dx) as f32;
+    let state = ParticleState {
+        pos: pos.clone(),
+        vel,
+        mass: vec![rho0 * vol; n],
+        rho: vec![rho0; n],
+        pword: vec![0; n],
+        heat: Vec::new(),
+    };
+    let mat = GpuMaterial {
+        rho0,
+        bulk,
+        ..GpuMaterial::unit()
+    };
+    let features = Features {
+        clamped: false,
+        elasticity: false,
+        plasticity: false,
+        viscosity: false,
+        ..Features::default()
+    };
+    let mut e = Engine::with_state(
+        gpu(),
+        &config(1.2 * dx),
+        &PhysicsConfig::default(),
+        features,
+        &state,
+        &[mat],
+    )
+    .unwrap();
+    e.run(&[Stage::Search, Stage::Correction, Stage::VelocityGradient])
+        .unwrap();
+    e.write_step(&GpuStep {
+        dt,
+        t_stop: 1.0,
+        ..GpuStep::default()
+    });
+    e.run_repeated(&[Stage::MaterialHalf2], HALF_STEPS).unwrap();
+    let l = e.field::<12>("velgrad").unwrap();
+    let p = e.field::<1>("pressure").unwrap();
+    let mut worst = 0.0f64;
+    let mut p_mean = 0.0;
+    for i in 0..n {
+        let trl = l[i][0] + l[i][5] + l[i][10];
+        let x = -(0.5 * dt * trl) as f64 * HALF_STEPS as f64;
+        let p_ref = bulk as f64 * x.exp_m1();
+        worst = worst.max((p[i][0] as f64 - p_ref).abs() / p_ref.abs());
+        p_mean += p[i][0] as f64 / n as f64;
+    }
+    println!(
+        "slow compression: {HALF_STEPS} half steps of 1e-8: mean p {:.4e} Pa (K x {:.2e} = {:.4e}), worst \
+         relative error {worst:.2e}",
+        p_mean,
+        STRAIN_PER_HALF_STEP * HALF_STEPS as f64,
+        bulk as f64 * (STRAIN_PER_HALF_STEP * HALF_STEPS as f64).exp_m1()
+    );
+    assert!(
+        worst <= PRESSURE_REL_TOL,
+        "pressure off by {worst:.2e} of K expm1(N dt/2 |tr L|)"
+    );
+}

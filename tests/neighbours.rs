@@ -445,3 +445,41 @@ fn list_and_mask_runs_are_bit_identical() {
     assert_eq!(l.dev, m.dev, "deviatoric stress");
     println!("list and mask: {} steps, bit-identical state", l.step.steps);
 }
+
+/// Lists that cannot fit one storage binding: asked for explicitly, a clear error before anything large is
+/// allocated; with `auto`, the masks instead.
+#[test]
+fn lists_too_large_for_a_binding_are_refused_or_replaced() {
+    use splat::gpu::engine::NbrLayout;
+    use splat::gpu::GpuError;
+    let p = to_f32(&lattice([21, 21, 21], 1.0, [0.0; 3]));
+    let vol = vec![1.0f32; p.len()];
+    let ctx = gpu();
+    // 4097 words per particle: 9261 particles need 145 MiB, over lavapipe's 128 MiB binding.
+    let big = OperatorConfig {
+        max_neighbours: 4096,
+        ..config(1.2)
+    };
+    assert!(4 * 4097 * p.len() as u64 > ctx.binding_limit());
+    let list = OperatorConfig {
+        mode: NeighbourMode::List,
+        ..big
+    };
+    match Engine::new(ctx.clone(), &list, &p, &vol) {
+        Err(e @ GpuError::ListTooLarge { .. }) => {
+            let msg = e.to_string();
+            assert!(
+                msg.contains("neighbours.mode") && msg.contains("mask"),
+                "{msg}"
+            );
+        }
+        Err(e) => panic!("wrong error: {e}"),
+        Ok(_) => panic!("lists over the binding limit were accepted"),
+    }
+    let auto = OperatorConfig {
+        mode: NeighbourMode::Auto,
+        ..big
+    };
+    let e = Engine::new(ctx, &auto, &p, &vol).unwrap();
+    assert!(matches!(e.nbr_layout(), NbrLayout::Mask { .. }));
+}

@@ -127,7 +127,7 @@ fn memory_plan_equals_allocation_and_meets_the_budget() {
         let n = generate_particles(&scene).unwrap().len();
         let dx = scene.discretisation.dx;
         let mut cfg = OperatorConfig::from_scene(&scene);
-        cfg.binding_limit = ctx.limits.max_storage_buffer_binding_size;
+        cfg.binding_limit = ctx.binding_limit();
         let plan = buffer_plan(
             &cfg,
             &splat::sim::features(&scene),

@@ -115,10 +115,38 @@ fn phase_of(m: Material, h: f32) -> vec2<f32> {
 
 // Pressure from the equation of state, with the tension cutoff (numerics.md section 2).
 fn eos_pressure(m: Material, rho: f32) -> f32 {
-    let ratio = rho / m.rho0;
-    var p = m.bulk * (ratio - 1.0);
+    return eos_pressure_lo(m, rho, 0.0);
+}
+
+// Below this |x| the quartic Taylor series of expm1 and log1p are used: their first neglected terms are x^5/120
+// and x^5/5, at most 8e-11 and 2e-9 of the result at |x| = 1e-2, below f32 rounding (6e-8). Beyond it,
+// exp(x) - 1 and log(1 + x) lose at most 6e-8 / |x| < 6e-6 relative.
+const SERIES_MAX: f32 = 1e-2;
+
+// e^x - 1 without the cancellation of exp(x) - 1 at small x.
+fn expm1_f(x: f32) -> f32 {
+    if (abs(x) < SERIES_MAX) {
+        return x * (1.0 + x * (0.5 + x * (1.0 / 6.0 + x / 24.0)));
+    }
+    return exp(x) - 1.0;
+}
+
+// ln(1 + x) without the rounding of 1 + x at small x.
+fn log1p_f(x: f32) -> f32 {
+    if (abs(x) < SERIES_MAX) {
+        return x * (1.0 - x * (0.5 - x * (1.0 / 3.0 - x / 4.0)));
+    }
+    return log(1.0 + x);
+}
+
+// p(rho) of a density carried as rho + rho_lo (material.wgsl keeps the remainder that rho cannot hold): the
+// compression delta = rho / rho0 - 1 = ((rho - rho0) + rho_lo) / rho0, where rho - rho0 is exact near rho0, so the
+// pressure resolves density changes far below an ulp of rho (at K = 467 GPa an ulp of rho is 28 kPa).
+fn eos_pressure_lo(m: Material, rho: f32, rho_lo: f32) -> f32 {
+    let delta = ((rho - m.rho0) + rho_lo) / m.rho0;
+    var p = m.bulk * delta;
     if (m.eos == EOS_TAIT) {
-        p = m.bulk / m.gamma * (pow(ratio, m.gamma) - 1.0);
+        p = m.bulk / m.gamma * expm1_f(m.gamma * log1p_f(delta));
     }
     return max(p, m.p_floor);
 }

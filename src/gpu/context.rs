@@ -28,6 +28,11 @@ pub enum GpuError {
         limit_mib: f64,
     },
     #[error(
+        "neighbours.mode = \"list\": the candidate lists need {needed_mib:.1} MiB, more than one storage binding \
+         holds on this adapter ({limit_mib:.1} MiB); use neighbours.mode = \"auto\" or \"mask\""
+    )]
+    ListTooLarge { needed_mib: f64, limit_mib: f64 },
+    #[error(
         "the GPU ran out of memory allocating {needed_mib:.1} MiB of particle buffers ({message}); use fewer \
          particles (larger discretisation.dx), a smaller neighbours.max_neighbours, or a GPU with more memory"
     )]
@@ -220,11 +225,15 @@ impl GpuContext {
     }
 
     /// Checks that a storage buffer of `bytes` fits this adapter; the error names the buffer.
-    pub fn check_buffer(&self, name: &str, bytes: u64) -> Result<(), GpuError> {
-        let limit = self
-            .limits
+    /// The largest buffer one storage binding can hold here, bytes.
+    pub fn binding_limit(&self) -> u64 {
+        self.limits
             .max_storage_buffer_binding_size
-            .min(self.limits.max_buffer_size);
+            .min(self.limits.max_buffer_size)
+    }
+
+    pub fn check_buffer(&self, name: &str, bytes: u64) -> Result<(), GpuError> {
+        let limit = self.binding_limit();
         if bytes > limit {
             return Err(GpuError::BufferTooLarge {
                 buffer: name.to_string(),

@@ -366,6 +366,7 @@ const REORDERED: &[(&str, u32)] = &[
     ("vel", 4),
     ("mass", 1),
     ("rho", 1),
+    ("rho_lo", 1),
     ("pword", 1),
     ("dev", 8),
     ("energy", 4),
@@ -381,6 +382,7 @@ const REORDERED: &[(&str, u32)] = &[
 /// and, by its override switches, never touches it.
 const OPTIONAL: &[&str] = &[
     "acc",
+    "rho_lo",
     "velgrad",
     "pressure",
     "dev",
@@ -468,6 +470,7 @@ pub fn buffer_plan(
         // Also the scratch of the reorder: L is dead between the first material half step and the search.
         add("velgrad", 48, "mechanics");
         add("pressure", 4, "mechanics");
+        add("rho_lo", 4, "mechanics");
         if f.clamped {
             add("impulse", 16, "clamped particles");
             add("ang_impulse", 16, "clamped particles");
@@ -1009,7 +1012,7 @@ impl Engine {
             .collect();
         let mean_volume = vol.iter().map(|v| *v as f64).sum::<f64>() / n.max(1) as f64;
         let mut cfg = *cfg;
-        cfg.binding_limit = ctx.limits.max_storage_buffer_binding_size;
+        cfg.binding_limit = ctx.binding_limit();
         let cfg = &cfg;
         let mut params = cfg.gpu_params_with(n, physics, materials.len() as u32);
         let layout = cfg.nbr_layout(n, mean_volume);
@@ -1020,7 +1023,17 @@ impl Engine {
         let device = &ctx.device;
         let plan = buffer_plan(cfg, &features, n, mean_volume, materials.len());
         for b in &plan {
-            ctx.check_buffer(b.name, b.bytes)?;
+            ctx.check_buffer(b.name, b.bytes).map_err(|e| match e {
+                GpuError::BufferTooLarge {
+                    needed_mib,
+                    limit_mib,
+                    ..
+                } if b.name == "nbr" && layout.is_list() => GpuError::ListTooLarge {
+                    needed_mib,
+                    limit_mib,
+                },
+                other => other,
+            })?;
         }
         let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
