@@ -1605,7 +1605,7 @@ impl Engine {
         let start = |c: usize| cells[g + c] as usize;
         let support2 = self.params.support2;
         let mut out = vec![Vec::new(); n];
-        // The same f32 arithmetic as WGSL `nbr_next`.
+        // The same f32 arithmetic as WGSL `nbr_take` and `nbr_within`.
         let within = |i: usize, j: usize| {
             let d = [
                 pos[4 * j] - pos[4 * i],
