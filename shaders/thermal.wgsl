@@ -137,15 +137,17 @@ fn heat_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
         let x_hi = select(xi, xj, lo);
         let g_lo = select(gj, gi, lo);
         let g_hi = select(gi, gj, lo);
-        let t_lo = select(temp[j], ti, lo);
-        let t_hi = select(ti, temp[j], lo);
+        let tj = temp[j];
+        let t_lo = select(tj, ti, lo);
+        let t_hi = select(ti, tj, lo);
         var canon = 0.0;
         if (CONDUCTION != CONDUCTION_PAIRWISE) {
-            var b_lo = bmat[j];
+            let bj = bmat[j];
+            var b_lo = bj;
             var b_hi = bi;
             if (lo) {
                 b_lo = bi;
-                b_hi = bmat[j];
+                b_hi = bj;
             }
             let pw = pair_weights(b_lo, b_hi, v_lo, v_hi, x_lo, x_hi, P.h, P.kernel);
             canon = v_lo * l_lo * dot(g_lo, pw.g_ij) - v_hi * l_hi * dot(g_hi, pw.g_ji);

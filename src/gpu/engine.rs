@@ -1204,23 +1204,24 @@ impl Engine {
     fn build_groups(&mut self, specs: &[GroupSpec]) {
         let mut built = Vec::new();
         for (key, pass, renames) in specs {
-            let rename = |binding: &str| -> &'static str {
+            let rename = |binding: &str| -> String {
                 renames
                     .iter()
                     .find(|(b, _)| *b == binding)
-                    .map_or_else(|| self.static_name(binding), |(_, to)| *to)
+                    .map_or(binding, |(_, to)| *to)
+                    .to_string()
             };
             for e in &self.passes[pass].entries {
                 let g = self.passes[pass].bind(&self.ctx.device, e.name, key, |binding| {
-                    self.resolve(rename(binding))
+                    self.resolve(&rename(binding))
                 });
                 let bytes = e
                     .bindings
                     .iter()
                     .map(|b| {
                         let name = rename(&b.name);
-                        if self.bufs.contains_key(name) || name == "P" {
-                            self.resolve(name).size()
+                        if self.bufs.contains_key(name.as_str()) || name == "P" {
+                            self.resolve(&name).size()
                         } else {
                             0
                         }
@@ -1257,19 +1258,6 @@ impl Engine {
             self.groups
                 .insert(group_key(&format!("copy_{field}"), back_entry), back);
         }
-    }
-
-    /// The engine's own spelling of a buffer or binding name (a `&'static str` for the maps).
-    fn static_name(&self, name: &str) -> &'static str {
-        if name == "P" {
-            return "P";
-        }
-        self.bufs
-            .keys()
-            .chain(OPTIONAL.iter())
-            .find(|k| **k == name)
-            .copied()
-            .unwrap_or_else(|| panic!("no buffer named `{name}`"))
     }
 
     /// Allocates the operator scratch of the tests, the bench and the diagnostics (once).

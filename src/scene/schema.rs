@@ -119,9 +119,9 @@ impl Default for Correction {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Neighbours {
-    /// Largest neighbour count a particle may have (excluding itself), count, in [1, 4096]; default 128. There is
-    /// no neighbour list to fill: a particle with more neighbours stops the run with a clear error, because a
-    /// scene that packs particles this densely has gone wrong.
+    /// Largest neighbour count a particle may have (excluding itself), count, in [1, 4096]; default 128. A
+    /// particle with more neighbours stops the run with a clear error, because a scene that packs particles this
+    /// densely has gone wrong. Candidate lists (`mode`) hold at least this many, so the neighbours always fit.
     pub max_neighbours: u32,
     /// Cells of the neighbour grid per particle (its capacity), dimensionless, in [0.5, 64]; default 2. The grid
     /// spans the occupied box; when the box needs more cells, they are coarsened (slower, still exact).
@@ -130,9 +130,10 @@ pub struct Neighbours {
     /// every ~10 steps in the paper's case). Candidate masks reach 2h + skin h, and the particles are sorted again
     /// only when one of them has moved skin h / 2 since the last sort. 0 sorts every step.
     pub skin: f64,
-    /// How each particle's candidates are stored between sorts: `"list"` (explicit indices, fastest, about
-    /// 4 (1.25 x 4/3 pi (2 + skin)^3 (h/dx)^3 + 1) bytes per particle), `"mask"` (one bit per candidate cell slot,
-    /// about 48 bytes per particle at the default skin, 2-4x slower neighbour passes on the fallback adapter), or
+    /// How each particle's candidates are stored between sorts: `"list"` (explicit indices, fastest,
+    /// 4 (max(1.25 x 4/3 pi (2 + skin)^3 (h/dx)^3, max_neighbours) + 1) bytes per particle: 516 at the defaults),
+    /// `"mask"` (one bit per candidate cell slot, about 48 bytes per particle at the default skin; measured on the
+    /// fallback adapter, 1.7x slower neighbour passes and a 1.3x slower full step), or
     /// `"auto"` (default): the list when it fits one storage binding of the adapter, else the mask. Both give the
     /// same neighbours; this trades memory for speed only (README, "The engine for large cases").
     pub mode: NeighbourMode,
