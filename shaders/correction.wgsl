@@ -21,6 +21,16 @@
 @group(0) @binding(11) var<storage, read_write> velgrad: array<vec4<f32>>;
 @group(0) @binding(12) var<storage, read> temp: array<f32>;
 @group(0) @binding(13) var<storage, read_write> tgrad: array<vec4<f32>>;
+// correction_thermal only: the contact table and the particle words (bodies) in; the heat operators' B and the
+// particle's share of its contact interfaces out.
+@group(0) @binding(14) var<storage, read> contact: array<f32>;
+@group(0) @binding(15) var<storage, read> pword: array<u32>;
+@group(0) @binding(16) var<storage, read_write> bmat_t: array<mat4x4<f32>>;
+// (kappa, n): the interface area per unit |W'| of the particle's pairs across conductance contacts, m^2 / |W'|
+// units, and the unit normal towards the other side (0 where there is none).
+@group(0) @binding(17) var<storage, read_write> contact_geom: array<vec4<f32>>;
+
+// #import contact
 
 // correction_grad also forms (G T), written with T beside it (the temperatures of `temp` are current: a mechanics
 // step with heat runs the temperature pass first).
@@ -34,9 +44,15 @@ fn add_outer(t: ptr<function, mat4x4<f32>>, w: vec4<f32>, p: vec4<f32>) {
     (*t)[3] += w * p.w;
 }
 
-// B from T: the inverse of the h-scaled matrix when it is well conditioned, else the fallback (counted unless this
-// is the diagnostic repeat); the condition number goes to cond and T to tmat when `diagnostics`.
-fn invert_t(i: u32, t: mat4x4<f32>, diagnostics: bool) -> mat4x4<f32> {
+// The inverse of T, or the fallback, and the condition number.
+struct Inverted {
+    b: mat4x4<f32>,
+    cond: f32,
+    corrected: bool,
+}
+
+// B from T: the inverse of the h-scaled matrix when it is well conditioned, else the plain kernel's.
+fn invert_core(t: mat4x4<f32>) -> Inverted {
     let m = scale_h(t, P.h);
     var c = scaled_condition(m);
     var b = mat4x4<f32>();
@@ -57,6 +73,16 @@ fn invert_t(i: u32, t: mat4x4<f32>, diagnostics: bool) -> mat4x4<f32> {
             vec4<f32>(0.0, 0.0, -1.0, 0.0),
             vec4<f32>(0.0, 0.0, 0.0, -1.0),
         );
+    }
+    return Inverted(b, c, corrected);
+}
+
+// B from T ([`invert_core`]), the fallback counted unless this is the diagnostic repeat; the condition number goes
+// to cond and T to tmat when `diagnostics`.
+fn invert_t(i: u32, t: mat4x4<f32>, diagnostics: bool) -> mat4x4<f32> {
+    let inv = invert_core(t);
+    let b = inv.b;
+    if (!inv.corrected) {
         // The diagnostic repeat leaves the status word to the run's own correction.
         if (!diagnostics) {
             atomicOr(&status[ST_FLAGS], FLAG_FALLBACK);
@@ -73,7 +99,7 @@ fn invert_t(i: u32, t: mat4x4<f32>, diagnostics: bool) -> mat4x4<f32> {
         atomicAdd(&status[ST_NAN], 1u);
     }
     if (diagnostics) {
-        cond[i] = c;
+        cond[i] = inv.cond;
         tmat[i] = t;
     }
     return b;
@@ -173,6 +199,65 @@ fn correction_grad(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
         finite = finite && is_finite_f(g.x) && is_finite_v3(g.yzw);
     }
     if (!finite) {
+        atomicOr(&status[ST_FLAGS], FLAG_NAN);
+        atomicAdd(&status[ST_NAN], 1u);
+    }
+}
+
+// The correction of the heat operators where some pair of bodies has a thermal contact conductance (src/contact.rs):
+// T_i and B_i = T_i^-1 over the neighbours in ideal thermal contact with i only (same body, or a pair without a
+// conductance), into `bmat_t`, and with that B the temperature gradient over the same neighbours, (T, G T) into
+// `tgrad`. The bodies of a conductance interface are separate media for conduction, each with a consistent
+// gradient up to its side of the interface; heat crosses it through the contact flux (thermal.wgsl `heat_rate`).
+// In the same loop, the particle's share of the interface: the corrected gradient of the colour c (1 on the far
+// side of a conductance contact) with the run's own B (`bmat`, over all neighbours), (G c)_i; its area
+// A_i = V_i |(G c)_i| (summed over either side's particles, A_i gives half the interface area each) and normal
+// n_i = (G c)_i / |(G c)_i|, stored as (kappa_i = A_i / sum_j |W'_ij|, n_i) over the pairs across. A fallback here
+// is not counted: the mechanics' correction reports the run's fallbacks.
+// Twin: src/reference/correction.rs::correction_thermal.
+@compute @workgroup_size(256)
+fn correction_thermal(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    let xi = pos[i].xyz;
+    let ti = temp[i];
+    let wi = pword[i];
+    var t = mat4x4<f32>();
+    add_outer(&t, vol[i] * kernel_w4(vec3<f32>(0.0), P.h, P.kernel), vec4<f32>(1.0, 0.0, 0.0, 0.0));
+    var rt = vec4<f32>(0.0);
+    var rc = vec4<f32>(0.0);
+    var dw = 0.0;
+    var it = nbr_begin(i, xi);
+    for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+        if (!nbr_take(&it, cand)) {
+            continue;
+        }
+        let j = it.j;
+        let d = pos[j].xyz - xi;
+        let w = vol[j] * kernel_w4(d, P.h, P.kernel);
+        if (contact_h(wi, pword[j]) >= 0.0) {
+            rc += w;
+            let r = length(d);
+            dw -= kernel_wf(r, P.h, P.kernel).y * r;
+            continue;
+        }
+        add_outer(&t, w, vec4<f32>(1.0, d));
+        rt += (temp[j] - ti) * w;
+    }
+    let b = invert_core(t).b;
+    bmat_t[i] = b;
+    let g = vec4<f32>(ti, (b * rt).yzw);
+    tgrad[i] = g;
+    var geom = vec4<f32>(0.0);
+    let gc = (bmat[i] * rc).yzw;
+    let a = vol[i] * length(gc);
+    if (dw > 0.0 && a > 0.0) {
+        geom = vec4<f32>(a / dw, gc / length(gc));
+    }
+    contact_geom[i] = geom;
+    if (!(is_finite_f(g.x) && is_finite_v3(g.yzw) && is_finite_f(geom.x))) {
         atomicOr(&status[ST_FLAGS], FLAG_NAN);
         atomicAdd(&status[ST_NAN], 1u);
     }

@@ -15,6 +15,8 @@
 //         (T_j - T_i) - ((G T)_i + (G T)_j) . (x_j - x_i) / 2, which is zero for every linear temperature field:
 //         it acts only on the modes G cannot see (the checkerboard) and leaves the adjoint form's accuracy.
 //     Every form is a sum of pair terms antisymmetric in (i, j): conduction moves heat and never makes any.
+//     With HAS_CONTACTS, a pair across a thermal contact (src/contact.rs) contributes the contact flux instead
+//     (`contact_canon`), and the operator terms use the heat operators' own correction.
 //   heat_apply:  H_c += dt rate / m (held particles book it as absorbed heat instead), then the phase switch:
 //     a liquid whose liquid fraction falls to liquid_switch - switch_band / 2 or below becomes solid with s = 0
 //     (its first such time is kept in heat.w); a solid above liquid_switch + switch_band / 2 melts (its elastic
@@ -46,15 +48,52 @@
 @group(0) @binding(20) var<storage, read> ids: array<u32>;
 // The particle's conductivity, W/(m K), written by the temperature pass for the force's fused conduction sum.
 @group(0) @binding(21) var<storage, read_write> conductivity: array<f32>;
+// heat_rate with HAS_CONTACTS: the contact table (contact.wgsl). `bmat` is then the heat operators' own
+// correction (correction.wgsl `correction_thermal`).
+@group(0) @binding(22) var<storage, read> contact: array<f32>;
+// (kappa, n) of each particle's contact interfaces (correction.wgsl `correction_thermal`).
+@group(0) @binding(23) var<storage, read> contact_geom: array<vec4<f32>>;
 
 // The temperature pass also writes `conductivity` (a mechanics step with heat, engine.rs `Features::fused_heat`).
 override WRITE_CONDUCTIVITY: bool = false;
 
 // #import conduction
+// #import contact
 // Heat the material with the dissipated energy Q (numerics.md section 4); false: Q stays out of the enthalpy.
 override DISSIPATION_HEATING: bool = true;
 // The scene has the second energy record (hourglass work, density-diffusion heat); without it the buffer is a dummy.
 override HAS_ENERGY2: bool = true;
+// Some pair of bodies has a thermal contact conductance (src/contact.rs): its pairs exchange the contact flux
+// instead of the conduction operator's terms.
+override HAS_CONTACTS: bool = false;
+
+// The shortest bulk path of a pair across a contact, in units of h: a pair nearly parallel to the interface
+// conducts as one this far across, so that no pair's conductance outgrows the thermal step limit's (src/contact.rs).
+const CONTACT_MIN_PATH: f32 = 0.25;
+
+// The contact flux's canonical term t(lo, hi) = C (T_hi - T_lo) (the rate into lo) across an interface of
+// conductance h_c: C = a / (1 / h_c + dz / lambda_ij), the pair's share of the interface area
+// a = (kappa_lo + kappa_hi) |W'(r)| in series with the bulk path dz = |d . n| (n the pair's normal,
+// normalize(n_lo - n_hi)), lambda_ij = 2 l_lo l_hi / (l_lo + l_hi). src/contact.rs derives it.
+fn contact_canon(g_lo: vec4<f32>, g_hi: vec4<f32>, l_lo: f32, l_hi: f32, x_lo: vec3<f32>, x_hi: vec3<f32>,
+                 t_lo: f32, t_hi: f32, hc: f32) -> f32 {
+    let ls = l_lo + l_hi;
+    let d = x_hi - x_lo;
+    let r = length(d);
+    if (!(ls > 0.0) || !(hc > 0.0) || !(r > 0.0)) {
+        return 0.0;
+    }
+    let lij = 2.0 * l_lo * l_hi / ls;
+    let a = (g_lo.x + g_hi.x) * (-kernel_wf(r, P.h, P.kernel).y * r);
+    let nn = g_lo.yzw - g_hi.yzw;
+    var dz = r;
+    if (dot(nn, nn) > 0.0) {
+        dz = abs(dot(d, normalize(nn)));
+    }
+    dz = max(dz, CONTACT_MIN_PATH * P.h);
+    let c = a / (1.0 / hc + dz / lij);
+    return c * (t_hi - t_lo);
+}
 
 fn dissipated(i: u32) -> f32 {
     if (!DISSIPATION_HEATING) {
@@ -126,6 +165,17 @@ fn heat_rate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
         let tj = temp[j];
         let t_lo = select(tj, ti, lo);
         let t_hi = select(ti, tj, lo);
+        if (HAS_CONTACTS) {
+            let hc = contact_h(pword[i], pword[j]);
+            if (hc >= 0.0) {
+                let gi_c = contact_geom[i];
+                let gj_c = contact_geom[j];
+                let c = contact_canon(select(gj_c, gi_c, lo), select(gi_c, gj_c, lo), l_lo, l_hi, x_lo, x_hi,
+                                      t_lo, t_hi, hc);
+                kahan_add(&rate, select(-c, c, lo));
+                continue;
+            }
+        }
         var pw = PairWeights(vec3<f32>(0.0), vec3<f32>(0.0));
         if (CONDUCTION != CONDUCTION_PAIRWISE) {
             let bj = bmat[j];

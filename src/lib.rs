@@ -5,6 +5,7 @@
 //! [`reference`] (f64 CPU twins of every pass, for the tests), [`diagnostics`] (operator diagnostics of a run).
 pub mod analytic;
 pub mod bench;
+pub mod contact;
 pub mod diagnostics;
 pub mod gpu;
 pub mod output;

@@ -257,6 +257,7 @@ fn run_cli(cli: Cli) -> Result<()> {
                 parts.len(),
                 dx * dx * dx,
                 scene.materials.len(),
+                scene.bodies.len(),
             );
             print!("{}", splat::gpu::engine::format_plan(&plan, parts.len()));
             println!(

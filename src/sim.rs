@@ -193,6 +193,8 @@ pub fn features(scene: &Scene) -> Features {
         dissipation_heating: scene.heat.dissipation_heating,
         mechanics: scene.mechanics.enabled,
         clamped: scene.bodies.iter().any(|b| b.fixed_below.is_some()),
+        thermal_contacts: scene.heat_enabled()
+            && crate::contact::conductance_table(&scene.contacts, &scene.bodies).is_some(),
     };
     for b in &scene.bodies {
         let m = &scene.materials[&b.material];
@@ -565,8 +567,13 @@ impl Simulation {
             );
         }
         let cfg = OperatorConfig::from_scene(&scene);
-        let physics =
+        let mut physics =
             PhysicsConfig::from_sections(&scene.mechanics, &scene.time).with_heat(&scene.heat);
+        if features.thermal_contacts {
+            physics.contact_table =
+                crate::contact::conductance_table(&scene.contacts, &scene.bodies)
+                    .unwrap_or_default();
+        }
         let mut engine = Engine::with_state(ctx, &cfg, &physics, features, &state, &gm)?;
         let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
         for p in &particles.pos {

@@ -70,7 +70,7 @@ fn params_struct_matches_wgsl() {
             "roi_hi_y",
             "roi_hi_z",
             "switch_band",
-            "_pad1",
+            "n_bodies",
         ],
         "member order of Params (mirrored by GpuParams)"
     );

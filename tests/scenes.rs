@@ -134,6 +134,7 @@ fn memory_plan_equals_allocation_and_meets_the_budget() {
             n,
             dx * dx * dx,
             scene.materials.len(),
+            scene.bodies.len(),
         );
         let sim = splat::sim::Simulation::new(ctx.clone(), scene).unwrap();
         let allocated = sim.engine.memory_bytes();

@@ -259,7 +259,7 @@ fn thermal_passes_match_twin() {
             residual_coeff: 0.3,
             pairwise_eta2: 0.01,
         };
-        let rate_twin = heat_rate(&inp, &c, &lam, &t_twin, &gt_twin);
+        let rate_twin = heat_rate(&inp, &c, &lam, &t_twin, &gt_twin, None);
         let t_gpu = e.field::<1>("temp").unwrap();
         let rate_gpu = e.field::<1>("heat_rate").unwrap();
         let heat_gpu = e.field::<4>("heat").unwrap();
@@ -374,7 +374,7 @@ fn thermal_passes_match_twin() {
         let gt_f: Vec<[f64; 3]> = g_f.iter().map(|g| [g[1], g[2], g[3]]).collect();
         let tgrad_gpu = e.field::<4>("tgrad").unwrap();
         let g_scale = gt_f.iter().flatten().fold(0.0f64, |m, g| m.max(g.abs()));
-        let rate_f = heat_rate(&inp, &c, &lam, &t_f, &gt_f);
+        let rate_f = heat_rate(&inp, &c, &lam, &t_f, &gt_f, None);
         let rate_f_gpu = e.field::<1>("heat_rate").unwrap();
         let f_scale = rate_f.iter().fold(0.0f64, |m, r| m.max(r.abs()));
         for i in 0..n {

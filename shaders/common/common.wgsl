@@ -40,7 +40,7 @@ struct Params {
     roi_hi_y: i32,
     roi_hi_z: i32,
     switch_band: f32, // width of the phase switch's hysteresis band, in liquid fraction
-    _pad1: u32,
+    n_bodies: u32,   // bodies of the scene: the side of the contact table (contact.wgsl)
 }
 
 const PARAM_AV_COMPRESSION_ONLY: u32 = 1u;

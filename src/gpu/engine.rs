@@ -187,7 +187,7 @@ impl OperatorConfig {
             roi_hi_y: CELL_CLAMP_I,
             roi_hi_z: CELL_CLAMP_I,
             switch_band: ph.switch_band as f32,
-            _pad1: 0,
+            n_bodies: ph.n_bodies(),
         }
     }
 }
@@ -224,6 +224,10 @@ pub struct PhysicsConfig {
     pub liquid_switch: f64,
     /// Hysteresis band of the phase switch, in liquid fraction (`heat.switch_band`).
     pub switch_band: f64,
+    /// The contact table of the thermal contacts ([`crate::contact::conductance_table`]: n_bodies^2 entries,
+    /// h_c in W/(m^2 K) or [`crate::contact::CONTINUUM`]); empty when no pair has a conductance. Non-empty
+    /// exactly when [`Features::thermal_contacts`] is set.
+    pub contact_table: Vec<f32>,
 }
 
 impl Default for PhysicsConfig {
@@ -248,7 +252,13 @@ impl PhysicsConfig {
             cfl_thermal: t.cfl_thermal,
             liquid_switch: Heat::default().liquid_fraction_switch,
             switch_band: Heat::default().switch_band,
+            contact_table: Vec::new(),
         }
+    }
+
+    /// The side of the contact table (0 without thermal contacts).
+    pub fn n_bodies(&self) -> u32 {
+        (self.contact_table.len() as f64).sqrt().round() as u32
     }
 
     /// With the `[heat]` section's settings.
@@ -288,6 +298,9 @@ pub struct Features {
     pub mechanics: bool,
     /// Some particles are clamped (`fixed_below`): the absorbed-impulse records exist.
     pub clamped: bool,
+    /// Some pair of bodies has a thermal contact conductance (`[[contacts]]` `conductance`): the heat operators
+    /// use their own correction (`correction_thermal`, buffer `bmat_t`) and the interface flux.
+    pub thermal_contacts: bool,
 }
 
 impl Features {
@@ -295,8 +308,10 @@ impl Features {
     /// neighbour loop also forms L and (G T) (`correction_grad`), and the conduction rate is summed in the force's
     /// loop with the force's pair weights (`force` with `HAS_HEAT`), the heat applied after it. Density diffusion
     /// changes the heat between the correction and the temperature, so a scene with it keeps the separate passes.
+    /// Thermal contacts need their own correction of the temperature gradient, so they keep the separate passes
+    /// too.
     pub fn fused_heat(&self) -> bool {
-        self.mechanics && self.heat && self.density_diffusion <= 0.0
+        self.mechanics && self.heat && self.density_diffusion <= 0.0 && !self.thermal_contacts
     }
 }
 
@@ -318,6 +333,7 @@ impl Default for Features {
             dissipation_heating: true,
             mechanics: true,
             clamped: true,
+            thermal_contacts: false,
         }
     }
 }
@@ -416,6 +432,9 @@ const OPTIONAL: &[&str] = &[
     "tgrad",
     "heat_rate",
     "conductivity",
+    "bmat_t",
+    "contact",
+    "contact_geom",
     "cond",
     "tmat",
     "in_s",
@@ -508,6 +527,7 @@ pub fn buffer_plan(
     n: usize,
     mean_volume: f64,
     n_materials: usize,
+    n_bodies: usize,
 ) -> Vec<PlannedBuffer> {
     let n64 = n as u64;
     let cap = cfg.cell_capacity(n) as u64;
@@ -578,6 +598,10 @@ pub fn buffer_plan(
         if f.fused_heat() {
             add("conductivity", 4, "heat");
         }
+        if f.thermal_contacts {
+            add("bmat_t", MAT4_BYTES, "thermal contacts");
+            add("contact_geom", 16, "thermal contacts");
+        }
     }
     for (name, bytes, group) in [
         ("cell_count", 4 * (cap + 1), "neighbour search"),
@@ -608,6 +632,13 @@ pub fn buffer_plan(
         ),
     ] {
         out.push(PlannedBuffer { name, bytes, group });
+    }
+    if f.heat && f.thermal_contacts {
+        out.push(PlannedBuffer {
+            name: "contact",
+            bytes: 4 * (n_bodies * n_bodies) as u64,
+            group: "thermal contacts",
+        });
     }
     out
 }
@@ -878,7 +909,12 @@ const GROUPS: &[GroupSpec] = &[
     ("integrate", "integrate", &[]),
     ("density_diffusion", "density_diffusion", &[]),
     ("shifting", "shifting", &[]),
-    ("thermal", "thermal", &[("rate_w", "heat_rate")]),
+    (
+        "thermal",
+        "thermal",
+        &[("rate_w", "heat_rate"), ("bmat", "bmat_t")],
+    ),
+    ("correction_thermal", "correction", &[]),
 ];
 
 /// The bind groups of the operator scratch (tests, bench, diagnostics), built when the scratch is allocated.
@@ -930,6 +966,7 @@ fn pass_constants(name: &str, features: &Features) -> Vec<(&'static str, f64)> {
             c.extend([
                 ("DISSIPATION_HEATING", b(features.dissipation_heating)),
                 ("WRITE_CONDUCTIVITY", b(features.fused_heat())),
+                ("HAS_CONTACTS", b(features.thermal_contacts)),
                 (
                     "HAS_ENERGY2",
                     b(features.hourglass > 0.0 || features.density_diffusion > 0.0),
@@ -1072,9 +1109,14 @@ pub fn stage_dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
         }
         Stage::HeatApply => vec![],
         Stage::Heat if f.heat => {
+            let gradient = if f.thermal_contacts {
+                pp("correction", "correction_thermal", "correction_thermal")
+            } else {
+                pp("gradient", "grad_scalar", "grad_temp")
+            };
             let mut d = vec![
                 pp("thermal", "temperature", "thermal"),
-                pp("gradient", "grad_scalar", "grad_temp"),
+                gradient,
                 pp("thermal", "heat_rate", "thermal"),
                 pp("thermal", "heat_apply", "thermal"),
             ];
@@ -1236,7 +1278,13 @@ impl Engine {
         (params.roi_lo_x, params.roi_lo_y, params.roi_lo_z) = (lo[0], lo[1], lo[2]);
         (params.roi_hi_x, params.roi_hi_y, params.roi_hi_z) = (hi[0], hi[1], hi[2]);
         let device = &ctx.device;
-        let plan = buffer_plan(cfg, &features, n, mean_volume, materials.len());
+        assert_eq!(
+            features.thermal_contacts,
+            !physics.contact_table.is_empty(),
+            "thermal contacts need both `Features::thermal_contacts` and the physics' contact table"
+        );
+        let n_bodies = physics.n_bodies() as usize;
+        let plan = buffer_plan(cfg, &features, n, mean_volume, materials.len(), n_bodies);
         for b in &plan {
             ctx.check_buffer(b.name, b.bytes).map_err(|e| match e {
                 GpuError::BufferTooLarge {
@@ -1278,6 +1326,9 @@ impl Engine {
         // The plan's status, step and materials buffers start with their contents.
         q_init(&ctx, &bufs["step"], bytemuck::bytes_of(&GpuStep::default()));
         q_init(&ctx, &bufs["materials"], bytemuck::cast_slice(materials));
+        if let Some(b) = bufs.get("contact") {
+            q_init(&ctx, b, bytemuck::cast_slice(&physics.contact_table));
+        }
         let dummies = OPTIONAL
             .iter()
             .map(|name| (*name, storage_buffer(device, "dummy", DUMMY_BYTES)))
@@ -1412,6 +1463,10 @@ impl Engine {
     fn resolve(&self, name: &str) -> &wgpu::Buffer {
         if name == "P" {
             return &self.uniform;
+        }
+        // The heat operators' own correction exists with thermal contacts only; otherwise they use the run's.
+        if name == "bmat_t" && !self.bufs.contains_key("bmat_t") {
+            return self.resolve("bmat");
         }
         match self.bufs.get(name) {
             Some(b) => b,

@@ -71,7 +71,8 @@ pub struct GpuParams {
     /// Width of the phase switch's hysteresis band, in liquid fraction: a liquid freezes at
     /// `liquid_switch - switch_band / 2`, a solid melts above `liquid_switch + switch_band / 2`.
     pub switch_band: f32,
-    pub _pad1: u32,
+    /// Bodies of the scene: the side of the contact table (`contact` buffer, [`crate::contact`]).
+    pub n_bodies: u32,
 }
 
 /// WGSL `PARAM_AV_COMPRESSION_ONLY`.

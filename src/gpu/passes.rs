@@ -15,6 +15,9 @@ pub const NEIGHBOURS_WGSL: &str = include_str!("../../shaders/common/neighbours.
 /// The conduction pair term, imported by the passes whose WGSL has the line `// #import conduction`.
 pub const CONDUCTION_WGSL: &str = include_str!("../../shaders/common/conduction.wgsl");
 
+/// The contact table's lookup, imported by the passes whose WGSL has the line `// #import contact`.
+pub const CONTACT_WGSL: &str = include_str!("../../shaders/common/contact.wgsl");
+
 /// How a pass binds a buffer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Access {
@@ -151,7 +154,12 @@ pub const PASSES: &[PassDef] = &[
     PassDef {
         name: "correction",
         source: include_str!("../../shaders/correction.wgsl"),
-        entries: &["correction", "correction_diag", "correction_grad"],
+        entries: &[
+            "correction",
+            "correction_diag",
+            "correction_grad",
+            "correction_thermal",
+        ],
         neighbours: true,
     },
     PassDef {
@@ -240,7 +248,8 @@ pub fn full_source(def: &PassDef) -> String {
     let nbr = if def.neighbours { NEIGHBOURS_WGSL } else { "" };
     let source = def
         .source
-        .replace("// #import conduction\n", CONDUCTION_WGSL);
+        .replace("// #import conduction\n", CONDUCTION_WGSL)
+        .replace("// #import contact\n", CONTACT_WGSL);
     format!(
         "{COMMON_WGSL}\n{nbr}\n// ---- {}.wgsl ----\n{source}",
         def.name

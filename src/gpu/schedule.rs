@@ -88,13 +88,21 @@ fn reason(stage: Stage, entry: &str, group: &str, scene: &Scene, f: &Features) -
             if f.fused_heat() { "; the conductivity" } else { "" }
         ),
         ("grad_scalar", "grad_temp") => "(G T)".into(),
+        ("correction_thermal", _) => {
+            "B_i and (G T) over the neighbours in ideal thermal contact ([[contacts]] conductance)".into()
+        }
         ("heat_rate", _) => format!(
-            "conduction m dH/dt ({:?}{})",
+            "conduction m dH/dt ({:?}{}){}",
             f.conduction,
             if f.conduction == crate::scene::ConductionForm::AdjointResidual {
                 format!(", residual coefficient {}", f.residual)
             } else {
                 String::new()
+            },
+            if f.thermal_contacts {
+                "; the contact flux across conductance interfaces"
+            } else {
+                ""
             }
         ),
         ("heat_apply", _) => format!(

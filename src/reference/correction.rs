@@ -1,7 +1,7 @@
 //! Twin of `shaders/correction.wgsl`: T_i, its h-scaled condition number, B_i = T_i^-1 or the plain-kernel
 //! fallback, and the gradients `correction_grad` forms in the same loop, in f64.
 use super::kernel::kernel_w4;
-use super::{sub3, Mat4};
+use super::{dot3, sub3, Mat4};
 use crate::scene::KernelKind;
 
 /// One particle's correction.
@@ -299,4 +299,87 @@ mod tests {
             }
         }
     }
+}
+
+/// Outputs of [`correction_thermal`] per particle.
+#[derive(Debug, Clone, Copy)]
+pub struct CorrectionThermal {
+    /// The heat operators' correction (WGSL `bmat_t`).
+    pub correction: Correction,
+    /// (T_i, (G T)_i) over the neighbours in ideal thermal contact (WGSL `tgrad`).
+    pub tgrad: [f64; 4],
+    /// (kappa_i, n_i): interface area per unit sum |W'| of the pairs across conductance contacts, and the unit
+    /// normal towards the far side (WGSL `contact_geom`; zeros without such pairs).
+    pub geom: [f64; 4],
+}
+
+/// correction_thermal: the heat operators' correction where some pair of bodies has a thermal contact
+/// conductance: B over the neighbours in ideal thermal contact only (`contacts`), and with it (T_i, (G T)_i) over
+/// the same neighbours; and from the run's correction `b_run` (all neighbours) the colour gradient
+/// (G c)_i = sum_{j across} g_ij, giving kappa_i = V_i |(G c)_i| / sum_{j across} |W'_ij| and n_i. The fallback
+/// is the correction's.
+#[allow(clippy::too_many_arguments)]
+pub fn correction_thermal(
+    pos: &[[f64; 3]],
+    vol: &[f64],
+    nbrs: &[Vec<u32>],
+    h: f64,
+    kernel: KernelKind,
+    cond_max: f64,
+    contacts: &super::thermal::Contacts,
+    temp: &[f64],
+    b_run: &[Mat4],
+) -> Vec<CorrectionThermal> {
+    let joined: Vec<Vec<u32>> = nbrs
+        .iter()
+        .enumerate()
+        .map(|(i, list)| {
+            list.iter()
+                .copied()
+                .filter(|&j| contacts.h(i, j as usize).is_none())
+                .collect()
+        })
+        .collect();
+    let corr = correction(pos, vol, &joined, h, kernel, cond_max);
+    let b: Vec<Mat4> = corr.iter().map(|c| c.b).collect();
+    let inp = super::operators::OperatorInputs {
+        pos,
+        vol,
+        nbrs: &joined,
+        b: &b,
+        h,
+        kernel,
+    };
+    let grad = super::operators::grad_scalar(&inp, temp);
+    let run = super::operators::OperatorInputs { b: b_run, ..inp };
+    (0..pos.len())
+        .map(|i| {
+            let (mut gc, mut dw) = ([0.0; 3], 0.0);
+            for &j in &nbrs[i] {
+                let j = j as usize;
+                if contacts.h(i, j).is_none() {
+                    continue;
+                }
+                let d = sub3(pos[j], pos[i]);
+                let p = run.pair_psi(i, vol[j], d);
+                for k in 0..3 {
+                    gc[k] += p[k + 1];
+                }
+                let r = dot3(d, d).sqrt();
+                dw -= super::kernel::kernel_wf(r, h, kernel).1 * r;
+            }
+            let len = dot3(gc, gc).sqrt();
+            let a = vol[i] * len;
+            let geom = if dw > 0.0 && a > 0.0 {
+                [a / dw, gc[0] / len, gc[1] / len, gc[2] / len]
+            } else {
+                [0.0; 4]
+            };
+            CorrectionThermal {
+                correction: corr[i],
+                tgrad: [temp[i], grad[i][1], grad[i][2], grad[i][3]],
+                geom,
+            }
+        })
+        .collect()
 }

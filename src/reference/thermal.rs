@@ -57,19 +57,69 @@ fn pair_conductance(
     inp.vol[i] * inp.vol[j] * lij * f * r2 / (r2 + c.pairwise_eta2 * inp.h * inp.h)
 }
 
-/// heat_rate: m_i dH_i/dt (W) of conduction; `lambda` per particle, `t` temperatures, `gt` = (G T).
+/// The thermal contacts of a scene for the twins: each particle's body and the contact table
+/// ([`crate::contact::conductance_table`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Contacts<'a> {
+    pub body: &'a [u32],
+    pub table: &'a [f32],
+    /// (kappa, n) of each particle ([`super::correction::CorrectionThermal::geom`]); only [`heat_rate`] reads it.
+    pub geom: &'a [[f64; 4]],
+}
+
+impl Contacts<'_> {
+    /// The contact conductance between particles i and j, W/(m^2 K); None when they are one medium (WGSL
+    /// `contact_h`).
+    pub fn h(&self, i: usize, j: usize) -> Option<f64> {
+        let (a, b) = (self.body[i] as usize, self.body[j] as usize);
+        if a == b {
+            return None;
+        }
+        let nb = (self.table.len() as f64).sqrt().round() as usize;
+        let h = self.table[a * nb + b];
+        (h >= 0.0).then_some(h as f64)
+    }
+}
+
+/// heat_rate: m_i dH_i/dt (W) of conduction; `lambda` per particle, `t` temperatures, `gt` = (G T). With
+/// `contacts`, a pair across a conductance interface exchanges the contact flux instead
+/// ([`crate::contact::interface_conductance`]), and `inp.b` is the heat operators' own correction
+/// ([`super::correction::correction_thermal`]).
 pub fn heat_rate(
     inp: &OperatorInputs,
     c: &Conduction,
     lambda: &[f64],
     t: &[f64],
     gt: &[[f64; 3]],
+    contacts: Option<&Contacts>,
 ) -> Vec<f64> {
     (0..inp.pos.len())
         .map(|i| {
             let mut rate = 0.0;
             for &j in &inp.nbrs[i] {
                 let j = j as usize;
+                if let Some((ct, h)) = contacts.and_then(|ct| ct.h(i, j).map(|h| (ct, h))) {
+                    let (li, lj) = (lambda[i], lambda[j]);
+                    let d = sub3(inp.pos[j], inp.pos[i]);
+                    let r = dot3(d, d).sqrt();
+                    if li + lj > 0.0 && h > 0.0 && r > 0.0 {
+                        let lij = 2.0 * li * lj / (li + lj);
+                        let (gi, gj) = (ct.geom[i], ct.geom[j]);
+                        let dw = -super::kernel::kernel_wf(r, inp.h, inp.kernel).1 * r;
+                        let a = (gi[0] + gj[0]) * dw;
+                        let nn = [gi[1] - gj[1], gi[2] - gj[2], gi[3] - gj[3]];
+                        let len = dot3(nn, nn).sqrt();
+                        let dz = if len > 0.0 {
+                            dot3(d, nn).abs() / len
+                        } else {
+                            r
+                        };
+                        let dz = dz.max(crate::contact::CONTACT_MIN_PATH * inp.h);
+                        rate +=
+                            crate::contact::interface_conductance(a, dz, lij, h) * (t[j] - t[i]);
+                    }
+                    continue;
+                }
                 if c.form != ConductionForm::Pairwise {
                     let d = sub3(inp.pos[j], inp.pos[i]);
                     let pij = inp.pair_psi(i, inp.vol[j], d);

@@ -26,6 +26,10 @@ pub struct Scene {
     pub materials: BTreeMap<String, Material>,
     /// The bodies to fill with particles (`[[bodies]]`), at least one.
     pub bodies: Vec<Body>,
+    /// How pairs of bodies meet (`[[contacts]]`, optional; see [`crate::contact`]). A pair without an entry is
+    /// one continuum.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub contacts: Vec<crate::contact::Contact>,
     /// Run length and output cadence (`[run]`, optional).
     pub run: Run,
     /// Forces and stabilisation (`[mechanics]`, optional).
@@ -738,6 +742,8 @@ pub(crate) struct RawScene {
     #[serde(default)]
     bodies: Vec<RawBody>,
     #[serde(default)]
+    contacts: Vec<crate::contact::Contact>,
+    #[serde(default)]
     run: Run,
     #[serde(default)]
     mechanics: Mechanics,
@@ -772,6 +778,7 @@ impl RawScene {
             neighbours: self.neighbours,
             materials: self.materials,
             bodies,
+            contacts: self.contacts,
             run,
             mechanics: self.mechanics,
             time: self.time,

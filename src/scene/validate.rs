@@ -94,6 +94,7 @@ pub(crate) fn validate(scene: &Scene) -> Check {
         validate_material(&join_key("materials", name), material)?;
     }
     validate_bodies(&scene.bodies, &scene.materials, dx)?;
+    crate::contact::validate(&scene.contacts, &scene.bodies, scene.heat_enabled())?;
     validate_run(scene)?;
     validate_mechanics(scene)
 }
