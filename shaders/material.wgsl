@@ -8,7 +8,7 @@
 // Density: rho *= exp(-dt/2 tr L) (multiplicative: never negative), carried as rho + rho_lo with the increment
 // rho expm1(-dt/2 tr L) added by a compensated sum, so slow compression (|dt tr L| ~ 1e-8, below an f32 ulp) still
 // accumulates, and p is evaluated from both (common.wgsl `eos_pressure_lo`). Liquid: s = 2 mu D'. Solid: Jaumann rate
-// ds/dt = 2 G D' + Omega s - s Omega, radial return to sqrt(3/2 s:s) <= Y + H eps_p; the plastic work
+// ds/dt = 2 G D' + Omega s - s Omega (the spin part as an exact rotation, Hughes-Winget), radial return to sqrt(3/2 s:s) <= Y + H eps_p; the plastic work
 // (Y + H eps_p) d eps_p is booked as heat (paper eq. 16). Override constants drop what a scene does not need.
 // Twin: src/reference/mechanics.rs::{material_half1, material_half2} (tests/twin.rs).
 @group(0) @binding(0) var<uniform> P: Params;
@@ -82,7 +82,15 @@ fn advance(i: u32, m: Material, liquid: bool, hdt: f32, l: mat3x3<f32>) -> f32 {
         let w = 0.5 * (l - transpose(l));
         var s = load_s(i);
         var eps_p = dev[2u * i + 1u].z;
-        s = s + hdt * (2.0 * m.shear * deviator(d) + w * s - s * w);
+        // The spin's rotation over hdt by its Cayley transform (Hughes & Winget 1980): Q = (I - B)^-1 (I + B),
+        // B = hdt W / 2, is exactly orthogonal, Q = I + 2 (B + B^2) / (1 + |b|^2) for the skew B with axial
+        // vector b. So s -> Q s Q^T keeps s:s and det s (no spurious growth under rotation), and to first order
+        // it is the Jaumann term hdt (W s - s W).
+        let bw = 0.5 * hdt * w;
+        let b2 = bw[1][0] * bw[1][0] + bw[2][0] * bw[2][0] + bw[2][1] * bw[2][1];
+        let ident = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+        let q = ident + (2.0 / (1.0 + b2)) * (bw + bw * bw);
+        s = q * s * transpose(q) + hdt * 2.0 * m.shear * deviator(d);
         if (HAS_PLASTICITY) {
             let y = m.yield_stress + m.hardening * eps_p;
             let j = sqrt(1.5 * ddot(s, s));

@@ -303,3 +303,151 @@ fn slow_uniform_compression_accumulates_below_an_ulp() {
         "pressure off by {worst:.2e} of K expm1(N dt/2 |tr L|)"
     );
 }
+
+/// Jaumann objectivity, independent of the shader's formula: a pre-stressed solid block spun rigidly
+/// (v = omega x r, so L = G v is the spin W exactly, by the correction's first-order consistency) must carry its
+/// deviatoric stress round with it, s(t) = R(theta) s0 R(theta)^T with theta = omega t about the spin axis, and keep
+/// its invariants J2 = s:s / 2 and J3 = det s. The positions stay put (no drift) so that only the constitutive
+/// update is tested; a sign error in the spin terms rotates the stress the wrong way and fails by ~2 sin(theta).
+#[test]
+fn prestressed_block_spun_rigidly_carries_its_stress_round() {
+    use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
+    use splat::gpu::layout::{pword, GpuMaterial, GpuStep};
+    // The spin's rotation is a Cayley transform (exactly orthogonal), whose angle 2 atan(omega dt / 4) per half step
+    // lags omega dt / 2 by (omega dt)^3 / 96: over one radian at omega dt = 0.01 that is 1e-5 rad. 1e-4 of |s0| is
+    // ten times that; the wrong-sign error is 2 sin(1) = 1.7 |s0|. (The explicit update s += hdt (W s - s W) that
+    // this replaced was off by 7.1e-3 of |s0| here and grew J2 by 1.3 % and J3 by 2.6 %.)
+    const ROTATION_TOL: f64 = 1e-4;
+    // The invariants are kept up to the f32 rounding of Q s Q^T: at most one ulp (f32::EPSILON relative) per half
+    // step, however it accumulates (measured 1.1e-5 after 200 half steps, about half that).
+    let dx = 1e-6;
+    let pos = lattice([6, 6, 6], dx, [-2.5e-6, -2.5e-6, -2.5e-6]);
+    let n = pos.len();
+    let omega = 1e5; // rad/s about z
+    let vel: Vec<[f32; 3]> = pos
+        .iter()
+        .map(|p| [(-omega * p[1]) as f32, (omega * p[0]) as f32, 0.0])
+        .collect();
+    let steel = GpuMaterial {
+        yield_stress: 1e12, // elastic: the test is about the rotation, not the return map
+        ..steel_gpu_material()
+    };
+    let state = ParticleState {
+        pos: to_f32(&pos),
+        vel,
+        mass: vec![(7870.0 * dx * dx * dx) as f32; n],
+        rho: vec![7870.0; n],
+        pword: (0..n).map(|_| pword::pack(0, false, false, 0)).collect(),
+        heat: Vec::new(),
+    };
+    let features = Features {
+        elasticity: true,
+        plasticity: true,
+        viscosity: false,
+        ..Default::default()
+    };
+    // s0: a general traceless symmetric deviator, Pa (xx, yy, zz, xy, xz, yz).
+    let s0 = [3e8, -1e8, -2e8, 1.5e8, 0.7e8, -0.4e8];
+    let as_m = |d: &[f64; 6]| [[d[0], d[3], d[4]], [d[3], d[1], d[5]], [d[4], d[5], d[2]]];
+    let m0 = as_m(&s0);
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let j2 = |m: &[[f64; 3]; 3]| 0.5 * m.iter().flatten().map(|x| x * x).sum::<f64>();
+    let scale = j2(&m0).sqrt();
+    let theta = 1.0;
+    let mut errs = Vec::new();
+    for steps in [100usize, 200] {
+        let dt = theta / omega / steps as f64;
+        let mut e = splat::gpu::Engine::with_state(
+            gpu(),
+            &config(1.2 * dx),
+            &PhysicsConfig::default(),
+            features,
+            &state,
+            &[steel],
+        )
+        .unwrap();
+        e.run(&[Stage::Search, Stage::CorrectionGradients]).unwrap();
+        // L = W everywhere, surface particles included.
+        let l = e.field::<12>("velgrad").unwrap();
+        let w = [[0.0, -omega, 0.0], [omega, 0.0, 0.0], [0.0, 0.0, 0.0]];
+        for i in 0..n {
+            for a in 0..3 {
+                for b in 0..3 {
+                    assert_close("L", i, l[i][4 * a + b] as f64, w[a][b], 1e-4 * omega, 0.0);
+                }
+            }
+        }
+        // The update itself is under test: L = W exactly (f32 rounding of G v, ~1e-7 omega, would add an elastic
+        // increment 2 G D' that accumulates over the steps).
+        let mut lw = vec![0.0f32; 12 * n];
+        let mut dev = vec![0.0f32; 8 * n];
+        for i in 0..n {
+            for a in 0..3 {
+                for b in 0..3 {
+                    lw[12 * i + 4 * a + b] = w[a][b] as f32;
+                }
+            }
+            for k in 0..6 {
+                dev[8 * i + k] = s0[k] as f32;
+            }
+        }
+        e.write_f32("velgrad", &lw);
+        e.write_f32("dev", &dev);
+        e.write_step(&GpuStep {
+            dt: dt as f32,
+            ..Default::default()
+        });
+        e.run_repeated(&[Stage::MaterialHalf1, Stage::MaterialHalf2], steps)
+            .unwrap();
+        let g = e.field::<8>("dev").unwrap();
+        // R s0 R^T, R the rotation by theta about z (counter-clockwise: the sense of omega).
+        let (c, s) = (theta.cos(), theta.sin());
+        let r = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+        let mut want = [[0.0; 3]; 3];
+        for a in 0..3 {
+            for b in 0..3 {
+                for p in 0..3 {
+                    for q in 0..3 {
+                        want[a][b] += r[a][p] * m0[p][q] * r[b][q];
+                    }
+                }
+            }
+        }
+        let (mut worst, mut worst_j2, mut worst_j3) = (0.0f64, 0.0f64, 0.0f64);
+        for i in 0..n {
+            let got = as_m(&std::array::from_fn(|k| g[i][k] as f64));
+            for a in 0..3 {
+                for b in 0..3 {
+                    worst = worst.max((got[a][b] - want[a][b]).abs() / scale);
+                }
+            }
+            worst_j2 = worst_j2.max((j2(&got) / j2(&m0) - 1.0).abs());
+            worst_j3 = worst_j3.max((det(&got) / det(&m0) - 1.0).abs());
+        }
+        println!(
+            "Jaumann, omega dt = {:.4}: rotated stress off by {worst:.2e} of |s0|; J2 {worst_j2:.2e}, J3 \
+             {worst_j3:.2e} (relative)",
+            omega * dt
+        );
+        assert!(
+            worst < ROTATION_TOL,
+            "stress not carried round: {worst:.3e}"
+        );
+        let invariant_tol = (2 * steps) as f64 * f32::EPSILON as f64;
+        assert!(
+            worst_j2 < invariant_tol && worst_j3 < invariant_tol,
+            "invariants drift: J2 {worst_j2:.2e}, J3 {worst_j3:.2e} (bound {invariant_tol:.2e})"
+        );
+        errs.push(worst);
+    }
+    // Both errors are f32 rounding (they grow with the step count); the rotation's truncation error, about
+    // 2e-6 of |s0| at omega dt = 0.01, is below it.
+    println!(
+        "Jaumann: errors {:.2e} and {:.2e} at omega dt = 0.01, 0.005 (rounding-dominated)",
+        errs[0], errs[1]
+    );
+}

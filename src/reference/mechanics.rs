@@ -79,11 +79,32 @@ pub fn advance(st: &mut MaterialState, m: &GpuMaterial, hdt: f64, l: &Mat3) -> f
                 w[i][j] = 0.5 * (l[i][j] - l[j][i]);
             }
         }
-        let ws = mul(&w, &st.s);
-        let sw = mul(&st.s, &w);
+        // The spin's rotation over hdt as the Cayley transform Q = I + 2 (B + B^2) / (1 + |b|^2), B = hdt W / 2
+        // (Hughes-Winget), then the elastic increment.
+        let mut b = w;
+        for row in b.iter_mut() {
+            for v in row.iter_mut() {
+                *v *= 0.5 * hdt;
+            }
+        }
+        let b2 = b[1][0] * b[1][0] + b[2][0] * b[2][0] + b[2][1] * b[2][1];
+        let bb = mul(&b, &b);
+        let mut q = [[0.0; 3]; 3];
         for i in 0..3 {
             for j in 0..3 {
-                st.s[i][j] += hdt * (2.0 * g * d[i][j] + ws[i][j] - sw[i][j]);
+                q[i][j] = f64::from(i == j) + 2.0 * (b[i][j] + bb[i][j]) / (1.0 + b2);
+            }
+        }
+        let mut qt = q;
+        for i in 0..3 {
+            for j in 0..3 {
+                qt[i][j] = q[j][i];
+            }
+        }
+        let rotated = mul(&mul(&q, &st.s), &qt);
+        for i in 0..3 {
+            for j in 0..3 {
+                st.s[i][j] = rotated[i][j] + hdt * 2.0 * g * d[i][j];
             }
         }
         let h = m.hardening as f64;
