@@ -7,6 +7,9 @@ use common::*;
 use splat::run::{run_scene, RunOptions};
 use splat::scene::Scene;
 
+/// validation.md / numerics.md section 4: the energy error of a run that completes stays within 0.1 % of KE0.
+const ENERGY_TOL: f64 = 1e-3;
+
 fn coarse(overrides: &[&str]) -> Scene {
     let mut o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     o.push("output.frames=false".into());
@@ -20,6 +23,11 @@ fn coarse(overrides: &[&str]) -> Scene {
 /// Runs a scene into a temporary folder; returns the status line of run.json and checks that every written
 /// snapshot is free of NaN/Inf.
 fn run_checked(name: &str, scene: Scene) -> String {
+    run_measured(name, scene).0
+}
+
+/// [`run_checked`], also returning the final energy error (of KE0) of a run that completed.
+fn run_measured(name: &str, scene: Scene) -> (String, Option<f64>) {
     let dir = std::env::temp_dir().join(format!("splat_test_{name}_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let result = run_scene(gpu(), scene, &dir, &RunOptions::default());
@@ -60,31 +68,43 @@ fn run_checked(name: &str, scene: Scene) -> String {
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    status
+    let energy = result
+        .ok()
+        .map(|s| s.conservation.energy_error_rel_kinetic.abs());
+    (status, energy)
+}
+
+/// The run completed and its energy closed within [`ENERGY_TOL`].
+fn assert_completed_and_closed(name: &str, (status, energy): (String, Option<f64>)) {
+    assert_eq!(status, "completed", "{name}");
+    let e = energy.expect("a completed run reports its energy error");
+    assert!(e <= ENERGY_TOL, "{name}: energy error {e:.2e} of KE0");
 }
 
 #[test]
 fn impact_at_1_and_1000_m_per_s() {
-    let slow = run_checked(
+    // Measured: 2.2e-8 KE0 at 1 m/s (80 steps), 2.2e-4 at 1000 m/s (183 steps).
+    assert_completed_and_closed(
         "slow",
-        coarse(&[
-            "bodies.0.velocity=[0,0,-1]",
-            "run.t_end=20e-9",
-            "run.output_interval=10e-9",
-        ]),
+        run_measured(
+            "slow",
+            coarse(&[
+                "bodies.0.velocity=[0,0,-1]",
+                "run.t_end=20e-9",
+                "run.output_interval=10e-9",
+            ]),
+        ),
     );
-    assert_eq!(slow, "completed");
-    let fast = run_checked(
+    assert_completed_and_closed(
         "fast",
-        coarse(&[
-            "bodies.0.velocity=[0,0,-1000]",
-            "run.t_end=40e-9",
-            "run.output_interval=10e-9",
-        ]),
-    );
-    assert!(
-        fast == "completed" || fast.starts_with("stopped: "),
-        "{fast}"
+        run_measured(
+            "fast",
+            coarse(&[
+                "bodies.0.velocity=[0,0,-1000]",
+                "run.t_end=40e-9",
+                "run.output_interval=10e-9",
+            ]),
+        ),
     );
 }
 
@@ -132,19 +152,19 @@ fn cfl_constant_past_stability_stops_cleanly() {
 
 #[test]
 fn few_and_many_neighbours() {
-    // h/dx 0.75: ~14 neighbours (the paper's 11-16); h/dx 1.25: ~65.
+    // h/dx 0.75: ~14 neighbours (the paper's 11-16); h/dx 1.25: ~65. Measured: energy error 1.6e-5 and 7.2e-6 of
+    // KE0 to 60 ns.
     for (h, name) in [(0.75, "few"), (1.25, "many")] {
-        let status = run_checked(
+        assert_completed_and_closed(
             name,
-            coarse(&[
-                &format!("discretisation.h_over_dx={h}"),
-                "run.t_end=60e-9",
-                "run.output_interval=20e-9",
-            ]),
-        );
-        assert!(
-            status == "completed" || status.starts_with("stopped: "),
-            "{status}"
+            run_measured(
+                name,
+                coarse(&[
+                    &format!("discretisation.h_over_dx={h}"),
+                    "run.t_end=60e-9",
+                    "run.output_interval=20e-9",
+                ]),
+            ),
         );
     }
 }

@@ -451,3 +451,123 @@ fn prestressed_block_spun_rigidly_carries_its_stress_round() {
         errs[0], errs[1]
     );
 }
+
+/// Plastic booking against the analytic elastic-plastic response, independent of the return map's code: pure shear
+/// at a constant rate (L = D, D_xy = D_yx = gdot / 2) to five times the yield strain. The equivalent stress
+/// J = sqrt(3/2 s:s) = sqrt(3) s_xy grows as 3 G eps (eps = gamma / sqrt(3), gamma the engineering shear) to Y, then
+/// with linear hardening H as J = Y + (3 G H / (3 G + H)) (eps - eps_y); the plastic strain is (J - Y) / H (for
+/// H = 0: eps - eps_y) and the plastic work per unit volume (J^2 - Y^2) / (2 H) (for H = 0: Y (eps - eps_y)). The
+/// stored elastic energy s:s / (4 G rho) must close the booked stress power minus the plastic work (the stored-energy
+/// gap).
+#[test]
+fn plastic_work_in_pure_shear_matches_the_analytic_response() {
+    use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
+    use splat::gpu::layout::{pword, GpuMaterial, GpuStep};
+    // The return map is exact for proportional loading; the plastic work is booked with the end-of-step yield
+    // stress, first order in the step: with 400 steps to 5 eps_y its relative error is about (1 / 400) H / (3 G),
+    // 8e-5 for H = G / 10 (measured 9.3e-5; the stored-energy gap -8.0e-5, and 2e-7 for H = 0). The tolerance is
+    // ten times that. The stress and plastic strain are exact but for f32 rounding (measured 3e-6).
+    const STRESS_TOL: f64 = 1e-4;
+    const WORK_TOL: f64 = 1e-3;
+    let (rho, g, y) = (7870.0f64, 7e10f64, 2e8f64);
+    let mats: Vec<GpuMaterial> = [0.0, 7e9]
+        .iter()
+        .map(|h| GpuMaterial {
+            rho0: rho as f32,
+            bulk: 1.6e11,
+            shear: g as f32,
+            yield_stress: y as f32,
+            hardening: *h as f32,
+            ..GpuMaterial::unit()
+        })
+        .collect();
+    let n = 2;
+    let state = ParticleState {
+        pos: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+        vel: vec![[0.0; 3]; n],
+        mass: vec![rho as f32; n], // V = 1 m^3: a unit lattice for config(1.2)
+        rho: vec![rho as f32; n],
+        pword: (0..n)
+            .map(|i| pword::pack(i as u32, false, false, 0))
+            .collect(),
+        heat: Vec::new(),
+    };
+    let features = Features {
+        elasticity: true,
+        plasticity: true,
+        viscosity: false,
+        ..Default::default()
+    };
+    let mut e = splat::gpu::Engine::with_state(
+        gpu(),
+        &config(1.2),
+        &PhysicsConfig::default(),
+        features,
+        &state,
+        &mats,
+    )
+    .unwrap();
+    let eps_y = y / (3.0 * g);
+    let eps_end = 5.0 * eps_y;
+    let steps = 400;
+    let gdot = 1e4; // 1/s
+                    // eps = gamma / sqrt(3) = gdot t / sqrt(3).
+    let t_end = eps_end * 3f64.sqrt() / gdot;
+    let dt = t_end / steps as f64;
+    let mut l = vec![0.0f32; 12 * n];
+    for i in 0..n {
+        l[12 * i + 1] = (0.5 * gdot) as f32;
+        l[12 * i + 4] = (0.5 * gdot) as f32;
+    }
+    e.write_f32("velgrad", &l);
+    e.write_step(&GpuStep {
+        dt: dt as f32,
+        ..Default::default()
+    });
+    e.run_repeated(
+        &[
+            Stage::MaterialHalf1,
+            Stage::MaterialHalf2,
+            Stage::MaterialBook,
+        ],
+        steps,
+    )
+    .unwrap();
+    let dev = e.field::<8>("dev").unwrap();
+    let en = e.field::<4>("energy").unwrap();
+    for (i, m) in mats.iter().enumerate() {
+        let h = m.hardening as f64;
+        let j = y + 3.0 * g * h / (3.0 * g + h) * (eps_end - eps_y);
+        let (eps_p, w_p) = if h > 0.0 {
+            ((j - y) / h, (j * j - y * y) / (2.0 * h))
+        } else {
+            (eps_end - eps_y, y * (eps_end - eps_y))
+        };
+        let s_xy = dev[i][3] as f64;
+        let got_eps_p = dev[i][6] as f64;
+        let got_wp = en[i][2] as f64 * rho;
+        let booked = en[i][0] as f64 * rho;
+        let ss = 2.0 * s_xy * s_xy
+            + (0..3).map(|k| (dev[i][k] as f64).powi(2)).sum::<f64>()
+            + 2.0 * ((dev[i][4] as f64).powi(2) + (dev[i][5] as f64).powi(2));
+        let stored = ss / (4.0 * g);
+        let w_total = w_p + (j / 3f64.sqrt()).powi(2) / (2.0 * g);
+        println!(
+            "pure shear, H = {h:.1e} Pa: s_xy {s_xy:.5e} (analytic {:.5e}), eps_p {got_eps_p:.5e} ({eps_p:.5e}), \
+             plastic work {got_wp:.5e} ({w_p:.5e}) J/m^3; booked {booked:.5e} ({w_total:.5e}), stored gap {:.2e} of it",
+            j / 3f64.sqrt(),
+            (booked - got_wp - stored) / booked
+        );
+        assert!((s_xy / (j / 3f64.sqrt()) - 1.0).abs() < STRESS_TOL, "s_xy");
+        assert!((got_eps_p / eps_p - 1.0).abs() < STRESS_TOL, "eps_p");
+        assert!((got_wp / w_p - 1.0).abs() < WORK_TOL, "plastic work");
+        assert!(
+            (booked / w_total - 1.0).abs() < WORK_TOL,
+            "booked stress power"
+        );
+        assert!(
+            ((booked - got_wp - stored) / booked).abs() < WORK_TOL,
+            "stored-energy gap"
+        );
+    }
+}
