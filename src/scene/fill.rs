@@ -100,6 +100,15 @@ fn sphere_half_range(radius: f64, dx: f64) -> i64 {
     (radius / dx).ceil() as i64
 }
 
+/// Whether the offset `o` from a cylinder's centre lies inside it (axis `a`, unit; relative slack against
+/// rounding at the surface, as the sphere's).
+fn in_cylinder(o: [f64; 3], a: [f64; 3], radius: f64, length: f64) -> bool {
+    let along = o[0] * a[0] + o[1] * a[1] + o[2] * a[2];
+    let r2 = o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - along * along;
+    let half = 0.5 * length;
+    along.abs() <= half * (1.0 + 1e-12) && r2 <= radius * radius * (1.0 + 1e-12)
+}
+
 /// Calls `f` with every undisplaced lattice point of `shape`, in a fixed order.
 fn for_each_lattice_point(shape: &Shape, dx: f64, mut f: impl FnMut([f64; 3])) {
     match *shape {
@@ -138,6 +147,27 @@ fn for_each_lattice_point(shape: &Shape, dx: f64, mut f: impl FnMut([f64; 3])) {
                 }
             }
         }
+        Shape::Cylinder {
+            center,
+            axis,
+            radius,
+            length,
+        } => {
+            // The lattice is centred on the centre as the sphere's (offsets (i + 0.5) dx), so a cylinder along a
+            // lattice axis is filled symmetrically; the range covers the bounding sphere.
+            let m = sphere_half_range(radius.hypot(0.5 * length), dx);
+            let offset = |i: i64| (i as f64 + 0.5) * dx;
+            for k in -m - 1..=m {
+                for j in -m - 1..=m {
+                    for i in -m - 1..=m {
+                        let o = [offset(i), offset(j), offset(k)];
+                        if in_cylinder(o, axis, radius, length) {
+                            f([center[0] + o[0], center[1] + o[1], center[2] + o[2]]);
+                        }
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -147,13 +177,16 @@ fn estimated_count(body: &Body, dx: f64) -> f64 {
     match body.shape {
         Shape::Box { min, max } => box_cells(min, max, dx).iter().map(|&n| n as f64).product(),
         Shape::Sphere { radius, .. } => 4.0 / 3.0 * std::f64::consts::PI * (radius / dx).powi(3),
+        Shape::Cylinder { radius, length, .. } => {
+            std::f64::consts::PI * radius * radius * length / (dx * dx * dx)
+        }
     }
 }
 
 fn exact_count(body: &Body, dx: f64) -> usize {
     match body.shape {
         Shape::Box { min, max } => box_cells(min, max, dx).iter().product(),
-        Shape::Sphere { .. } => {
+        Shape::Sphere { .. } | Shape::Cylinder { .. } => {
             let mut n = 0usize;
             for_each_lattice_point(&body.shape, dx, |_| n += 1);
             n
@@ -225,7 +258,12 @@ mod tests {
     use super::*;
 
     fn scene_with(bodies: &str, extra_discretisation: &str) -> Scene {
-        let text = format!(
+        let text = scene_text(bodies, extra_discretisation);
+        Scene::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn scene_text(bodies: &str, extra_discretisation: &str) -> String {
+        format!(
             r#"
 name = "fill"
 [discretisation]
@@ -251,8 +289,7 @@ melting_temperature = 0
 latent_heat = 334e3
 {bodies}
 "#
-        );
-        Scene::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}"))
+        )
     }
 
     #[test]
@@ -322,6 +359,64 @@ fixed_below = -3e-6
         }
         assert!(p.mass.iter().all(|&m| (m - 7870.0 * 1e-18).abs() < 1e-27));
         assert!(p.material.iter().all(|&m| m == 0));
+    }
+
+    #[test]
+    fn cylinder_count_and_shape() {
+        // A bar along z (the Taylor test's) and the same bar along a diagonal: both hold about pi r^2 L / dx^3
+        // particles inside the cylinder, centred on the centre.
+        for axis in ["[0, 0, 2]", "[1, 1, 1]"] {
+            let scene = scene_with(
+                &format!(
+                    "[[bodies]]\nname = \"bar\"\nshape = \"cylinder\"\ncenter = [0, 0, 2e-5]\naxis = {axis}\n\
+                     radius = 5e-6\nlength = 2e-5\nmaterial = \"steel\"\n"
+                ),
+                "",
+            );
+            let Shape::Cylinder { axis: a, .. } = scene.bodies[0].shape else {
+                panic!("a cylinder")
+            };
+            assert!(
+                (a.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-12,
+                "axis normalised"
+            );
+            let p = generate_particles(&scene).unwrap();
+            let expected = std::f64::consts::PI * 25.0 * 20.0;
+            let n = p.len() as f64;
+            assert!(
+                (n - expected).abs() / expected < 0.1,
+                "{axis}: {n} vs {expected}"
+            );
+            let mut centroid = [0.0; 3];
+            for x in &p.pos {
+                let o = [x[0], x[1], x[2] - 2e-5];
+                let along = o[0] * a[0] + o[1] * a[1] + o[2] * a[2];
+                let r2 = o.iter().map(|v| v * v).sum::<f64>() - along * along;
+                assert!(along.abs() <= 1e-5 * (1.0 + 1e-9) && r2 <= 25e-12 * (1.0 + 1e-9));
+                for k in 0..3 {
+                    centroid[k] += o[k] / n;
+                }
+            }
+            assert!(centroid.iter().all(|c| c.abs() < 1e-12), "{centroid:?}");
+        }
+        // Its keys are checked like the other shapes'.
+        let bad = |extra: &str| {
+            Scene::from_toml_str(&scene_text(
+                &format!(
+                    "[[bodies]]\nname = \"bar\"\nshape = \"cylinder\"\ncenter = [0, 0, 0]\nmaterial = \"steel\"\n{extra}"
+                ),
+                "",
+            ))
+            .unwrap_err()
+            .to_string()
+        };
+        assert!(bad("axis = [0, 0, 0]\nradius = 5e-6\nlength = 2e-5").contains("bodies[0].axis"));
+        assert!(bad("axis = [0, 0, 1]\nradius = 5e-6").contains("length"));
+        assert!(
+            bad("axis = [0, 0, 1]\nradius = 5e-6\nlength = 2e-5\nmin = [0, 0, 0]")
+                .contains("bodies[0].min")
+        );
+        assert!(bad("axis = [0, 0, 1]\nradius = 5e-7\nlength = 2e-5").contains("bodies[0].radius"));
     }
 
     #[test]

@@ -507,8 +507,8 @@ impl Material {
     }
 }
 
-/// Geometry of a body. In TOML, selected by `shape = "sphere"` or `shape = "box"`
-/// next to the shape's own keys.
+/// Geometry of a body. In TOML, selected by `shape = "sphere"`, `"box"` or `"cylinder"` next to the shape's own
+/// keys.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "shape", rename_all = "snake_case")]
 pub enum Shape {
@@ -526,13 +526,25 @@ pub enum Shape {
         /// Maximum corner, m; max - min >= 2 dx on every axis.
         max: [f64; 3],
     },
+    /// A solid circular cylinder (bars, pillars): `center`, `axis` (any non-zero direction; normalised), `radius`
+    /// and `length` along the axis.
+    Cylinder {
+        /// Centre, m.
+        center: [f64; 3],
+        /// Direction of the axis (normalised when the scene is read).
+        axis: [f64; 3],
+        /// Radius, m, >= dx.
+        radius: f64,
+        /// Length along the axis, m, >= 2 dx.
+        length: f64,
+    },
 }
 
 impl Shape {
     /// Centre of the shape, m.
     pub fn centre(&self) -> [f64; 3] {
         match self {
-            Shape::Sphere { center, .. } => *center,
+            Shape::Sphere { center, .. } | Shape::Cylinder { center, .. } => *center,
             Shape::Box { min, max } => [
                 0.5 * (min[0] + max[0]),
                 0.5 * (min[1] + max[1]),
@@ -626,6 +638,7 @@ impl Default for Run {
 pub(crate) enum ShapeKind {
     Sphere,
     Box,
+    Cylinder,
 }
 
 fn default_temperature() -> f64 {
@@ -649,6 +662,10 @@ pub(crate) struct RawBody {
     min: Option<[f64; 3]>,
     #[serde(default)]
     max: Option<[f64; 3]>,
+    #[serde(default)]
+    axis: Option<[f64; 3]>,
+    #[serde(default)]
+    length: Option<f64>,
     material: String,
     #[serde(default)]
     velocity: [f64; 3],
@@ -667,24 +684,26 @@ pub(crate) struct RawBody {
 impl RawBody {
     /// Builds the body; `path` is its key path, e.g. `bodies[0]`.
     pub(crate) fn resolve(self, path: &str) -> Result<Body, SceneError> {
-        let (shape_name, wanted, unwanted) = match self.shape {
-            ShapeKind::Sphere => (
-                "sphere",
-                [
-                    ("center", self.center.is_some()),
-                    ("radius", self.radius.is_some()),
-                ],
-                [("min", self.min.is_some()), ("max", self.max.is_some())],
-            ),
-            ShapeKind::Box => (
-                "box",
-                [("min", self.min.is_some()), ("max", self.max.is_some())],
-                [
-                    ("center", self.center.is_some()),
-                    ("radius", self.radius.is_some()),
-                ],
-            ),
+        let has = |k: &str| match k {
+            "center" => self.center.is_some(),
+            "radius" => self.radius.is_some(),
+            "min" => self.min.is_some(),
+            "max" => self.max.is_some(),
+            "axis" => self.axis.is_some(),
+            _ => self.length.is_some(),
         };
+        let (shape_name, keys): (&str, &[&str]) = match self.shape {
+            ShapeKind::Sphere => ("sphere", &["center", "radius"]),
+            ShapeKind::Box => ("box", &["min", "max"]),
+            ShapeKind::Cylinder => ("cylinder", &["center", "axis", "radius", "length"]),
+        };
+        let all = ["center", "radius", "min", "max", "axis", "length"];
+        let wanted: Vec<(&str, bool)> = keys.iter().map(|k| (*k, has(k))).collect();
+        let unwanted: Vec<(&str, bool)> = all
+            .iter()
+            .filter(|k| !keys.contains(k))
+            .map(|k| (*k, has(k)))
+            .collect();
         for (key, present) in wanted {
             if !present {
                 return Err(SceneError::invalid(
@@ -710,6 +729,22 @@ impl RawBody {
                 min: self.min.unwrap_or_default(),
                 max: self.max.unwrap_or_default(),
             },
+            ShapeKind::Cylinder => {
+                let a = self.axis.unwrap_or_default();
+                let len = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+                if !(len.is_finite() && len > 0.0) {
+                    return Err(SceneError::invalid(
+                        join_key(path, "axis"),
+                        format!("must be a finite, non-zero direction (got {a:?})"),
+                    ));
+                }
+                Shape::Cylinder {
+                    center: self.center.unwrap_or_default(),
+                    axis: a.map(|x| x / len),
+                    radius: self.radius.unwrap_or_default(),
+                    length: self.length.unwrap_or_default(),
+                }
+            }
         };
         Ok(Body {
             name: self.name,

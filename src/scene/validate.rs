@@ -399,6 +399,25 @@ fn validate_bodies(bodies: &[Body], materials: &BTreeMap<String, Material>, dx: 
                     ));
                 }
             }
+            Shape::Cylinder {
+                center,
+                radius,
+                length,
+                ..
+            } => {
+                finite3(&key("center"), center)?;
+                positive(&key("radius"), radius)?;
+                positive(&key("length"), length)?;
+                if radius < dx || length < 2.0 * dx {
+                    return Err(SceneError::invalid(
+                        key(if radius < dx { "radius" } else { "length" }),
+                        format!(
+                            "a cylinder needs radius >= dx and length >= 2 dx (dx = {dx} m; got radius {radius} m, \
+                             length {length} m): the particle spacing must be smaller than the bodies"
+                        ),
+                    ));
+                }
+            }
             Shape::Box { min, max } => {
                 finite3(&key("min"), min)?;
                 finite3(&key("max"), max)?;
@@ -487,9 +506,92 @@ fn point_box_distance(p: [f64; 3], min: [f64; 3], max: [f64; 3]) -> f64 {
         .sqrt()
 }
 
+/// The support function max_{x in shape} x . u of a shape along the unit direction u, m.
+fn support(shape: &Shape, u: [f64; 3]) -> f64 {
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    match *shape {
+        Shape::Sphere { center, radius } => dot(center, u) + radius,
+        Shape::Box { min, max } => (0..3).map(|k| (min[k] * u[k]).max(max[k] * u[k])).sum(),
+        Shape::Cylinder {
+            center,
+            axis,
+            radius,
+            length,
+        } => {
+            let c = dot(axis, u);
+            dot(center, u) + 0.5 * length * c.abs() + radius * (1.0 - c * c).max(0.0).sqrt()
+        }
+    }
+}
+
+/// A lower bound on the gap between two convex shapes, one of them a cylinder: the largest separation of their
+/// projections over the coordinate axes, the line of centres and the cylinders' axes (the true gap for the usual
+/// placements, a bar above a plate or beside another body along an axis). Negative when no direction separates.
+fn support_gap(a: &Shape, b: &Shape) -> f64 {
+    let mut dirs: Vec<[f64; 3]> = vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let (ca, cb) = (a.centre(), b.centre());
+    let d = [cb[0] - ca[0], cb[1] - ca[1], cb[2] - ca[2]];
+    let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    if len > 0.0 {
+        dirs.push(d.map(|x| x / len));
+    }
+    for s in [a, b] {
+        if let Shape::Cylinder { axis, .. } = s {
+            dirs.push(*axis);
+        }
+    }
+    dirs.iter()
+        .flat_map(|u| [*u, u.map(|x| -x)])
+        .map(|u| -support(b, u.map(|x| -x)) - support(a, u))
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Distance from point `p` to the solid cylinder (0 inside), m.
+fn point_cylinder_distance(
+    p: [f64; 3],
+    center: [f64; 3],
+    axis: [f64; 3],
+    radius: f64,
+    length: f64,
+) -> f64 {
+    let o = [p[0] - center[0], p[1] - center[1], p[2] - center[2]];
+    let along = o[0] * axis[0] + o[1] * axis[1] + o[2] * axis[2];
+    let radial = (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - along * along)
+        .max(0.0)
+        .sqrt();
+    let dz = (along.abs() - 0.5 * length).max(0.0);
+    let dr = (radial - radius).max(0.0);
+    dz.hypot(dr)
+}
+
 /// Surface-to-surface gap between two shapes, m; negative (or 0) when they intersect.
 pub(crate) fn gap(a: &Shape, b: &Shape) -> f64 {
     match (a, b) {
+        (
+            Shape::Sphere {
+                center: p,
+                radius: rs,
+            },
+            Shape::Cylinder {
+                center,
+                axis,
+                radius,
+                length,
+            },
+        )
+        | (
+            Shape::Cylinder {
+                center,
+                axis,
+                radius,
+                length,
+            },
+            Shape::Sphere {
+                center: p,
+                radius: rs,
+            },
+        ) => point_cylinder_distance(*p, *center, *axis, *radius, *length) - rs,
+        (Shape::Cylinder { .. }, _) | (_, Shape::Cylinder { .. }) => support_gap(a, b),
         (
             Shape::Sphere {
                 center: c1,
@@ -532,6 +634,30 @@ mod tests {
 
     fn cube(min: [f64; 3], max: [f64; 3]) -> Shape {
         Shape::Box { min, max }
+    }
+
+    #[test]
+    fn cylinder_gaps() {
+        let eps = 1e-12;
+        let bar = Shape::Cylinder {
+            center: [0.0, 0.0, 3.0],
+            axis: [0.0, 0.0, 1.0],
+            radius: 1.0,
+            length: 4.0,
+        };
+        let slab = cube([-5.0, -5.0, -1.0], [5.0, 5.0, 0.0]);
+        assert!((gap(&bar, &slab) - 1.0).abs() < eps);
+        assert!((gap(&slab, &bar) - 1.0).abs() < eps);
+        assert!((gap(&bar, &sphere([3.0, 0.0, 3.0], 1.0)) - 1.0).abs() < eps);
+        assert!((gap(&bar, &sphere([0.0, 0.0, 7.0], 1.0)) - 1.0).abs() < eps);
+        assert!(gap(&bar, &cube([0.5, -0.5, 2.0], [2.0, 0.5, 3.0])) < 0.0);
+        let lying = Shape::Cylinder {
+            center: [0.0, 4.0, 3.0],
+            axis: [1.0, 0.0, 0.0],
+            radius: 1.0,
+            length: 2.0,
+        };
+        assert!((gap(&bar, &lying) - 2.0).abs() < eps);
     }
 
     #[test]
