@@ -29,8 +29,8 @@ mod validate;
 pub use fill::{generate_particles, material_index, ParticleSet, MAX_PARTICLES};
 pub use schema::{
     Body, BodyRole, ConductionForm, Conservation, Correction, Discretisation, EosKind, Heat,
-    KernelKind, Material, Mechanics, NeighbourMode, Neighbours, Output, Run, Scene, Shape,
-    TimeStepping, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS,
+    KernelKind, Material, MaterialPhase, Mechanics, NeighbourMode, Neighbours, Output, Run, Scene,
+    Shape, TimeStepping, ALWAYS_LIQUID_C, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS, NEVER_MELTS_C,
 };
 
 use schema::RawScene;
@@ -295,6 +295,118 @@ impl Scene {
         validate::validate(self)
     }
 
+    /// Fills the material keys the file left out from what the scene needs ([`Material`]'s docs), or names
+    /// the missing key: heat needs `conductivity` and `heat_capacity` (and `latent_heat` with a melting point),
+    /// a body that is or may become liquid needs `viscosity`, one that is or may become solid `shear_modulus`.
+    pub(crate) fn resolve_materials(&mut self) -> Result<(), SceneError> {
+        use schema::{MaterialPhase, ALWAYS_LIQUID_C, NEVER_MELTS_C};
+        let heat = self.heat_enabled();
+        let names: Vec<String> = self.materials.keys().cloned().collect();
+        for name in names {
+            let users: Vec<&Body> = self.bodies.iter().filter(|b| b.material == name).collect();
+            let m = &self.materials[&name];
+            let key = |field: &str| de::join_key(&de::join_key("materials", &name), field);
+            let need = |v: f64, field: &str, why: String| -> Result<(), SceneError> {
+                if v.is_nan() {
+                    Err(SceneError::invalid(key(field), format!("missing: {why}")))
+                } else {
+                    Ok(())
+                }
+            };
+            let user = users
+                .first()
+                .map_or(String::new(), |b| format!("body {:?}", b.name));
+            let used = !users.is_empty();
+            let (may_be_liquid, may_be_solid, melting) = match m.phase {
+                Some(phase) => {
+                    let liquid = phase == MaterialPhase::Liquid;
+                    let sentinel = if liquid {
+                        ALWAYS_LIQUID_C
+                    } else {
+                        NEVER_MELTS_C
+                    };
+                    // A resolved scene written out carries the sentinel; anything else is a real melting point.
+                    if !m.melting_temperature.is_nan() && m.melting_temperature != sentinel {
+                        return Err(SceneError::invalid(
+                            key("melting_temperature"),
+                            format!(
+                                "a material declared `phase = \"{}\"` never changes phase: drop the melting \
+                                 temperature or the phase",
+                                if phase == MaterialPhase::Liquid { "liquid" } else { "solid" }
+                            ),
+                        ));
+                    }
+                    let liquid = phase == MaterialPhase::Liquid;
+                    (
+                        liquid,
+                        !liquid,
+                        if liquid {
+                            ALWAYS_LIQUID_C
+                        } else {
+                            NEVER_MELTS_C
+                        },
+                    )
+                }
+                None if m.melting_temperature.is_nan() => (false, true, NEVER_MELTS_C),
+                None => {
+                    let tm = m.melting_temperature;
+                    let liquid = users.iter().any(|b| b.temperature >= tm);
+                    let solid = users.iter().any(|b| b.temperature < tm);
+                    (liquid || heat, solid || heat, tm)
+                }
+            };
+            let changes_phase = heat && m.phase.is_none() && !m.melting_temperature.is_nan();
+            if used {
+                if heat {
+                    need(
+                        m.conductivity,
+                        "conductivity",
+                        format!("{user} conducts heat"),
+                    )?;
+                    need(
+                        m.heat_capacity,
+                        "heat_capacity",
+                        format!("{user} conducts heat"),
+                    )?;
+                }
+                if changes_phase {
+                    need(
+                        m.latent_heat,
+                        "latent_heat",
+                        format!("{user} may melt or freeze at the melting temperature"),
+                    )?;
+                }
+                if may_be_liquid {
+                    need(
+                        m.viscosity,
+                        "viscosity",
+                        format!("{user} is or may become liquid"),
+                    )?;
+                }
+                if may_be_solid {
+                    need(
+                        m.shear_modulus,
+                        "shear_modulus",
+                        format!("{user} is or may become solid"),
+                    )?;
+                }
+            }
+            let m = self.materials.get_mut(&name).expect("a listed material");
+            let fill = |v: &mut f64, default: f64| {
+                if v.is_nan() {
+                    *v = default;
+                }
+            };
+            m.melting_temperature = melting;
+            fill(&mut m.shear_modulus, 0.0);
+            fill(&mut m.viscosity, 0.0);
+            fill(&mut m.conductivity, 0.0);
+            fill(&mut m.heat_capacity, 1.0);
+            fill(&mut m.latent_heat, 0.0);
+        }
+        Ok(())
+    }
+
     /// Whether heat conduction and phase change run: `heat.enabled`, or by default whether the bodies' initial
     /// temperatures differ.
     pub fn heat_enabled(&self) -> bool {
@@ -376,6 +488,62 @@ material = "steel"
 
     fn parse_err(text: &str) -> String {
         Scene::from_toml_str(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn materials_state_only_what_the_scene_uses() {
+        let water = "name = \"drop\"\n[discretisation]\ndx = 1e-6\n[materials.water]\ndensity = 1000\n\
+                     bulk_modulus = 2.2e9\nviscosity = 1e-3\nphase = \"liquid\"\n[[bodies]]\nname = \"drop\"\n\
+                     shape = \"sphere\"\ncenter = [0, 0, 0]\nradius = 4e-6\nmaterial = \"water\"\n";
+        // An isothermal liquid: no shear modulus, yield, latent heat, melting point or thermal keys.
+        let s = Scene::from_toml_str(water).unwrap();
+        let m = &s.materials["water"];
+        assert_eq!(m.melting_temperature, ALWAYS_LIQUID_C);
+        assert_eq!(
+            (m.shear_modulus, m.latent_heat, m.conductivity),
+            (0.0, 0.0, 0.0)
+        );
+        assert!(crate::sim::features(&s).viscosity && !crate::sim::features(&s).elasticity);
+        // The file written out reads back the same.
+        let again = Scene::from_toml_str(&s.to_toml_string()).unwrap();
+        assert_eq!(again, s);
+        // A liquid needs its viscosity; a declared phase has no melting point.
+        let e = parse_err(&water.replace("viscosity = 1e-3\n", ""));
+        assert!(
+            e.contains("materials.water.viscosity") && e.contains("liquid"),
+            "{e}"
+        );
+        let e = parse_err(&water.replace(
+            "phase = \"liquid\"\n",
+            "phase = \"liquid\"\nmelting_temperature = 0\n",
+        ));
+        assert!(e.contains("materials.water.melting_temperature"), "{e}");
+        // A cold solid without heat needs no viscosity or thermal keys.
+        let solid = MINIMAL
+            .replace("viscosity = 5.4e-3\n", "")
+            .replace("conductivity = 28\nheat_capacity = 560\nmelting_temperature = 1280\nlatent_heat = 84e3\n", "");
+        let s = Scene::from_toml_str(&solid).unwrap();
+        assert_eq!(s.materials["steel"].melting_temperature, NEVER_MELTS_C);
+        assert_eq!(s.materials["steel"].viscosity, 0.0);
+        assert_eq!(Scene::from_toml_str(&s.to_toml_string()).unwrap(), s);
+        // Heat (two temperatures) needs the thermal keys, and a melting point its latent heat.
+        let hot = format!(
+            "{MINIMAL}\n[[bodies]]\nname = \"hot\"\nshape = \"box\"\nmin = [0, 0, 5e-6]\nmax = [4e-6, 4e-6, 9e-6]\n\
+             material = \"steel\"\ntemperature = 500\n"
+        );
+        assert!(Scene::from_toml_str(&hot).is_ok());
+        let e = parse_err(&hot.replace("conductivity = 28\n", ""));
+        assert!(
+            e.contains("materials.steel.conductivity") && e.contains("conducts heat"),
+            "{e}"
+        );
+        let e = parse_err(&hot.replace("latent_heat = 84e3\n", ""));
+        assert!(e.contains("materials.steel.latent_heat"), "{e}");
+        let e = parse_err(&hot.replace("viscosity = 5.4e-3\n", ""));
+        assert!(
+            e.contains("materials.steel.viscosity") && e.contains("may become liquid"),
+            "{e}"
+        );
     }
 
     fn overrides(list: &[&str]) -> Vec<String> {

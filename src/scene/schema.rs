@@ -182,21 +182,37 @@ pub struct Material {
     /// Young's modulus E, Pa, > 0 and < 3 G. Give this or `bulk_modulus`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub youngs_modulus: Option<f64>,
-    /// Shear modulus G, Pa, >= 0 (0: fluid).
+    /// Shear modulus G, Pa, >= 0 (0: fluid). Needed where a body of this material is or may become solid;
+    /// elsewhere (a declared liquid) 0.
+    #[serde(default = "unset")]
     pub shear_modulus: f64,
     /// Von Mises yield stress Y, Pa, >= 0. None: purely elastic.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub yield_stress: Option<f64>,
-    /// Dynamic viscosity mu of the melt, Pa s, >= 0.
+    /// Dynamic viscosity mu of the melt, Pa s, >= 0. Needed where a body of this material is or may become
+    /// liquid; elsewhere 0.
+    #[serde(default = "unset")]
     pub viscosity: f64,
-    /// Thermal conductivity lambda, W/(m K), >= 0.
+    /// Thermal conductivity lambda, W/(m K), >= 0. Needed when the scene conducts heat; elsewhere 0.
+    #[serde(default = "unset")]
     pub conductivity: f64,
-    /// Specific heat capacity c_p, J/(kg K), > 0.
+    /// Specific heat capacity c_p, J/(kg K), > 0. Needed when the scene conducts heat; elsewhere 1 (unused).
+    #[serde(default = "unset")]
     pub heat_capacity: f64,
-    /// Melting temperature T_m, deg C, > -273.15.
+    /// Melting temperature T_m, deg C, > -273.15: a body at or above it starts liquid, and with heat it melts
+    /// and freezes there. Absent: the material never changes phase (a solid, or with `phase = "liquid"` a
+    /// liquid), written out as [`NEVER_MELTS_C`] or [`ALWAYS_LIQUID_C`].
+    #[serde(default = "unset")]
     pub melting_temperature: f64,
-    /// Latent heat of fusion L, J/kg, >= 0.
+    /// Latent heat of fusion L, J/kg, >= 0. Needed with a melting temperature when the scene conducts heat;
+    /// elsewhere 0.
+    #[serde(default = "unset")]
     pub latent_heat: f64,
+    /// The material's phase for good: `"liquid"` (no melting temperature: never freezes; an isothermal melt
+    /// or a water droplet needs no latent heat, yield or shear modulus) or `"solid"` (never melts). Absent: by
+    /// the melting temperature.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase: Option<MaterialPhase>,
     /// Equation of state p(rho); default `"linear"`: p = K (rho/rho0 - 1). `"tait"`: p = (K/gamma)
     /// ((rho/rho0)^gamma - 1) with gamma = `tait_exponent`.
     #[serde(default)]
@@ -227,6 +243,27 @@ pub enum EosKind {
 
 fn default_tait_exponent() -> f64 {
     7.0
+}
+
+/// A material key the file left out; [`Scene::resolve_materials`](crate::scene::Scene) fills it from what the
+/// scene needs, or names it in an error.
+fn unset() -> f64 {
+    f64::NAN
+}
+
+/// The melting temperature written for a material that never melts, deg C: far above any temperature a scene
+/// reaches, and c_p T_m stays finite in f32 for any c_p below 3e8 J/(kg K).
+pub const NEVER_MELTS_C: f64 = 1e30;
+/// The melting temperature written for a declared liquid (`phase = "liquid"`), deg C: below every temperature,
+/// so the material is liquid at any enthalpy.
+pub const ALWAYS_LIQUID_C: f64 = -1e30;
+
+/// A material's declared phase (`materials.NAME.phase`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MaterialPhase {
+    Liquid,
+    Solid,
 }
 
 /// Mechanics (`[mechanics]`, optional): which forces act, and the stabilisation.
@@ -805,7 +842,7 @@ impl RawScene {
         if run.output_interval == 0.0 {
             run.output_interval = run.t_end / 10.0;
         }
-        Ok(Scene {
+        let mut scene = Scene {
             name: self.name,
             description: self.description,
             discretisation: self.discretisation,
@@ -820,7 +857,9 @@ impl RawScene {
             heat: self.heat,
             conservation: self.conservation,
             output: self.output,
-        })
+        };
+        scene.resolve_materials()?;
+        Ok(scene)
     }
 }
 
@@ -844,6 +883,7 @@ mod tests {
             tait_exponent: 7.0,
             tension_cutoff: None,
             hardening_modulus: 0.0,
+            phase: None,
         }
     }
 

@@ -348,7 +348,10 @@ fn validate_material(path: &str, m: &Material) -> Check {
     non_negative(&key("viscosity"), m.viscosity)?;
     non_negative(&key("conductivity"), m.conductivity)?;
     positive(&key("heat_capacity"), m.heat_capacity)?;
-    above_absolute_zero(&key("melting_temperature"), m.melting_temperature)?;
+    // A declared liquid's melting temperature is the sentinel below every temperature (schema::ALWAYS_LIQUID_C).
+    if m.phase != Some(crate::scene::schema::MaterialPhase::Liquid) {
+        above_absolute_zero(&key("melting_temperature"), m.melting_temperature)?;
+    }
     non_negative(&key("latent_heat"), m.latent_heat)
 }
 
