@@ -430,4 +430,3 @@ fn bad_contact_entries_name_their_key() {
         .to_string();
     assert!(err.contains("heat conduction"), "{err}");
 }
-
