@@ -1464,10 +1464,6 @@ impl Engine {
         if name == "P" {
             return &self.uniform;
         }
-        // The heat operators' own correction exists with thermal contacts only; otherwise they use the run's.
-        if name == "bmat_t" && !self.bufs.contains_key("bmat_t") {
-            return self.resolve("bmat");
-        }
         match self.bufs.get(name) {
             Some(b) => b,
             None if OPTIONAL.contains(&name) => &self.dummies[name],
@@ -1480,10 +1476,15 @@ impl Engine {
     fn build_groups(&mut self, specs: &[GroupSpec]) {
         let mut built = Vec::new();
         for (key, pass, renames) in specs {
+            // A rename to a buffer the scene lacks is dropped when the binding's own buffer stands in for it: the
+            // heat operators' own correction (`bmat_t`) exists with thermal contacts only, and otherwise they
+            // use the run's (`bmat`).
             let rename = |binding: &str| -> String {
                 renames
                     .iter()
-                    .find(|(b, _)| *b == binding)
+                    .find(|(b, to)| {
+                        *b == binding && (*to != "bmat_t" || self.bufs.contains_key("bmat_t"))
+                    })
                     .map_or(binding, |(_, to)| *to)
                     .to_string()
             };
