@@ -20,7 +20,9 @@
 //! A_i = V_i |(G c)_i| over its pairs across in proportion to |W'|: kappa_i = A_i / sum_j |W'_ij|, (G c)_i the
 //! corrected gradient of the colour function c (1 on the far side), whose direction is n_i (and
 //! n_ij = normalize(n_i - n_j)). The corrected gradient is first-order consistent, so sum_i A_i is half the
-//! interface area on either side and sum a_ij the whole area, also at free edges where the kernel support is cut.
+//! interface area on either side and sum a_ij the whole area, also at free edges where the kernel support is cut
+//! (1.0003 on a 4 x 4 column). That needs each side at least two particles deep: a one-particle film's one-sided
+//! colour gradient gives it about the whole area (0.972), so the pair shares over-count it by 1.47 (README).
 //! Hence:
 //! - where the contact resistance dominates, the flux is h_c (T_i - T_j) per unit area;
 //! - for h_c -> infinity and a linear field, T_i - T_j = |grad T| dz_ij and the flux is lambda |grad T| per unit
