@@ -112,6 +112,18 @@ fn const_u32(module: &naga::Module, name: &str) -> u32 {
     }
 }
 
+fn const_f32(module: &naga::Module, name: &str) -> f32 {
+    let (_, c) = module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("const {name}"));
+    match module.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::F32(v)) => v,
+        ref e => panic!("const {name} is {e:?}"),
+    }
+}
+
 #[test]
 fn shared_constants_match() {
     let module = parse(COMMON_WGSL, "common.wgsl");
@@ -137,6 +149,17 @@ fn shared_constants_match() {
     let scan = PASSES.iter().find(|p| p.name == "grid_scan").unwrap();
     let m = parse(&full_source(scan), "grid_scan");
     assert_eq!(const_u32(&m, "SCAN_BLOCK"), SCAN_BLOCK);
+    // The contact table's value for ideal contact, and the contact flux's shortest path (src/contact.rs).
+    let thermal = PASSES.iter().find(|p| p.name == "thermal").unwrap();
+    let m = parse(&full_source(thermal), "thermal");
+    assert_eq!(
+        const_f32(&m, "CONTACT_CONTINUUM"),
+        splat::contact::CONTINUUM
+    );
+    assert_eq!(
+        const_f32(&m, "CONTACT_MIN_PATH") as f64,
+        splat::contact::CONTACT_MIN_PATH
+    );
 }
 
 #[test]

@@ -909,8 +909,10 @@ const GROUPS: &[GroupSpec] = &[
     ("integrate", "integrate", &[]),
     ("density_diffusion", "density_diffusion", &[]),
     ("shifting", "shifting", &[]),
+    ("thermal", "thermal", &[("rate_w", "heat_rate")]),
+    // The conduction rate of a scene with thermal contacts: with the heat operators' own correction.
     (
-        "thermal",
+        "thermal_contacts",
         "thermal",
         &[("rate_w", "heat_rate"), ("bmat", "bmat_t")],
     ),
@@ -1109,15 +1111,21 @@ pub fn stage_dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
         }
         Stage::HeatApply => vec![],
         Stage::Heat if f.heat => {
-            let gradient = if f.thermal_contacts {
-                pp("correction", "correction_thermal", "correction_thermal")
+            let (gradient, rate) = if f.thermal_contacts {
+                (
+                    pp("correction", "correction_thermal", "correction_thermal"),
+                    pp("thermal", "heat_rate", "thermal_contacts"),
+                )
             } else {
-                pp("gradient", "grad_scalar", "grad_temp")
+                (
+                    pp("gradient", "grad_scalar", "grad_temp"),
+                    pp("thermal", "heat_rate", "thermal"),
+                )
             };
             let mut d = vec![
                 pp("thermal", "temperature", "thermal"),
                 gradient,
-                pp("thermal", "heat_rate", "thermal"),
+                rate,
                 pp("thermal", "heat_apply", "thermal"),
             ];
             d.extend(frozen_reference(f));
@@ -1476,15 +1484,10 @@ impl Engine {
     fn build_groups(&mut self, specs: &[GroupSpec]) {
         let mut built = Vec::new();
         for (key, pass, renames) in specs {
-            // A rename to a buffer the scene lacks is dropped when the binding's own buffer stands in for it: the
-            // heat operators' own correction (`bmat_t`) exists with thermal contacts only, and otherwise they
-            // use the run's (`bmat`).
             let rename = |binding: &str| -> String {
                 renames
                     .iter()
-                    .find(|(b, to)| {
-                        *b == binding && (*to != "bmat_t" || self.bufs.contains_key("bmat_t"))
-                    })
+                    .find(|(b, _)| *b == binding)
                     .map_or(binding, |(_, to)| *to)
                     .to_string()
             };
