@@ -313,9 +313,17 @@ impl Scene {
                     Ok(())
                 }
             };
-            let user = users
-                .first()
-                .map_or(String::new(), |b| format!("body {:?}", b.name));
+            // The body a missing key is needed for: the first that starts in the phase that needs it (else, with
+            // heat, the first user, which may reach it).
+            let body_where = |wanted: fn(f64, f64) -> bool| -> String {
+                let tm = m.melting_temperature;
+                users
+                    .iter()
+                    .find(|b| tm.is_nan() || wanted(b.temperature, tm))
+                    .or(users.first())
+                    .map_or(String::new(), |b| format!("body {:?}", b.name))
+            };
+            let user = body_where(|_, _| true);
             let used = !users.is_empty();
             let (may_be_liquid, may_be_solid, melting) = match m.phase {
                 Some(phase) => {
@@ -336,16 +344,7 @@ impl Scene {
                             ),
                         ));
                     }
-                    let liquid = phase == MaterialPhase::Liquid;
-                    (
-                        liquid,
-                        !liquid,
-                        if liquid {
-                            ALWAYS_LIQUID_C
-                        } else {
-                            NEVER_MELTS_C
-                        },
-                    )
+                    (liquid, !liquid, sentinel)
                 }
                 None if m.melting_temperature.is_nan() => (false, true, NEVER_MELTS_C),
                 None => {
@@ -380,14 +379,14 @@ impl Scene {
                     need(
                         m.viscosity,
                         "viscosity",
-                        format!("{user} is or may become liquid"),
+                        format!("{} is or may become liquid", body_where(|t, tm| t >= tm)),
                     )?;
                 }
                 if may_be_solid {
                     need(
                         m.shear_modulus,
                         "shear_modulus",
-                        format!("{user} is or may become solid"),
+                        format!("{} is or may become solid", body_where(|t, tm| t < tm)),
                     )?;
                 }
             }
