@@ -43,6 +43,8 @@
 @group(0) @binding(16) var<storage, read_write> contact_kappa: array<f32>;
 @group(0) @binding(17) var<storage, read> temp: array<f32>;
 @group(0) @binding(18) var<storage, read_write> heat_rate: array<f32>;
+// 1 where the particle has a candidate across a separating contact (neighbours.wgsl): only those walk their rows.
+@group(0) @binding(19) var<storage, read> contact_flag: array<u32>;
 
 override HAS_CONTACT_HEAT: bool = false;
 
@@ -95,7 +97,7 @@ fn contact_field(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wor
     // The presence of every particle around i (self included): where the kernel support is cut by a free surface
     // (a body's edge), the contact field is cut alike, and psi_full / psi restores the area share.
     var psi = ref_volume(i) * kernel_wf(0.0, P.h, P.kernel).x;
-    if (is_finite_v3(xi)) {
+    if (is_finite_v3(xi) && contact_flag[i] != 0u) {
         let wi = pword[i];
         var it = nbr_begin_rows(i, xi);
         for (var c = 0u; c < it.count; c++) {
@@ -148,7 +150,9 @@ fn contact_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wor
     let ci = contact_phi[i];
     var f = vec3<f32>(0.0);
     var stored = 0.0;
-    if (is_finite_v3(xi)) {
+    // The friction's dissipated power, half of each pair's to each of its particles, W.
+    var friction_power = 0.0;
+    if (is_finite_v3(xi) && contact_flag[i] != 0u) {
         let wi = pword[i];
         let v0i = ref_volume(i);
         let vi = vel[i].xyz;
@@ -204,7 +208,9 @@ fn contact_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wor
                     let v_hi = select(vi, vel[j].xyz, lo);
                     let vr = v_hi - v_lo;
                     let vt = vr - dot(vr, n) * n;
-                    t += (m0.y * load / max(length(vt), m0.w)) * vt;
+                    let tf = (m0.y * load / max(length(vt), m0.w)) * vt;
+                    t += tf;
+                    friction_power += 0.5 * dot(tf, vr);
                 }
             }
             f += select(-t, t, lo);
@@ -214,6 +220,11 @@ fn contact_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wor
     let w = hdt * dot(vel[i].xyz, f_c[i].xyz + f) / mass[i];
     if (w != 0.0) {
         energy2[i].z -= w;
+    }
+    // The friction's heat over the step (its work is in the contact work too: the heat is a share of it, like the
+    // viscous heat of the internal energy).
+    if (friction_power > 0.0) {
+        energy2[i].w += step.dt * friction_power / mass[i];
     }
     f_c[i] = vec4<f32>(f, stored);
     let a_i = acc[i].xyz + f / mass[i];
@@ -232,7 +243,7 @@ fn contact_heat(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_work
         return;
     }
     let xi = pos[i].xyz;
-    if (!is_finite_v3(xi)) {
+    if (!is_finite_v3(xi) || contact_flag[i] == 0u) {
         return;
     }
     let wi = pword[i];

@@ -29,6 +29,9 @@
 // (kappa, n): the interface area per unit |W'| of the particle's pairs across conductance contacts, m^2 / |W'|
 // units, and the unit normal towards the other side (0 where there is none).
 @group(0) @binding(17) var<storage, read_write> contact_geom: array<vec4<f32>>;
+// With GRAD_TEMP and in correction_thermal: the particles' conductivities (the temperature pass writes them), for
+// the temperature differences' weights across materials (harmonic_weight).
+@group(0) @binding(18) var<storage, read> conductivity: array<f32>;
 
 // #import contact
 
@@ -156,8 +159,10 @@ fn correction_grad(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
     let xi = pos[i].xyz;
     let vi = vel[i].xyz;
     var ti = 0.0;
+    var li = 0.0;
     if (GRAD_TEMP) {
         ti = temp[i];
+        li = conductivity[i];
     }
     var t = mat4x4<f32>();
     let w_self = vol[i] * kernel_w4(vec3<f32>(0.0), P.h, P.kernel);
@@ -181,7 +186,7 @@ fn correction_grad(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
         r2 += dv.z * w;
         if (GRAD_TEMP) {
             let tj = temp[j];
-            rt += (tj - ti) * w;
+            rt += (harmonic_weight(li, conductivity[j]) * (tj - ti)) * w;
         }
     }
     let b = invert_t(i, t, false);
@@ -223,6 +228,7 @@ fn correction_thermal(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(nu
     }
     let xi = pos[i].xyz;
     let ti = temp[i];
+    let li = conductivity[i];
     let wi = pword[i];
     var t = mat4x4<f32>();
     add_outer(&t, vol[i] * kernel_w4(vec3<f32>(0.0), P.h, P.kernel), vec4<f32>(1.0, 0.0, 0.0, 0.0));
@@ -244,7 +250,7 @@ fn correction_thermal(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(nu
             continue;
         }
         add_outer(&t, w, vec4<f32>(1.0, d));
-        rt += (temp[j] - ti) * w;
+        rt += (harmonic_weight(li, conductivity[j]) * (temp[j] - ti)) * w;
     }
     let b = invert_core(t).b;
     bmat_t[i] = b;

@@ -3,6 +3,7 @@
 // and the corrected interpolated value f~_i = sum_j psi_ij[0] f_j (self included), for
 //   grad_scalar: f scalar  -> out_s[i] = (f~_i, (G f)_i)
 //   grad_vector: v vector  -> out_v[3 i + a] = row a of L_i, L_ab = sum_j (v_j - v_i)_a (g_ij)_b  (paper eq. 12)
+//   grad_temperature: T    -> out_s[i] = (T~_i, (G T)_i) with the differences weighted across materials (below)
 // Twin: src/reference/operators.rs::{grad_scalar, grad_vector}.
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read_write> status: array<atomic<u32>>;
@@ -16,6 +17,8 @@
 @group(0) @binding(9) var<storage, read_write> out_s: array<vec4<f32>>;
 @group(0) @binding(10) var<storage, read> in_v: array<vec4<f32>>;
 @group(0) @binding(11) var<storage, read_write> out_v: array<vec4<f32>>;
+// grad_temperature only: the particles' conductivities, W/(m K) (the temperature pass writes them).
+@group(0) @binding(12) var<storage, read> conductivity: array<f32>;
 
 fn flag_nonfinite(ok: bool) {
     if (!ok) {
@@ -46,6 +49,36 @@ fn grad_scalar(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
         let fj = in_s[j];
         value += psi.x * fj;
         grad += (fj - fi) * psi.yzw;
+    }
+    flag_nonfinite(is_finite_f(value) && is_finite_v3(grad));
+    out_s[i] = vec4<f32>(value, grad);
+}
+
+// grad_temperature: grad_scalar of the temperature with each neighbour's difference weighted by
+// harmonic_weight(lambda_i, lambda_j) (1 within a material): (G T) exact across an interface between materials.
+// Twin: src/reference/operators.rs::grad_temperature.
+@compute @workgroup_size(256)
+fn grad_temperature(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    let xi = pos[i].xyz;
+    let bi = bmat[i];
+    let fi = in_s[i];
+    let li = conductivity[i];
+    var value = pair_psi(bi, vol[i], vec3<f32>(0.0), P.h, P.kernel).x * fi;
+    var grad = vec3<f32>(0.0);
+    var it = nbr_begin(i, pos[i].xyz);
+    for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
+        if (!nbr_take(&it, cand)) {
+            continue;
+        }
+        let j = it.j;
+        let psi = pair_psi(bi, vol[j], pos[j].xyz - xi, P.h, P.kernel);
+        let fj = in_s[j];
+        value += psi.x * fj;
+        grad += (harmonic_weight(li, conductivity[j]) * (fj - fi)) * psi.yzw;
     }
     flag_nonfinite(is_finite_f(value) && is_finite_v3(grad));
     out_s[i] = vec4<f32>(value, grad);

@@ -16,6 +16,9 @@
 // HAS_SEPARATION only: the bodies of the particles and the mechanics table.
 @group(0) @binding(6) var<storage, read> pword: array<u32>;
 @group(0) @binding(7) var<storage, read> contact_mech: array<vec4<f32>>;
+// HAS_SEPARATION only: 1 where the particle has a candidate across a separating contact within the search radius
+// (valid until the next sort, as the lists are), else 0; the contact passes walk the rows of those particles only.
+@group(0) @binding(8) var<storage, read_write> contact_flag: array<u32>;
 
 override HAS_SEPARATION: bool = false;
 
@@ -52,13 +55,18 @@ fn neighbours(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     var k = 0u;
     var kept = 0u;
     var n = 0u;
+    var across = false;
     loop {
         if (!nbr_slot(&it, k)) {
             break;
         }
         let j = it.j;
         let d = pos[j].xyz - xi;
-        let r2 = select(3.4e38, dot(d, d), coupled(wi, j));
+        let joined = coupled(wi, j);
+        if (HAS_SEPARATION && !joined && j != i && dot(d, d) < P.search2) {
+            across = true;
+        }
+        let r2 = select(3.4e38, dot(d, d), joined);
         if (j != i && r2 < P.support2) {
             n += 1u;
         }
@@ -105,6 +113,9 @@ fn neighbours(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
         if (k > cap) {
             atomicAdd(&status[ST_TAIL], 1u);
         }
+    }
+    if (HAS_SEPARATION) {
+        contact_flag[i] = select(0u, 1u, across);
     }
     atomicMax(&status[ST_MAX_NBR], n);
     if (n > P.max_nbr) {

@@ -5,7 +5,8 @@
 // while the energy balance keeps each joule in one place. The hourglass restraint's work is stored energy of the
 // restraint (it is recoverable), so it stays out of Q.
 //   temperature: T_i from H_i (phase_of), into `temp` (the gradient pass then writes (G T)_i into `tgrad`); with
-//                WRITE_CONDUCTIVITY also the particle's conductivity, for the force's fused conduction sum.
+//                WRITE_CONDUCTIVITY also the particle's conductivity, for the temperature gradient's weights across
+//                materials (harmonic_weight) and the force's fused conduction sum.
 //   heat_rate:   m_i dH_i/dt (W) from conduction, in the form CONDUCTION selects:
 //     CONDUCTION_ADJOINT (the paper's): m_i dH_i/dt = -(A q)_i, q = -lambda (G T):
 //         sum_j V_i lambda_i (G T)_i . g_ij - V_j lambda_j (G T)_j . g_ji
@@ -46,7 +47,8 @@
 @group(0) @binding(18) var<storage, read_write> rate_w: array<f32>;  // m dH/dt, W (buffer `heat_rate`)
 @group(0) @binding(19) var<storage, read_write> dev: array<vec4<f32>>;
 @group(0) @binding(20) var<storage, read> ids: array<u32>;
-// The particle's conductivity, W/(m K), written by the temperature pass for the force's fused conduction sum.
+// The particle's conductivity, W/(m K), written by the temperature pass for the temperature gradient and the fused
+// conduction sum.
 @group(0) @binding(21) var<storage, read_write> conductivity: array<f32>;
 // heat_rate with HAS_CONTACTS: the contact table (contact.wgsl). `bmat` is then the heat operators' own
 // correction (correction.wgsl `correction_thermal`).
@@ -54,7 +56,7 @@
 // (kappa, n) of each particle's contact interfaces (correction.wgsl `correction_thermal`).
 @group(0) @binding(23) var<storage, read> contact_geom: array<vec4<f32>>;
 
-// The temperature pass also writes `conductivity` (a mechanics step with heat, engine.rs `Features::fused_heat`).
+// The temperature pass also writes `conductivity` (every scene with heat).
 override WRITE_CONDUCTIVITY: bool = false;
 
 // #import conduction
@@ -102,8 +104,9 @@ fn dissipated(i: u32) -> f32 {
     let e = energy[i];
     var q = e.y + e.z + e.w;
     if (HAS_ENERGY2) {
-        // Density-diffusion heat only: the restraint's work (e2.x) is stored energy of the restraint, not heat.
-        q = q + energy2[i].y;
+        // Density-diffusion heat (e2.y) and friction heat (e2.w) only: the restraint's work (e2.x) is stored energy
+        // of the restraint, not heat, and the contact work (e2.z) holds the contact potential besides the friction.
+        q = q + energy2[i].y + energy2[i].w;
     }
     return q;
 }

@@ -12,7 +12,7 @@
 //   lowest droplet z (a minimum; NO_MIN when none), highest substrate z (a maximum), earliest first
 //   solidification of a droplet particle (a minimum over those that have one), solidified droplet particles (melted
 //   once, solid now), the droplet's solidified volume sum V (1 - f), the contact work sum m energy2.z, the contact potential
-//   sum U_i (f_c.w), and one spare slot.
+//   sum U_i (f_c.w), and the friction heat sum m energy2.w.
 // Twin: src/sim.rs::Simulation::totals (the host reduction of a full readback; tests/scenes.rs).
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read> materials: array<Material>;
@@ -220,6 +220,7 @@ fn totals_partial(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id
             a[20] += m * f64(e2.x);
             a[21] += m * f64(e2.y);
             a[37] += m * f64(e2.z);
+            a[39] += m * f64(e2.w);
         }
         if (HAS_CONTACT) {
             a[38] += f64(f_c[i].w);
@@ -240,7 +241,7 @@ fn totals_partial(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id
         a[26] += m * abs(f64(hc.x));
         var hh = f64(hc.x) + f64(hc.y);
         if (DISSIPATION_HEATING) {
-            hh += f64(e.y + e.z + e.w + e2.y);
+            hh += f64(e.y + e.z + e.w + e2.y + e2.w);
         }
         // The host keeps T and the liquid fraction in f32.
         let ph = phase_of_d(mat, hh);

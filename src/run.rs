@@ -305,6 +305,8 @@ pub struct Dissipation {
     /// The contact potential at this state: contact_work - contact_potential is the friction work plus the
     /// integrator's error.
     pub contact_potential: f64,
+    /// The friction's dissipated heat (a part of contact_work, which heats both sides of the contact).
+    pub friction_heat: f64,
     pub kinetic_energy_fraction_remaining: f64,
     /// Spread factor of body 0 (the droplet): lateral extent over its initial value (see `sim::Totals`).
     pub spread_factor: f64,
@@ -392,6 +394,7 @@ fn dissipation(sim: &Simulation, t: &Totals) -> Dissipation {
         density_diffusion: t.density_diffusion / ke0,
         contact_work: t.contact_work / ke0,
         contact_potential: t.contact_potential / ke0,
+        friction_heat: t.friction_heat / ke0,
         kinetic_energy_fraction_remaining: t.kinetic / ke0,
         spread_factor: t.spread_radius / sim.initial.spread_radius.max(f64::MIN_POSITIVE),
     }

@@ -260,6 +260,9 @@ pub struct Totals {
     /// The contact potential U itself at this state ([`crate::contact`]), J: with frictionless contacts
     /// `contact_work - contact_potential` is the time integration's error alone.
     pub contact_potential: f64,
+    /// The heat the Coulomb friction of separating contacts has dissipated, J: a part of `contact_work` (as the
+    /// viscous heat is of `internal`), which heats the particles of both sides.
+    pub friction_heat: f64,
     /// Heat content of conduction sum m H_c (the enthalpy less the dissipated heat, which `internal` and the
     /// stabilisation terms already count), J; measured from the solid at 0 deg C.
     pub heat: f64,
@@ -379,7 +382,7 @@ pub struct HostState {
     pub impulse: Vec<[f32; 4]>,
     /// Angular impulse absorbed by clamped particles about the origin, N m s.
     pub ang_impulse: Vec<[f32; 4]>,
-    /// (hourglass work, density-diffusion heat, contact work, -), J/kg.
+    /// (hourglass work, density-diffusion heat, contact work, friction heat), J/kg.
     pub energy2: Vec<[f32; 4]>,
     /// The contact force of separating contacts (xyz, N) and the particle's contact potential (w, J).
     pub f_c: Vec<[f32; 4]>,
@@ -413,8 +416,9 @@ impl HostState {
         if dissipation_heating {
             let a = &self.energy[i];
             let b = &self.energy2[i];
-            // The restraint's work b[0] is stored energy, not heat.
-            e += (a[1] + a[2] + a[3] + b[1]) as f64;
+            // The restraint's work b[0] is stored energy, not heat; the contact work b[2] is not all heat either
+            // (its friction share is b[3]).
+            e += (a[1] + a[2] + a[3] + b[1] + b[3]) as f64;
         }
         e
     }
@@ -734,6 +738,7 @@ impl Simulation {
             hourglass: v[k::HOURGLASS],
             contact_work: v[k::CONTACT_WORK],
             contact_potential: v[k::CONTACT_POTENTIAL],
+            friction_heat: v[k::FRICTION_HEAT],
             density_diffusion: v[k::DENSITY_DIFFUSION],
             heat: v[k::HEAT],
             heat_absorbed: v[k::HEAT_ABSORBED],
@@ -863,6 +868,7 @@ impl Simulation {
             t.density_diffusion += m * s.energy2[i][1] as f64;
             t.contact_work += m * s.energy2[i][2] as f64;
             t.contact_potential += s.f_c[i][3] as f64;
+            t.friction_heat += m * s.energy2[i][3] as f64;
             t.body_force_potential -= m * g.dot(x);
             if s.pword[i] & pword::FIXED == 0 {
                 f2m += m * a.length_squared();

@@ -131,6 +131,10 @@ fn thermal_contact_passes_match_twin() {
         cfg.condition_threshold,
         &contacts,
         &t_twin,
+        &material
+            .iter()
+            .map(|m| mats[*m as usize].conductivity as f64)
+            .collect::<Vec<_>>(),
         &ops.b,
     );
     let corr: Vec<_> = ct.iter().map(|c| c.correction).collect();

@@ -316,6 +316,30 @@ fn contact_passes_match_twin_and_lists_leave_the_contact_out() {
             "net contact force {sum:?}"
         );
     }
+    // The contact flag (neighbours.wgsl): every particle with a partner across a separating contact within 2h has it
+    // (the contact passes walk the rows of flagged particles only), and at least one particle lacks it.
+    let flags = e.read_u32("contact_flag", n).unwrap();
+    let order = e.order().to_vec();
+    let mut unflagged = 0;
+    for (slot, &id) in order.iter().enumerate() {
+        let i = id as usize;
+        let has_partner = (0..n).any(|j| {
+            let sep = body[i] != body[j] && (body[i] == 0 || body[j] == 0);
+            let d: f32 = (0..3).map(|k| (pf[i][k] - pf[j][k]).powi(2)).sum();
+            sep && d < (2.0 * h as f32).powi(2)
+        });
+        if has_partner {
+            assert_eq!(
+                flags[slot], 1,
+                "particle {i} has a partner across but no contact flag"
+            );
+        }
+        unflagged += (flags[slot] == 0) as usize;
+    }
+    assert!(
+        unflagged > 0,
+        "every particle flagged: the flag saves nothing here"
+    );
     // The contact's stable step: the smallest candidate of the twin is what the step record will see.
     let dt_twin = twin.iter().fold(f64::INFINITY, |m, c| m.min(c.dt));
     assert!(dt_twin.is_finite());
@@ -338,6 +362,9 @@ fn contact_passes_match_twin_and_lists_leave_the_contact_out() {
 /// The stopping distance of a block sliding under Coulomb friction within 5 % of v0^2 / (2 mu g) (issue 10 sets no
 /// figure; the friction's regularisation below the slip speed and the load's settling are the expected errors).
 const STOPPING_TOL: f64 = 0.05;
+/// Coulomb friction dissipates mu m g s = m v0^2 / 2 = KE0 while the block stops: the friction heat within the
+/// stopping distance's tolerance of KE0.
+const FRICTION_HEAT_TOL: f64 = 0.05;
 
 #[test]
 fn block_slides_to_rest_at_the_coulomb_stopping_distance() {
@@ -390,14 +417,24 @@ fn block_slides_to_rest_at_the_coulomb_stopping_distance() {
         slid_at.push(x[0] - x0[0]);
     }
     let s = sim.read_state().unwrap();
+    let tot = sim.current_totals(&s).unwrap();
     let (v, x, _) = body_motion(&s, 1);
     let slid = x[0] - x0[0];
+    let friction_work = tot.contact_work - tot.contact_potential;
     println!(
-        "slid {:.4} mm against v0^2/(2 mu g) = {:.4} mm ({:+.2} %), stopped by {:?} t_stop, energy error {worst:.2e}",
+        "slid {:.4} mm against v0^2/(2 mu g) = {:.4} mm ({:+.2} %), stopped by {:?} t_stop, energy error {worst:.2e}; \
+         friction heat {:.4} KE0, contact work less potential {:.4} KE0",
         slid * 1e3,
         s_exact * 1e3,
         100.0 * (slid / s_exact - 1.0),
-        stopped_at.map(|t| t / t_stop)
+        stopped_at.map(|t| t / t_stop),
+        tot.friction_heat / ke0,
+        friction_work / ke0
+    );
+    assert!(
+        (tot.friction_heat / ke0 - 1.0).abs() <= FRICTION_HEAT_TOL,
+        "friction heat {:.4} of KE0",
+        tot.friction_heat / ke0
     );
     // At rest: the elastic block still rocks in shear on its stuck base (its centre of mass swings at a few % of v0),
     // but it no longer slides.

@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
 use splat::gpu::layout::{pword, GpuMaterial, GpuStep};
-use splat::reference::operators::{grad_scalar, OperatorInputs};
+use splat::reference::operators::{grad_temperature, OperatorInputs};
 use splat::reference::thermal::{heat_apply, heat_rate, phase_of, Conduction, HeatState, HeatStep};
 use splat::scene::ConductionForm;
 use splat::sim::{HostState, Simulation};
@@ -246,13 +246,13 @@ fn thermal_passes_match_twin() {
         };
         let h_in: Vec<f64> = h0.iter().map(|h| *h as f32 as f64).collect();
         let t_twin = splat::reference::thermal::temperature(&mats, &material, &h_in);
-        let gt_twin: Vec<[f64; 3]> = grad_scalar(&inp, &t_twin)
-            .iter()
-            .map(|g| [g[1], g[2], g[3]])
-            .collect();
         let lam: Vec<f64> = material
             .iter()
             .map(|m| mats[*m as usize].conductivity as f64)
+            .collect();
+        let gt_twin: Vec<[f64; 3]> = grad_temperature(&inp, &t_twin, &lam)
+            .iter()
+            .map(|g| [g[1], g[2], g[3]])
             .collect();
         let c = Conduction {
             form,
@@ -370,7 +370,7 @@ fn thermal_passes_match_twin() {
             .iter()
             .map(|t| t[0] as f64)
             .collect();
-        let g_f = grad_scalar(&inp, &t_f);
+        let g_f = grad_temperature(&inp, &t_f, &lam);
         let gt_f: Vec<[f64; 3]> = g_f.iter().map(|g| [g[1], g[2], g[3]]).collect();
         let tgrad_gpu = e.field::<4>("tgrad").unwrap();
         let g_scale = gt_f.iter().flatten().fold(0.0f64, |m, g| m.max(g.abs()));
@@ -493,6 +493,124 @@ fn contact_temperature_matches_erf_solution_and_converges() {
             e.1
         );
     }
+}
+
+/// Pure copper at 300 K (Incropera & DeWitt, Fundamentals of Heat and Mass Transfer, Table A.1): rho 8933 kg/m^3,
+/// c_p 385 J/(kg K), lambda 401 W/(m K): 14.3 times steel's conductivity.
+const CU_RHO: f64 = 8933.0;
+const CU_CP: f64 = 385.0;
+const CU_LAMBDA: f64 = 401.0;
+
+/// Tolerances of the dissimilar contact at the finest of the three resolutions (issue 10 item 2): the interface
+/// temperature within 1 % of the jump (validation.md's contact tolerance), the heat crossed within 1 % of the exact
+/// Q(t), and the observed order of the profile's L2 error at least 1.5 over the last halving.
+const DISSIMILAR_CONTACT_TOL: f64 = 0.01;
+const DISSIMILAR_HEAT_TOL: f64 = 0.01;
+const DISSIMILAR_MIN_ORDER: f64 = 1.5;
+
+/// One dissimilar contact run: a steel column (x < 0, T1) joined at t = 0 to a copper column (x > 0, T2), no phase
+/// change. Returns (L2 error / jump, interface-temperature error / jump, heat-crossed error relative to the exact
+/// Q(t), heat conservation error).
+fn dissimilar_run(dx: f64, t_end: f64, la: f64, lb: f64) -> (f64, f64, f64, f64) {
+    let (t1, t2) = (1380.0, 0.0);
+    let nyz = 4;
+    let w = nyz as f64 * dx;
+    let copper = format!(
+        "[materials.copper]\ndensity = {CU_RHO}\nyoungs_modulus = 117e9\nshear_modulus = 44e9\nconductivity = {CU_LAMBDA}\n\
+         heat_capacity = {CU_CP}\nphase = \"solid\"\n"
+    );
+    let scene = scene_from(&format!(
+        "name = \"dissimilar\"\n[discretisation]\ndx = {dx:e}\n[mechanics]\nenabled = false\n[run]\nreadback_interval = 50\n\
+         [output]\nframes = false\nsnapshots = false\n{}{copper}\
+         [[bodies]]\nname = \"a\"\nshape = \"box\"\nmin = [{xa:e}, 0.0, 0.0]\nmax = [0.0, {w:e}, {w:e}]\nmaterial = \"steel\"\n\
+         temperature = {t1}\n\
+         [[bodies]]\nname = \"b\"\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [{lb:e}, {w:e}, {w:e}]\nmaterial = \"copper\"\n\
+         temperature = {t2}\n",
+        steel("steel", 0.0, 1e4),
+        xa = -la,
+    ));
+    let mut sim = Simulation::new(gpu(), scene).unwrap();
+    let s = sim.advance_to(t_end, |_| {}).unwrap();
+    let t = s.step.time();
+    let (temp, _) = temperatures(&sim, &s);
+    // Carslaw & Jaeger (1959) section 2.15: T_c = (e1 T1 + e2 T2) / (e1 + e2), each side
+    // T_c + (T_i - T_c) erf(|x| / (2 sqrt(alpha_i t))); heat crossed per unit area Q = 2 (T1 - T2) e1 e2 /
+    // (e1 + e2) sqrt(t / pi).
+    let e1 = (LAMBDA * RHO * CP).sqrt();
+    let e2 = (CU_LAMBDA * CU_RHO * CU_CP).sqrt();
+    let a1 = alpha();
+    let a2 = CU_LAMBDA / (CU_RHO * CU_CP);
+    let tc = (e1 * t1 + e2 * t2) / (e1 + e2);
+    let jump = t1 - t2;
+    let (mut sum2, mut nsum) = (0.0, 0.0);
+    let (mut near_sum, mut near_n) = (0.0, 0.0);
+    let mut q = 0.0;
+    for i in 0..s.len() {
+        let x = s.pos[i][0] as f64;
+        let (ti, ai) = if x < 0.0 { (t1, a1) } else { (t2, a2) };
+        let exact = tc + (ti - tc) * erf(x.abs() / (2.0 * (ai * t).sqrt()));
+        let err = (temp[i] as f64 - exact) / jump;
+        sum2 += err * err;
+        nsum += 1.0;
+        if x.abs() < dx {
+            near_sum += temp[i] as f64 - (exact - tc);
+            near_n += 1.0;
+        }
+        if x > 0.0 {
+            q += s.mass[i] as f64 * CU_CP * (temp[i] as f64 - t2);
+        }
+    }
+    let q_exact = 2.0 * jump * e1 * e2 / (e1 + e2) * (t / std::f64::consts::PI).sqrt() * w * w;
+    (
+        (sum2 / nsum).sqrt(),
+        (near_sum / near_n - tc) / jump,
+        q / q_exact - 1.0,
+        heat_error(&sim, &s),
+    )
+}
+
+/// Heat across dissimilar materials (steel on copper, conductivity ratio 14.3) against the exact erf solution, at
+/// three resolutions: the interface temperature, the heat crossed and the convergence order of the profile.
+#[test]
+fn dissimilar_contact_matches_erf_solution_at_second_order() {
+    let dx0: f64 = 1e-6;
+    // Diffusion length 2 sqrt(alpha t) = 4 dx0 in the steel (17 dx0 in the copper) at the end; each block more than
+    // 3 of its diffusion lengths long (erfc(3) = 2e-5).
+    let t_end = (2.0 * dx0).powi(2) / alpha();
+    let (la, lb) = (16.0 * dx0, 52.0 * dx0);
+    let mut runs = Vec::new();
+    for k in 0..3 {
+        let dx = dx0 / 2f64.powi(k);
+        let (l2, contact, heat, cons) = dissimilar_run(dx, t_end, la, lb);
+        println!(
+            "dissimilar dx = {:.3} um: L2 {:.3e}, interface temperature {:+.3e} of the jump, heat crossed {:+.3e} of \
+             the exact, conservation {cons:.1e}",
+            dx * 1e6,
+            l2,
+            contact,
+            heat
+        );
+        assert!(cons < HEAT_CONSERVATION_TOL, "heat error {cons:e}");
+        runs.push((l2, contact, heat));
+    }
+    let orders: Vec<f64> = runs.windows(2).map(|w| (w[0].0 / w[1].0).log2()).collect();
+    println!("dissimilar observed orders (L2): {orders:?}");
+    let last = runs[2];
+    assert!(
+        last.1.abs() <= DISSIMILAR_CONTACT_TOL,
+        "interface temperature off by {:+.3e} of the jump",
+        last.1
+    );
+    assert!(
+        last.2.abs() <= DISSIMILAR_HEAT_TOL,
+        "heat crossed off by {:+.3e}",
+        last.2
+    );
+    assert!(
+        orders[1] >= DISSIMILAR_MIN_ORDER,
+        "observed order {:.2} below {DISSIMILAR_MIN_ORDER}",
+        orders[1]
+    );
 }
 
 /// A checkerboard temperature perturbation on a lattice block: the amplitude left after t = dx^2 / alpha under

@@ -269,7 +269,7 @@ fn correction_grad_matches_twin() {
         cfg.kernel,
         cfg.condition_threshold,
         &vel,
-        Some(&temp),
+        Some((&temp, &vec![mat.conductivity as f64; n])),
     );
     let b_gpu = e.bmat().unwrap();
     let l_gpu = e.field::<12>("velgrad").unwrap();

@@ -246,6 +246,16 @@ fn kernel_wf(r: f32, h: f32, kind: u32) -> vec2<f32> {
     return vec2<f32>(w, f);
 }
 
+// The weight 2 lambda_j / (lambda_i + lambda_j) of a neighbour's temperature difference in the temperature gradient
+// (1 for equal conductivities): exact gradients of a flux-continuous piecewise-linear profile across an interface
+// between materials halfway between the two particles. Twin: src/reference/operators.rs::harmonic_weight.
+fn harmonic_weight(li: f32, lj: f32) -> f32 {
+    if (li == lj || !(li + lj > 0.0)) {
+        return 1.0;
+    }
+    return 2.0 * lj / (li + lj);
+}
+
 // The 4-vector w_ij = (W, grad_r W) at r = x_j - x_i (numerics.md section 1).
 fn kernel_w4(d: vec3<f32>, h: f32, kind: u32) -> vec4<f32> {
     let r = sqrt(dot(d, d));

@@ -324,7 +324,7 @@ pub struct Features {
 
 impl Features {
     /// The per-particle energy categories `energy2` exist: (hourglass work, density-diffusion heat, contact
-    /// work, -).
+    /// work, friction heat).
     pub fn energy2(&self) -> bool {
         self.mechanics && (self.hourglass > 0.0 || self.density_diffusion > 0.0 || self.separation)
     }
@@ -471,6 +471,7 @@ const OPTIONAL: &[&str] = &[
     "contact_phi",
     "f_c",
     "contact_kappa",
+    "contact_flag",
     "cond",
     "tmat",
     "in_s",
@@ -521,7 +522,8 @@ pub mod totals_slot {
     /// Contact work sum m energy2.z and contact potential sum U_i of the separating contacts, J.
     pub const CONTACT_WORK: usize = 37;
     pub const CONTACT_POTENTIAL: usize = 38;
-    /// Slot 39 is spare (always 0).
+    /// Friction heat of the Coulomb contacts sum m energy2.w, J (a part of the contact work).
+    pub const FRICTION_HEAT: usize = 39;
     pub const COUNT: usize = 40;
     /// The maximum's value when no particle contributed (WGSL `NO_VALUE`).
     pub const NO_VALUE: f64 = -1.0e300;
@@ -637,9 +639,7 @@ pub fn buffer_plan(
         add("temp", 4, "heat");
         add("tgrad", 16, "heat");
         add("heat_rate", 4, "heat");
-        if f.fused_heat() {
-            add("conductivity", 4, "heat");
-        }
+        add("conductivity", 4, "heat");
         if f.thermal_contacts {
             add("bmat_t", MAT4_BYTES, "thermal contacts");
             add("contact_geom", 16, "thermal contacts");
@@ -650,6 +650,7 @@ pub fn buffer_plan(
     }
     if f.separation && (f.mechanics || f.heat) {
         add("contact_phi", 16, "separating contacts");
+        add("contact_flag", 4, "separating contacts");
     }
     for (name, bytes, group) in [
         ("cell_count", 4 * (cap + 1), "neighbour search"),
@@ -1028,7 +1029,7 @@ fn pass_constants(name: &str, features: &Features) -> Vec<(&'static str, f64)> {
             let mut c = conduction_constants(features);
             c.extend([
                 ("DISSIPATION_HEATING", b(features.dissipation_heating)),
-                ("WRITE_CONDUCTIVITY", b(features.fused_heat())),
+                ("WRITE_CONDUCTIVITY", b(features.heat)),
                 ("HAS_CONTACTS", b(features.thermal_contacts)),
                 ("HAS_ENERGY2", b(features.energy2())),
             ]);
@@ -1176,7 +1177,7 @@ pub fn stage_dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
                 )
             } else {
                 (
-                    pp("gradient", "grad_scalar", "grad_temp"),
+                    pp("gradient", "grad_temperature", "grad_temp"),
                     pp("thermal", "heat_rate", "thermal"),
                 )
             };

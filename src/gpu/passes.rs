@@ -169,7 +169,7 @@ pub const PASSES: &[PassDef] = &[
     PassDef {
         name: "gradient",
         source: include_str!("../../shaders/gradient.wgsl"),
-        entries: &["grad_scalar", "grad_vector"],
+        entries: &["grad_scalar", "grad_vector", "grad_temperature"],
         neighbours: true,
     },
     PassDef {

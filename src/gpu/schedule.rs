@@ -92,7 +92,9 @@ fn reason(stage: Stage, entry: &str, group: &str, scene: &Scene, f: &Features) -
             "T from the enthalpy H = H_c + dissipated heat{}",
             if f.fused_heat() { "; the conductivity" } else { "" }
         ),
-        ("grad_scalar", "grad_temp") => "(G T)".into(),
+        ("grad_temperature", "grad_temp") => {
+            "(G T), the differences weighted 2 lambda_j / (lambda_i + lambda_j) across materials".into()
+        }
         ("correction_thermal", _) => {
             "B_i and (G T) over the neighbours in ideal thermal contact ([[contacts]] conductance)".into()
         }

@@ -203,7 +203,7 @@ pub fn correction_grad(
     kernel: KernelKind,
     cond_max: f64,
     vel: &[[f64; 3]],
-    scalar: Option<&[f64]>,
+    temperature: Option<(&[f64], &[f64])>,
 ) -> Vec<CorrectionGrad> {
     let corr = correction(pos, vol, nbrs, h, kernel, cond_max);
     let b: Vec<Mat4> = corr.iter().map(|c| c.b).collect();
@@ -216,15 +216,15 @@ pub fn correction_grad(
         kernel,
     };
     let l = super::operators::grad_vector(&inp, vel);
-    let g = scalar.map(|f| super::operators::grad_scalar(&inp, f));
+    let g = temperature.map(|(t, lambda)| super::operators::grad_temperature(&inp, t, lambda));
     (0..pos.len())
         .map(|i| CorrectionGrad {
             correction: corr[i],
             velgrad: l[i],
             scalar: g
                 .as_ref()
-                .zip(scalar)
-                .map(|(g, f)| [f[i], g[i][1], g[i][2], g[i][3]]),
+                .zip(temperature)
+                .map(|(g, (t, _))| [t[i], g[i][1], g[i][2], g[i][3]]),
         })
         .collect()
 }
@@ -328,6 +328,7 @@ pub fn correction_thermal(
     cond_max: f64,
     contacts: &super::thermal::Contacts,
     temp: &[f64],
+    lambda: &[f64],
     b_run: &[Mat4],
 ) -> Vec<CorrectionThermal> {
     let joined: Vec<Vec<u32>> = nbrs
@@ -350,7 +351,7 @@ pub fn correction_thermal(
         h,
         kernel,
     };
-    let grad = super::operators::grad_scalar(&inp, temp);
+    let grad = super::operators::grad_temperature(&inp, temp, lambda);
     let run = super::operators::OperatorInputs { b: b_run, ..inp };
     (0..pos.len())
         .map(|i| {

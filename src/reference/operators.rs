@@ -47,6 +47,41 @@ pub fn grad_scalar(inp: &OperatorInputs, f: &[f64]) -> Vec<[f64; 4]> {
         .collect()
 }
 
+/// The weight of a neighbour's temperature difference in the temperature gradient of particle i (WGSL
+/// `harmonic_weight`, common.wgsl): 2 lambda_j / (lambda_i + lambda_j), 1 where the conductivities are equal or both
+/// zero. T_j - T_i times it is the difference that i's own side of a flux-continuous piecewise-linear profile would
+/// have at x_j, with the interface halfway between the two: so (G T)_i is exact for such a profile across an
+/// interface between materials (docs/heat.md "Dissimilar materials").
+pub fn harmonic_weight(li: f64, lj: f64) -> f64 {
+    let sum = li + lj;
+    if li == lj || sum.is_nan() || sum <= 0.0 {
+        1.0
+    } else {
+        2.0 * lj / (li + lj)
+    }
+}
+
+/// grad_temperature: (T~_i, (G T)_i) with each neighbour's difference weighted by [`harmonic_weight`] of the
+/// conductivities `lambda` (WGSL `grad_temperature`).
+pub fn grad_temperature(inp: &OperatorInputs, t: &[f64], lambda: &[f64]) -> Vec<[f64; 4]> {
+    (0..inp.pos.len())
+        .map(|i| {
+            let mut value = inp.pair_psi(i, inp.vol[i], [0.0; 3])[0] * t[i];
+            let mut g = [0.0; 3];
+            for &j in &inp.nbrs[i] {
+                let j = j as usize;
+                let psi = inp.pair_psi(i, inp.vol[j], sub3(inp.pos[j], inp.pos[i]));
+                value += psi[0] * t[j];
+                let dt = harmonic_weight(lambda[i], lambda[j]) * (t[j] - t[i]);
+                for a in 0..3 {
+                    g[a] += dt * psi[a + 1];
+                }
+            }
+            [value, g[0], g[1], g[2]]
+        })
+        .collect()
+}
+
 /// grad_vector: L_i row-major, L_ab = sum_j (v_j - v_i)_a (g_ij)_b.
 pub fn grad_vector(inp: &OperatorInputs, v: &[[f64; 3]]) -> Vec<[f64; 9]> {
     (0..inp.pos.len())
