@@ -17,7 +17,8 @@
 @group(0) @binding(9) var<storage, read_write> out_s: array<vec4<f32>>;
 @group(0) @binding(10) var<storage, read> in_v: array<vec4<f32>>;
 @group(0) @binding(11) var<storage, read_write> out_v: array<vec4<f32>>;
-// grad_temperature only: the particles' conductivities, W/(m K) (the temperature pass writes them).
+// grad_temperature only (a stand-in for grad_scalar): the particles' conductivities, W/(m K) (the temperature
+// pass writes them).
 @group(0) @binding(12) var<storage, read> conductivity: array<f32>;
 
 fn flag_nonfinite(ok: bool) {
@@ -27,15 +28,17 @@ fn flag_nonfinite(ok: bool) {
     }
 }
 
-@compute @workgroup_size(256)
-fn grad_scalar(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = linear_index(gid, nwg);
-    if (i >= P.n) {
-        return;
-    }
+// (f~_i, (G f)_i) of the scalar in_s; with `weighted` (the temperature) each neighbour's difference weighted by
+// harmonic_weight(lambda_i, lambda_j) of the conductivities (1 within a material), so that (G T) is exact across an
+// interface between materials (docs/heat.md "Dissimilar materials").
+fn scalar_gradient(i: u32, weighted: bool) -> vec4<f32> {
     let xi = pos[i].xyz;
     let bi = bmat[i];
     let fi = in_s[i];
+    var li = 0.0;
+    if (weighted) {
+        li = conductivity[i];
+    }
     // Self term of the interpolation: psi_ii[0] = V_i (B_i w_ii)[0].
     var value = pair_psi(bi, vol[i], vec3<f32>(0.0), P.h, P.kernel).x * fi;
     var grad = vec3<f32>(0.0);
@@ -48,14 +51,25 @@ fn grad_scalar(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
         let psi = pair_psi(bi, vol[j], pos[j].xyz - xi, P.h, P.kernel);
         let fj = in_s[j];
         value += psi.x * fj;
-        grad += (fj - fi) * psi.yzw;
+        var df = fj - fi;
+        if (weighted) {
+            df = harmonic_weight(li, conductivity[j]) * df;
+        }
+        grad += df * psi.yzw;
     }
     flag_nonfinite(is_finite_f(value) && is_finite_v3(grad));
-    out_s[i] = vec4<f32>(value, grad);
+    return vec4<f32>(value, grad);
 }
 
-// grad_temperature: grad_scalar of the temperature with each neighbour's difference weighted by
-// harmonic_weight(lambda_i, lambda_j) (1 within a material): (G T) exact across an interface between materials.
+@compute @workgroup_size(256)
+fn grad_scalar(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= P.n) {
+        return;
+    }
+    out_s[i] = scalar_gradient(i, false);
+}
+
 // Twin: src/reference/operators.rs::grad_temperature.
 @compute @workgroup_size(256)
 fn grad_temperature(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -63,25 +77,7 @@ fn grad_temperature(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_
     if (i >= P.n) {
         return;
     }
-    let xi = pos[i].xyz;
-    let bi = bmat[i];
-    let fi = in_s[i];
-    let li = conductivity[i];
-    var value = pair_psi(bi, vol[i], vec3<f32>(0.0), P.h, P.kernel).x * fi;
-    var grad = vec3<f32>(0.0);
-    var it = nbr_begin(i, pos[i].xyz);
-    for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
-        if (!nbr_take(&it, cand)) {
-            continue;
-        }
-        let j = it.j;
-        let psi = pair_psi(bi, vol[j], pos[j].xyz - xi, P.h, P.kernel);
-        let fj = in_s[j];
-        value += psi.x * fj;
-        grad += (harmonic_weight(li, conductivity[j]) * (fj - fi)) * psi.yzw;
-    }
-    flag_nonfinite(is_finite_f(value) && is_finite_v3(grad));
-    out_s[i] = vec4<f32>(value, grad);
+    out_s[i] = scalar_gradient(i, true);
 }
 
 @compute @workgroup_size(256)

@@ -30,6 +30,15 @@ impl OperatorInputs<'_> {
 
 /// grad_scalar: (f~_i, (G f)_i).
 pub fn grad_scalar(inp: &OperatorInputs, f: &[f64]) -> Vec<[f64; 4]> {
+    scalar_gradient(inp, f, |_, _| 1.0)
+}
+
+/// (f~_i, (G f)_i) with neighbour j's difference weighted by `weight(i, j)` (WGSL `scalar_gradient`).
+fn scalar_gradient(
+    inp: &OperatorInputs,
+    f: &[f64],
+    weight: impl Fn(usize, usize) -> f64,
+) -> Vec<[f64; 4]> {
     (0..inp.pos.len())
         .map(|i| {
             let mut value = inp.pair_psi(i, inp.vol[i], [0.0; 3])[0] * f[i];
@@ -38,8 +47,9 @@ pub fn grad_scalar(inp: &OperatorInputs, f: &[f64]) -> Vec<[f64; 4]> {
                 let j = j as usize;
                 let psi = inp.pair_psi(i, inp.vol[j], sub3(inp.pos[j], inp.pos[i]));
                 value += psi[0] * f[j];
+                let df = weight(i, j) * (f[j] - f[i]);
                 for a in 0..3 {
-                    g[a] += (f[j] - f[i]) * psi[a + 1];
+                    g[a] += df * psi[a + 1];
                 }
             }
             [value, g[0], g[1], g[2]]
@@ -64,22 +74,7 @@ pub fn harmonic_weight(li: f64, lj: f64) -> f64 {
 /// grad_temperature: (T~_i, (G T)_i) with each neighbour's difference weighted by [`harmonic_weight`] of the
 /// conductivities `lambda` (WGSL `grad_temperature`).
 pub fn grad_temperature(inp: &OperatorInputs, t: &[f64], lambda: &[f64]) -> Vec<[f64; 4]> {
-    (0..inp.pos.len())
-        .map(|i| {
-            let mut value = inp.pair_psi(i, inp.vol[i], [0.0; 3])[0] * t[i];
-            let mut g = [0.0; 3];
-            for &j in &inp.nbrs[i] {
-                let j = j as usize;
-                let psi = inp.pair_psi(i, inp.vol[j], sub3(inp.pos[j], inp.pos[i]));
-                value += psi[0] * t[j];
-                let dt = harmonic_weight(lambda[i], lambda[j]) * (t[j] - t[i]);
-                for a in 0..3 {
-                    g[a] += dt * psi[a + 1];
-                }
-            }
-            [value, g[0], g[1], g[2]]
-        })
-        .collect()
+    scalar_gradient(inp, t, |i, j| harmonic_weight(lambda[i], lambda[j]))
 }
 
 /// grad_vector: L_i row-major, L_ab = sum_j (v_j - v_i)_a (g_ij)_b.
