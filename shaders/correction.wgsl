@@ -146,7 +146,7 @@ fn correction_diag(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
 // The correction and, in the same neighbour loop, the gradients that follow it in a step: G is linear in the
 // weights w_ij and B_i is one matrix per particle, so
 //   (G f)_i = (B_i r_i)[1..3],  r_i = sum_j V_j (f_j - f_i) w_ij,
-// the same sums as gradient.wgsl's grad_vector / grad_scalar with B_i taken out of them: one pass over the
+// the same sums as gradient.wgsl's grad_vector / grad_temperature with B_i taken out of them: one pass over the
 // neighbours instead of three. This L feeds the constitutive update (material_half2); the stress power is booked
 // with the force's own L (force.wgsl), whose per-pair weights make it the exact adjoint of the force.
 // Twin: src/reference/correction.rs::correction_grad.
