@@ -123,8 +123,9 @@ fn elastic_sphere_bounces_off_a_hard_plate_and_leaves_it() {
          {stored_gap:+.2e} KE0",
         gap / dx
     );
-    // The bounce's stored-energy gap reads -1.85e-3 KE0, past STORED_GAP_TOL, and -1.77e-3 at half the step, so it
-    // is not the integrator's: it is printed and reported (README), not asserted, until its cause is found.
+    // The bounce's stored-energy gap reads -1.85e-3 KE0 here, past STORED_GAP_TOL: -1.77e-3 at half the step (not
+    // the integrator's), -6.8e-4 at R = 6 dx (order 2.4 in dx, a discretisation error; README). Printed, not
+    // asserted at this resolution.
     assert!(contact_seen, "the sphere never pressed on the plate");
     assert!(
         restitution > 0.5 && restitution <= 1.0 + 1e-3,
