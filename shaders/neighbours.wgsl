@@ -62,11 +62,12 @@ fn neighbours(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
         }
         let j = it.j;
         let d = pos[j].xyz - xi;
+        let d2 = dot(d, d);
         let joined = coupled(wi, j);
-        if (HAS_SEPARATION && !joined && j != i && dot(d, d) < P.search2) {
+        if (HAS_SEPARATION && !joined && j != i && d2 < P.search2) {
             across = true;
         }
-        let r2 = select(3.4e38, dot(d, d), joined);
+        let r2 = select(3.4e38, d2, joined);
         if (j != i && r2 < P.support2) {
             n += 1u;
         }

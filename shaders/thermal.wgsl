@@ -4,9 +4,9 @@
 // density diffusion: the energy categories booked by the mechanics passes), so the dissipation heats the material
 // while the energy balance keeps each joule in one place. The hourglass restraint's work is stored energy of the
 // restraint (it is recoverable), so it stays out of Q.
-//   temperature: T_i from H_i (phase_of), into `temp` (the gradient pass then writes (G T)_i into `tgrad`); with
-//                WRITE_CONDUCTIVITY also the particle's conductivity, for the temperature gradient's weights across
-//                materials (harmonic_weight) and the force's fused conduction sum.
+//   temperature: T_i from H_i (phase_of), into `temp` (the gradient pass then writes (G T)_i into `tgrad`), and the
+//                particle's conductivity, for the temperature gradient's weights across materials
+//                (harmonic_weight) and the force's fused conduction sum.
 //   heat_rate:   m_i dH_i/dt (W) from conduction, in the form CONDUCTION selects:
 //     CONDUCTION_ADJOINT (the paper's): m_i dH_i/dt = -(A q)_i, q = -lambda (G T):
 //         sum_j V_i lambda_i (G T)_i . g_ij - V_j lambda_j (G T)_j . g_ji
@@ -56,8 +56,6 @@
 // (kappa, n) of each particle's contact interfaces (correction.wgsl `correction_thermal`).
 @group(0) @binding(23) var<storage, read> contact_geom: array<vec4<f32>>;
 
-// The temperature pass also writes `conductivity` (every scene with heat).
-override WRITE_CONDUCTIVITY: bool = false;
 
 // #import conduction
 // #import contact
@@ -124,9 +122,7 @@ fn temperature(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     }
     let m = materials[pw_material(pword[i])];
     temp[i] = phase_of(m, enthalpy(i)).x;
-    if (WRITE_CONDUCTIVITY) {
-        conductivity[i] = m.conductivity;
-    }
+    conductivity[i] = m.conductivity;
 }
 
 @compute @workgroup_size(256)

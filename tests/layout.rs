@@ -166,27 +166,21 @@ fn shared_constants_match() {
     // The mechanics table's codes and layout, and the separating contact's heat constants (src/contact.rs).
     let sep = PASSES.iter().find(|p| p.name == "contact_force").unwrap();
     let m = parse(&full_source(sep), "contact_force");
-    assert_eq!(const_f32(&m, "MECH_BONDED"), splat::contact::MECH_BONDED);
-    assert_eq!(
-        const_f32(&m, "MECH_FRICTIONLESS"),
-        splat::contact::MECH_FRICTIONLESS
-    );
-    assert_eq!(
-        const_f32(&m, "MECH_FRICTION"),
-        splat::contact::MECH_FRICTION
-    );
-    assert_eq!(
-        const_u32(&m, "MECH_ENTRY") as usize,
-        splat::contact::MECH_ENTRY
-    );
-    assert_eq!(
-        const_f32(&m, "MECH_IDEAL_CONDUCTANCE"),
-        splat::contact::MECH_IDEAL_CONDUCTANCE
-    );
-    assert_eq!(
-        const_f32(&m, "SEPARATED_MIN_PATH") as f64,
-        splat::contact::CONTACT_MIN_PATH
-    );
+    use splat::contact as c;
+    for (name, want) in [
+        ("MECH_BONDED", c::MECH_BONDED as f64),
+        ("MECH_FRICTIONLESS", c::MECH_FRICTIONLESS as f64),
+        ("MECH_FRICTION", c::MECH_FRICTION as f64),
+        ("MECH_IDEAL_CONDUCTANCE", c::MECH_IDEAL_CONDUCTANCE as f64),
+        ("SEPARATED_MIN_PATH", c::CONTACT_MIN_PATH),
+    ] {
+        assert_eq!(
+            const_f32(&m, name) as f64,
+            want,
+            "contact_force.wgsl {name}"
+        );
+    }
+    assert_eq!(const_u32(&m, "MECH_ENTRY") as usize, c::MECH_ENTRY);
 }
 
 #[test]

@@ -1029,7 +1029,6 @@ fn pass_constants(name: &str, features: &Features) -> Vec<(&'static str, f64)> {
             let mut c = conduction_constants(features);
             c.extend([
                 ("DISSIPATION_HEATING", b(features.dissipation_heating)),
-                ("WRITE_CONDUCTIVITY", b(features.heat)),
                 ("HAS_CONTACTS", b(features.thermal_contacts)),
                 ("HAS_ENERGY2", b(features.energy2())),
             ]);
