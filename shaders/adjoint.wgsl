@@ -1,4 +1,4 @@
-// adjoint: the discrete adjoint A of the corrected gradient (numerics.md section 1), in pair form
+// adjoint: the discrete adjoint A of the corrected gradient (docs/method.md section 1), in pair form
 //   (A F)_i = sum_{j != i} ( V_i F_i g_ij - V_j F_j g_ji ),   g_ij = (V_j B_i w(x_j - x_i))[1..3],
 //                                                            g_ji = (V_i B_j w(x_i - x_j))[1..3],
 // so that sum_i phi_i . (A F)_i = - sum_i V_i F_i : (G phi)_i for every phi (discrete integration by parts).

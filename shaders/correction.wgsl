@@ -1,5 +1,5 @@
 // correction: builds T_i = sum_j V_j w_ij p_ij^T (self term j = i included; paper eq. 6) and B_i = T_i^-1 (eq. 7),
-// with the conditioning check of numerics.md section 1: the 2-norm condition number of the h-scaled matrix
+// with the conditioning check of docs/method.md section 1: the 2-norm condition number of the h-scaled matrix
 // M = S T S^-1, S = diag(1, h, h, h); B is computed as S^-1 M^-1 S. Above cond_max (or when elimination meets a zero pivot) the particle falls back to
 // the plain kernel: B = diag(1 / sum_j V_j W_ij, -1, -1, -1), i.e. a Shepard-normalised value and the kernel gradient
 // g_ij = V_j grad_i W_ij. Fallbacks are counted in the status word. A singular T gives finite garbage more often than

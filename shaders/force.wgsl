@@ -1,4 +1,4 @@
-// force: m_i dv_i/dt = (A sigma)_i + m_i b (paper eqs. 11, 13; numerics.md section 1), with the pair form
+// force: m_i dv_i/dt = (A sigma)_i + m_i b (paper eqs. 11, 13; docs/method.md section 1), with the pair form
 //   (A sigma)_i = sum_j V_i sigma_i g_ij - V_j sigma_j g_ji,
 // and, in the same neighbour loop and with the same weights g_ij, L_i = (G v_h)_i into `velgrad`, from which
 // material.wgsl's material_book books the second kick, e_i += dt/2 V_i sigma_i : L_i / m_i: summed over particles
@@ -72,7 +72,7 @@ fn force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
         let sj = sigma_of(j);
         // The pair term in canonical order, t = V_lo sigma_lo g_lo,hi - V_hi sigma_hi g_hi,lo with lo = min(i, j):
         // both threads of a pair evaluate the same operations on the same operands, so their terms are exact
-        // negatives whatever FMA contraction a shader compiler applies (numerics.md section 1, pair symmetry).
+        // negatives whatever FMA contraction a shader compiler applies (docs/method.md section 1, pair symmetry).
         let lo = i < j;
         var b_lo = bj;
         var b_hi = bi;

@@ -1,4 +1,4 @@
-// gradient: the corrected gradient operator G of numerics.md section 1 in difference form,
+// gradient: the corrected gradient operator G of docs/method.md section 1 in difference form,
 //   (G f)_i = sum_{j != i} (f_j - f_i) g_ij,   g_ij = (V_j B_i w_ij)[1..3],
 // and the corrected interpolated value f~_i = sum_j psi_ij[0] f_j (self included), for
 //   grad_scalar: f scalar  -> out_s[i] = (f~_i, (G f)_i)

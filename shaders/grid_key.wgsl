@@ -1,4 +1,4 @@
-// grid_key: the cell grid of the sort (numerics.md section 6).
+// grid_key: the cell grid of the sort (docs/method.md section 6).
 //   grid_bounds: the box of occupied base cells (atomic min/max of the clamped base cell coordinates);
 //   grid_setup (one thread): grid dimensions and origin, the coarsening factor that keeps the grid within the cell
 //                capacity, and a reset of the bounds for the next sort;

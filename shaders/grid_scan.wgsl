@@ -1,7 +1,7 @@
 // grid_scan: exclusive prefix sum of the cell counts, start[b] = sum_{c < b} cell_count[c], written after the grid
 // header of `cells` (at G_START) for b < P.n_buckets (the cell capacity + 1: the last start is the particle count).
 // Reduce-then-scan in three dispatches (no decoupled look-back: it has no forward-progress guarantee on
-// Vulkan/WebGPU, numerics.md section 6): scan_reduce sums each block of SCAN_BLOCK counts, scan_blocks scans the
+// Vulkan/WebGPU, docs/method.md section 6): scan_reduce sums each block of SCAN_BLOCK counts, scan_blocks scans the
 // block sums in one workgroup, scan_apply scans inside each block and adds the block's offset.
 // Twin: src/reference/grid.rs::grid_scan.
 @group(0) @binding(0) var<uniform> P: Params;

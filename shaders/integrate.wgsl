@@ -1,4 +1,4 @@
-// integrate: the kick-drift-kick (velocity Verlet) steps of numerics.md section 5, and the time-step control.
+// integrate: the kick-drift-kick (velocity Verlet) steps of docs/method.md section 5, and the time-step control.
 //   kick1: v_h = v + dt/2 a^n;   drift: x += dt v_h;   kick2: v = v_h + dt/2 a^{n+1}, stable-dt candidate;
 //   step_advance (one thread): t += dt, next dt = min(candidates, growth limit, time to the host's stop).
 // Clamped (fixed) particles keep v = 0. The kicks book the artificial-viscosity power as heat:
@@ -146,7 +146,7 @@ fn kick2(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     if (!is_finite_f(e.x + e.y + e.z + e.w)) {
         flag_bad(i, BAD_ENERGY);
     }
-    // Stable step of this particle (numerics.md section 5); fixed particles do not move, but their stress does
+    // Stable step of this particle (docs/method.md section 5); fixed particles do not move, but their stress does
     // carry sound, so they are included in the acoustic limit.
     let m = materials[pw_material(w)];
     var dt_i = P.cfl_acoustic * P.h / (m.sound_speed + length(v));

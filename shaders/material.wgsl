@@ -1,4 +1,4 @@
-// material: the per-particle constitutive update of a half step (numerics.md sections 2 and 5), from the velocity
+// material: the per-particle constitutive update of a half step (docs/method.md sections 2 and 5), from the velocity
 // gradient L = G v_h of the gradient pass.
 //   material_half1: books the stress power of the first kick with the stress, volume and G of the force that
 //                   made it (e += dt/2 V sigma:L / m), then advances rho and s by dt/2.

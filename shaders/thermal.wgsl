@@ -1,4 +1,4 @@
-// thermal: heat conduction and phase change with the enthalpy method (numerics.md sections 1, 3 and 4).
+// thermal: heat conduction and phase change with the enthalpy method (docs/method.md sections 1, 3 and 4).
 // Each particle carries the specific enthalpy of conduction H_c (J/kg, a Kahan pair heat.x + heat.y); its
 // enthalpy is H = H_c + Q, Q the heat dissipated into it so far (viscous, plastic, artificial viscosity and
 // density diffusion: the energy categories booked by the mechanics passes), so the dissipation heats the material
@@ -59,7 +59,7 @@
 
 // #import conduction
 // #import contact
-// Heat the material with the dissipated energy Q (numerics.md section 4); false: Q stays out of the enthalpy.
+// Heat the material with the dissipated energy Q (docs/method.md section 4); false: Q stays out of the enthalpy.
 override DISSIPATION_HEATING: bool = true;
 // The scene has the second energy record (hourglass work, density-diffusion heat); without it the buffer is a dummy.
 override HAS_ENERGY2: bool = true;

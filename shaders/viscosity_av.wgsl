@@ -1,5 +1,5 @@
 // viscosity_av: the Monaghan (1992) artificial viscosity, after the force pass and only for scenes that have it
-// (numerics.md section 3): for each pair within 2h,
+// (docs/method.md section 3): for each pair within 2h,
 //   Pi_ij = (-alpha cbar mu_ij + beta mu_ij^2) / rhobar,  mu_ij = h v_ij.x_ij / (|x_ij|^2 + eta^2 h^2),
 //   f_i -= m_i m_j Pi_ij W'(r) x_ij,
 // on approaching pairs only (PARAM_AV_COMPRESSION_ONLY), optionally scaled by the Balsara (1995) switch

@@ -122,7 +122,7 @@ mod tests {
 
     #[test]
     fn three_region_interface_of_the_paper_case() {
-        // numerics.md section 7: the paper's steel (T_m 1280 C, c_p 560, L 84 kJ/kg), 1380 C on 0 C: ~741 C.
+        // docs/method.md section 7: the paper's steel (T_m 1280 C, c_p 560, L 84 kJ/kg), 1380 C on 0 C: ~741 C.
         let l = three_region_lambda(0.0, 1380.0, 1280.0, 560.0, 84e3).unwrap();
         let t = three_region_interface(0.0, 1280.0, l);
         assert!((t - 741.0).abs() < 1.0, "interface {t} C, lambda {l}");

@@ -5,7 +5,7 @@
 use crate::gpu::{Engine, GpuError, Status};
 
 /// Condition number above which a corrected particle is counted as "poorly conditioned" in the report (below the
-/// fallback threshold; numerics.md section 1: faces 4-7, edges and corners 6-8 on a lattice).
+/// fallback threshold; docs/method.md section 1: faces 4-7, edges and corners 6-8 on a lattice).
 pub const POOR_CONDITION_REPORT: f64 = 10.0;
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -127,11 +127,22 @@ impl std::fmt::Display for OperatorDiagnostics {
             "  correction           {} fallback, {} corrected with condition > {}, max corrected condition {:.2}",
             self.fallback, self.poorly_conditioned, POOR_CONDITION_REPORT, self.max_condition_corrected
         )?;
-        writeln!(
-            f,
-            "  linear field         worst relative error: value {:.2e}, gradient {:.2e}",
-            self.linear_value_error_rel, self.linear_gradient_error_rel
-        )?;
+        if self.fallback as usize >= self.particles {
+            // No corrected particle: a worst error over none would read 0.
+            writeln!(
+                f,
+                "  linear field         not measured: every particle is on the fallback path"
+            )?;
+        } else {
+            writeln!(
+                f,
+                "  linear field         worst relative error over the {} corrected particles: value {:.2e}, \
+                 gradient {:.2e}",
+                self.particles - self.fallback as usize,
+                self.linear_value_error_rel,
+                self.linear_gradient_error_rel
+            )?;
+        }
         write!(
             f,
             "  adjoint pair sum     |sum (A I)| / sum |A I| = {:.2e}",

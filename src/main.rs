@@ -52,6 +52,21 @@ enum Command {
         /// No progress line.
         #[arg(long)]
         quiet: bool,
+        /// Remove another run's outputs from the output folder first (without it such a folder is refused).
+        #[arg(long)]
+        force: bool,
+    },
+    /// Continue a stopped, interrupted, killed or finished run from its checkpoint (DIR/checkpoint.bin); the
+    /// continued run's states equal the uninterrupted run's bit for bit.
+    Resume {
+        /// The run's output folder.
+        dir: PathBuf,
+        /// New simulated end time, s (to continue a finished run, or to change where this one ends).
+        #[arg(long)]
+        t_end: Option<f64>,
+        /// No progress line.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Run a scene at several particle spacings and tabulate the splat figures, conservation errors,
     /// dissipation budget and cost per resolution (study.csv, study.md, study.json, study.png).
@@ -76,6 +91,46 @@ enum Command {
         /// Run nothing: rebuild the tables and the plot from the runs already in the output folder.
         #[arg(long)]
         tabulate: bool,
+        /// Remove earlier runs' outputs from the resolutions' folders first (without it such a folder is refused).
+        #[arg(long)]
+        force: bool,
+    },
+    /// Run one scene over a grid of parameter values (SWEEP.toml; see configs/sweep_example.toml): one run per
+    /// case, one after another here (--local, resumable) or as a Slurm job array (--slurm), then tabulate them
+    /// (--collect). Without a mode: check every case and write the plan.
+    Sweep {
+        /// The sweep file (TOML). Not needed with --collect or --run-case.
+        sweep: Option<PathBuf>,
+        /// The sweep's folder (default: runs/<sweep name>); with --collect or --run-case, the folder to read.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Run the cases here, one after another; cases already complete are skipped, interrupted ones resumed.
+        #[arg(long, conflicts_with_all = ["slurm", "collect", "run_case"])]
+        local: bool,
+        /// Write DIR/sweep.sbatch (one array task per case) and submit it with sbatch.
+        #[arg(long, conflicts_with_all = ["collect", "run_case"])]
+        slurm: bool,
+        /// An sbatch option for --slurm, written as an #SBATCH line, e.g. --sbatch=--gres=gpu:1
+        /// --sbatch=--time=02:00:00 --sbatch=--partition=gpu (repeatable).
+        #[arg(
+            long = "sbatch",
+            value_name = "OPTION",
+            allow_hyphen_values = true,
+            requires = "slurm"
+        )]
+        sbatch: Vec<String>,
+        /// With --slurm: write the script, do not submit it.
+        #[arg(long, requires = "slurm")]
+        no_submit: bool,
+        /// Tabulate the cases of the sweep in DIR: sweep.csv, sweep.md, sweep.json, sweep.png.
+        #[arg(long, value_name = "DIR", conflicts_with = "run_case")]
+        collect: Option<PathBuf>,
+        /// Run case K of the sweep in --out (what each Slurm array task runs), resumably.
+        #[arg(long, value_name = "K")]
+        run_case: Option<usize>,
+        /// No progress line.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Re-render frames/ of a finished (or stopped) run from its snapshots.
     Render {
@@ -88,6 +143,9 @@ enum Command {
         /// Camera (oblique, side, top, cross_section).
         #[arg(long)]
         camera: Option<String>,
+        /// Replace the frames already in DIR/frames (without it such a folder is refused).
+        #[arg(long)]
+        force: bool,
     },
     /// Validate a scene and print particle counts, memory estimate, pass schedule, adapter and neighbour
     /// statistics.
@@ -172,13 +230,60 @@ fn print_scene_summary(scene: &Scene, parts: &ParticleSet) {
     println!("  particles {}", parts.len());
 }
 
+/// Exit status of a run stopped by SIGINT or SIGTERM (the shells' 128 + SIGINT); other failures exit with 1.
+const EXIT_INTERRUPTED: i32 = 130;
+
 fn main() {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
     if let Err(e) = run_cli(cli) {
-        eprintln!("error: {e:#}");
-        std::process::exit(1);
+        eprintln!("error: {}", error_text(&e));
+        let interrupted = matches!(
+            e.downcast_ref::<splat::sim::SimError>(),
+            Some(splat::sim::SimError::Interrupted { .. })
+        );
+        std::process::exit(if interrupted { EXIT_INTERRUPTED } else { 1 });
     }
+}
+
+/// The error and its causes, each once: a cause whose text the message already holds is not repeated.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text.push_str(": ");
+            text.push_str(&c);
+        }
+    }
+    text
+}
+
+/// Prints what a finished run reports.
+fn print_run_summary(summary: &splat::run::RunSummary, out: &Path) {
+    println!(
+        "{}: {} steps to t = {:.3e} s in {:.1} s ({:.3e} particle-steps/s)",
+        summary.status,
+        summary.steps,
+        summary.t_end_s,
+        summary.wall_s,
+        summary.particle_steps_per_s
+    );
+    let c = &summary.conservation;
+    println!(
+        "  momentum drift {:.2e}, angular {:.2e}, energy error {:.2e} of KE0 ({:.2e} of E0)",
+        c.momentum_drift_rel,
+        c.angular_momentum_drift_rel,
+        c.energy_error_rel_kinetic,
+        c.energy_error_rel_total
+    );
+    let d = &summary.dissipation;
+    println!(
+        "  dissipated (fraction of KE0): viscosity {:.3}, plasticity {:.3}, artificial viscosity {:.3}; \
+         kinetic remaining {:.3}",
+        d.viscosity, d.plasticity, d.artificial_viscosity, d.kinetic_energy_fraction_remaining
+    );
+    println!("wrote {}", out.display());
 }
 
 fn run_cli(cli: Cli) -> Result<()> {
@@ -189,6 +294,7 @@ fn run_cli(cli: Cli) -> Result<()> {
             mut set,
             t_end,
             quiet,
+            force,
         } => {
             if let Some(t) = t_end {
                 set.push(format!("run.t_end={t:e}"));
@@ -213,35 +319,33 @@ fn run_cli(cli: Cli) -> Result<()> {
                 scene.run.output_interval,
                 out.display()
             );
-            let opts = splat::run::RunOptions { progress: !quiet };
+            let opts = splat::run::RunOptions {
+                progress: !quiet,
+                force,
+            };
+            splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
             let summary = splat::run::run_scene(ctx, scene, &out, &opts)?;
-            println!(
-                "{}: {} steps to t = {:.3e} s in {:.1} s ({:.3e} particle-steps/s)",
-                summary.status,
-                summary.steps,
-                summary.t_end_s,
-                summary.wall_s,
-                summary.particle_steps_per_s
-            );
-            let c = &summary.conservation;
-            println!(
-                "  momentum drift {:.2e}, angular {:.2e}, energy error {:.2e} of KE0 ({:.2e} of E0)",
-                c.momentum_drift_rel,
-                c.angular_momentum_drift_rel,
-                c.energy_error_rel_kinetic,
-                c.energy_error_rel_total
-            );
-            let d = &summary.dissipation;
-            println!(
-                "  dissipated (fraction of KE0): viscosity {:.3}, plasticity {:.3}, artificial viscosity {:.3}; \
-                 kinetic remaining {:.3}",
-                d.viscosity, d.plasticity, d.artificial_viscosity, d.kinetic_energy_fraction_remaining
-            );
-            println!("wrote {}", out.display());
+            print_run_summary(&summary, &out);
         }
-        Command::Render { dir, field, camera } => {
+        Command::Resume { dir, t_end, quiet } => {
             let ctx = gpu(&cli.adapter)?;
-            let n = splat::run::render_dir(&ctx, &dir, field.as_deref(), camera.as_deref())
+            let opts = splat::run::RunOptions {
+                progress: !quiet,
+                force: false,
+            };
+            splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
+            println!("resuming the run in {}", dir.display());
+            let summary = splat::run::resume_run(ctx, &dir, t_end, &opts)?;
+            print_run_summary(&summary, &dir);
+        }
+        Command::Render {
+            dir,
+            field,
+            camera,
+            force,
+        } => {
+            let ctx = gpu(&cli.adapter)?;
+            let n = splat::run::render_dir(&ctx, &dir, field.as_deref(), camera.as_deref(), force)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
             println!("rendered {n} frames into {}", dir.join("frames").display());
         }
@@ -271,15 +375,38 @@ fn run_cli(cli: Cli) -> Result<()> {
                 cfg.binding_limit >> 20
             );
             println!("pass schedule:\n{}", Schedule::for_scene(&scene));
+            let gpu_bytes = splat::gpu::engine::plan_bytes(&plan);
+            let report =
+                |dt0: Option<f64>, diag: Option<&splat::diagnostics::OperatorDiagnostics>| {
+                    let est = splat::cost::estimate(&scene, parts.len(), gpu_bytes, dt0);
+                    print!("{}", splat::cost::format(&est));
+                    for w in splat::cost::warnings(&scene, &parts, &est, diag) {
+                        println!("warning: {w}");
+                    }
+                    if let Some(why) = splat::cost::refusal(&scene, &est) {
+                        println!("warning: `splat run` will refuse this scene: {why}");
+                    }
+                };
             if no_gpu {
+                report(None, None);
                 return Ok(());
             }
             let ctx = gpu(&cli.adapter)?;
-            let mut eng = engine_for(&ctx, &scene, &parts)?;
-            eng.search_and_correct()?;
-            let diag = splat::diagnostics::evaluate(&mut eng)?;
+            let diag = {
+                let mut eng = engine_for(&ctx, &scene, &parts)?;
+                eng.search_and_correct()?;
+                splat::diagnostics::evaluate(&mut eng)?
+            };
             println!("operators at t = 0:\n{diag}");
             diag.status.check(scene.neighbours.max_neighbours)?;
+            // The initial step: the simulation's first stages (no output is written).
+            let dt0 = if scene.mechanics.enabled || scene.heat_enabled() {
+                let sim = splat::sim::Simulation::new(ctx.clone(), scene.clone())?;
+                Some(sim.engine.read_step()?.dt_cfl as f64)
+            } else {
+                None
+            };
+            report(dt0, Some(&diag));
         }
         Command::Study {
             scene,
@@ -289,6 +416,7 @@ fn run_cli(cli: Cli) -> Result<()> {
             t_end,
             quiet,
             tabulate,
+            force,
         } => {
             if let Some(t) = t_end {
                 set.push(format!("run.t_end={t:e}"));
@@ -314,10 +442,125 @@ fn run_cli(cli: Cli) -> Result<()> {
             } else {
                 Some(gpu(&cli.adapter)?)
             };
-            let opts = splat::run::RunOptions { progress: !quiet };
+            let opts = splat::run::RunOptions {
+                progress: !quiet,
+                force,
+            };
             let study = splat::study::run_study(ctx, &load, &set, &dx, &out, &opts)?;
             println!("{}", splat::study::markdown(&study));
             println!("study written to {}", out.display());
+        }
+        Command::Sweep {
+            sweep,
+            out,
+            local,
+            slurm,
+            sbatch,
+            no_submit,
+            collect,
+            run_case,
+            quiet,
+        } => {
+            let opts = splat::run::RunOptions {
+                progress: !quiet,
+                force: false,
+            };
+            if let Some(dir) = collect {
+                let c = splat::sweep::collect(&dir)?;
+                println!("{}", splat::sweep::markdown(&c));
+                println!("wrote {}/sweep.{{csv,md,json,png}}", dir.display());
+                return Ok(());
+            }
+            if let Some(k) = run_case {
+                let dir = out.ok_or_else(|| {
+                    anyhow::anyhow!("--run-case needs --out DIR (the sweep's folder)")
+                })?;
+                let ctx = gpu(&cli.adapter)?;
+                splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
+                return match splat::sweep::run_case(ctx, &dir, k, &opts)? {
+                    splat::sweep::CaseOutcome::Failed(why) => {
+                        anyhow::bail!("case {k}: {why}")
+                    }
+                    o => {
+                        println!("case {k}: {o:?}");
+                        Ok(())
+                    }
+                };
+            }
+            let file = sweep.ok_or_else(|| {
+                anyhow::anyhow!("give the sweep file (SWEEP.toml), or --collect DIR")
+            })?;
+            let sw = splat::sweep::Sweep::from_file(&file)?;
+            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&sw.name));
+            let plan = splat::sweep::prepare(&sw, &out)?;
+            println!(
+                "sweep `{}`: {} cases of {} into {}",
+                plan.name,
+                plan.cases.len(),
+                plan.scene.display(),
+                out.display()
+            );
+            for c in &plan.cases {
+                let vals: Vec<String> = c.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                println!("  {}: {}", c.name, vals.join(", "));
+            }
+            if local {
+                let ctx = gpu(&cli.adapter)?;
+                splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
+                let mut failed = 0;
+                for c in &plan.cases {
+                    let o = splat::sweep::run_case(ctx.clone(), &out, c.index, &opts)?;
+                    println!("{}: {o:?}", c.name);
+                    if matches!(o, splat::sweep::CaseOutcome::Failed(_)) {
+                        failed += 1;
+                    }
+                }
+                let col = splat::sweep::collect(&out)?;
+                println!("{}", splat::sweep::markdown(&col));
+                if failed > 0 {
+                    anyhow::bail!(
+                        "{failed} of {} cases failed (see the table)",
+                        plan.cases.len()
+                    );
+                }
+            } else if slurm {
+                let exe = std::env::current_exe().context("locating the splat executable")?;
+                let out_abs = std::fs::canonicalize(&out)
+                    .with_context(|| format!("resolving {}", out.display()))?;
+                std::fs::create_dir_all(out_abs.join("slurm"))?;
+                let script = splat::sweep::slurm_script(&plan, &out_abs, &exe, &sbatch);
+                let path = out_abs.join("sweep.sbatch");
+                splat::output::write_atomic(&path, script.as_bytes())
+                    .with_context(|| format!("writing {}", path.display()))?;
+                println!("wrote {}", path.display());
+                if no_submit {
+                    return Ok(());
+                }
+                let res = std::process::Command::new("sbatch")
+                    .arg("--parsable")
+                    .arg(&path)
+                    .output()
+                    .map_err(|e| {
+                        anyhow::anyhow!(
+                            "running sbatch: {e} (is Slurm installed here? submit {} yourself)",
+                            path.display()
+                        )
+                    })?;
+                if !res.status.success() {
+                    anyhow::bail!(
+                        "sbatch refused {}: {}",
+                        path.display(),
+                        String::from_utf8_lossy(&res.stderr).trim()
+                    );
+                }
+                let id = String::from_utf8_lossy(&res.stdout).trim().to_string();
+                splat::output::write_atomic(&out_abs.join("slurm_job_id"), id.as_bytes())?;
+                println!(
+                    "submitted job array {id} ({} tasks); when it ends: splat sweep --collect {}",
+                    plan.cases.len(),
+                    out.display()
+                );
+            }
         }
         Command::Bench {
             sizes,

@@ -1,13 +1,14 @@
 //! `splat run`: the main job. Advances a scene to `run.t_end`, writing at every output time a ParaView snapshot,
 //! a rendered frame, a row of `diagnostics.csv` and `run.json`; all files are written whole (temporary + rename).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
 use crate::gpu::layout::pword;
 use crate::gpu::GpuContext;
+use crate::output::Claim;
 use crate::render::{CameraPreset, ColourMap, FrameSpec, ParticleColours, Renderer};
 use crate::scene::Scene;
 use crate::sim::{HostState, SimError, Simulation, Totals};
@@ -18,6 +19,8 @@ use crate::snapshot::{frame_name, snapshot_name, CsvLog, Field, FieldData, PvdWr
 pub struct RunOptions {
     /// Print a progress line on stderr.
     pub progress: bool,
+    /// Remove another run's outputs from the output folder instead of refusing it.
+    pub force: bool,
 }
 
 /// What a run produced; also the body of `run.json`.
@@ -25,7 +28,15 @@ pub struct RunOptions {
 pub struct RunSummary {
     pub scene: String,
     pub adapter: AdapterInfo,
+    /// The headline error: |E - E0| / KE0 at the last readback (as `conservation.energy_error_rel_kinetic`; the
+    /// energy goal is 1e-3 of it).
+    pub energy_error_rel_kinetic: f64,
+    /// Particle spacing dx and smoothing length h, m.
+    pub dx_m: f64,
+    pub h_m: f64,
     pub particles: usize,
+    /// Particles per body, in the scene's order.
+    pub bodies: Vec<BodyCount>,
     pub steps: u64,
     /// Time steps the GPU ran: `steps` plus the no-op steps that batches ran past their stop times.
     pub steps_encoded: u64,
@@ -51,13 +62,22 @@ pub struct RunSummary {
     pub stop_reason: String,
 }
 
+/// One body's particles in `run.json`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BodyCount {
+    pub name: String,
+    pub particles: usize,
+    /// Of them, clamped (fixed) particles.
+    pub fixed: usize,
+}
+
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct AdapterInfo {
     pub name: String,
     pub backend: String,
 }
 
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct Conservation {
     pub momentum_drift_rel: f64,
     pub angular_momentum_drift_rel: f64,
@@ -65,7 +85,7 @@ pub struct Conservation {
     pub energy_error_rel_total: f64,
     /// |E - E0| / KE0.
     pub energy_error_rel_kinetic: f64,
-    /// Shadow energy error / KE0 (numerics.md section 5).
+    /// Shadow energy error / KE0 (docs/method.md section 5).
     pub shadow_error_rel_kinetic: f64,
     /// (integrated stored - closed-form stored) / KE0.
     pub stored_energy_gap_rel_kinetic: f64,
@@ -75,7 +95,7 @@ pub struct Conservation {
 }
 
 /// The `splat` section of `run.json`: time series figures at the last readback plus their extremes.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct SplatSummary {
     /// Volume-equivalent diameter of the droplet bodies at t = 0, D0 = (6 V / pi)^(1/3), m.
     pub droplet_diameter_m: f64,
@@ -102,7 +122,7 @@ pub struct SplatSummary {
 }
 
 /// The fragments at one analysis: count, mass fraction, size distribution and speeds.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct FragmentRecord {
     pub time_s: f64,
     pub count: usize,
@@ -151,6 +171,22 @@ pub struct SplatTracker {
     substrate_top: f64,
     /// The droplet's solidified volume at the last totals, m^3.
     solid_volume: f64,
+    /// The spread factors of the last [`SPREAD_HOLD_ANALYSES`] analyses.
+    spread_window: Vec<f64>,
+}
+
+/// Analyses over which `max_spread_factor` must hold: it is the largest minimum of the spread factor over this
+/// many consecutive analyses (a one-analysis spike of r_max from a stray particle is not a spread).
+pub const SPREAD_HOLD_ANALYSES: usize = 3;
+
+/// Pushes `v` into the window of the last [`SPREAD_HOLD_ANALYSES`] values and returns the window's minimum: the
+/// value held over them.
+fn hold(window: &mut Vec<f64>, v: f64) -> f64 {
+    window.push(v);
+    if window.len() > SPREAD_HOLD_ANALYSES {
+        window.remove(0);
+    }
+    window.iter().copied().fold(f64::INFINITY, f64::min)
 }
 
 impl SplatTracker {
@@ -187,7 +223,26 @@ impl SplatTracker {
             last_gap: None,
             substrate_top,
             solid_volume: 0.0,
+            spread_window: Vec::new(),
         })
+    }
+
+    /// What changes over a run (a checkpoint keeps it).
+    pub fn state(&self) -> crate::checkpoint::TrackerState {
+        crate::checkpoint::TrackerState {
+            summary: self.summary.clone(),
+            last_gap: self.last_gap,
+            solid_volume: self.solid_volume,
+            spread_window: self.spread_window.clone(),
+        }
+    }
+
+    /// Continues from a checkpoint's [`Self::state`].
+    pub fn restore(&mut self, st: crate::checkpoint::TrackerState) {
+        self.summary = st.summary;
+        self.last_gap = st.last_gap;
+        self.solid_volume = st.solid_volume;
+        self.spread_window = st.spread_window;
     }
 
     /// Updates the figures from the totals `t` of a batch and, at an analysis readback, from the positions and
@@ -285,15 +340,20 @@ impl SplatTracker {
             speeds_m_s: g.fragment_list.iter().map(|f| f.speed_m_s).collect(),
         });
         f.fragment_list = g.fragment_list;
-        if g.spread_factor > sm.max_spread_factor {
-            sm.max_spread_factor = g.spread_factor;
-            sm.max_spread_factor_time_s = time;
+        // The maximum of the spread held over SPREAD_HOLD_ANALYSES analyses: a stray particle that lifts r_max at
+        // one analysis only does not set it.
+        if g.spread_factor.is_finite() {
+            let held = hold(&mut self.spread_window, g.spread_factor);
+            if held > sm.max_spread_factor {
+                sm.max_spread_factor = held;
+                sm.max_spread_factor_time_s = time;
+            }
         }
         sm.max_fragments = sm.max_fragments.max(g.fragments);
     }
 }
 
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct Dissipation {
     pub viscosity: f64,
     pub plasticity: f64,
@@ -898,20 +958,216 @@ struct Outputs {
     index: usize,
 }
 
-/// Runs a scene to its end time, writing everything under `out`.
+/// Seconds between the plain progress lines when stderr is not a terminal (logs, Slurm task output).
+const PLAIN_PROGRESS_INTERVAL_S: f64 = 10.0;
+/// Resolution of the progress bar (positions per run).
+const PROGRESS_BAR_LEN: u64 = 1000;
+
+/// The progress of a run on stderr: an indicatif bar on a terminal, plain lines every
+/// [`PLAIN_PROGRESS_INTERVAL_S`] otherwise, or nothing (`--quiet`).
+enum ProgressLine {
+    Off,
+    Bar(indicatif::ProgressBar),
+    Plain { last: Option<Instant> },
+}
+
+impl ProgressLine {
+    fn new(on: bool) -> Self {
+        use std::io::IsTerminal;
+        if !on {
+            return Self::Off;
+        }
+        if !std::io::stderr().is_terminal() {
+            return Self::Plain { last: None };
+        }
+        let bar = indicatif::ProgressBar::new(PROGRESS_BAR_LEN);
+        if let Ok(style) =
+            indicatif::ProgressStyle::with_template("{bar:30.cyan/blue} {percent:>3}%  {msg}")
+        {
+            bar.set_style(style);
+        }
+        Self::Bar(bar)
+    }
+
+    /// `frac`: the run's simulated-time fraction done.
+    fn update(&mut self, frac: f64, msg: String) {
+        match self {
+            Self::Off => {}
+            Self::Bar(b) => {
+                b.set_position((frac * PROGRESS_BAR_LEN as f64) as u64);
+                b.set_message(msg);
+            }
+            Self::Plain { last } => {
+                if last.is_none_or(|l| l.elapsed().as_secs_f64() >= PLAIN_PROGRESS_INTERVAL_S) {
+                    eprintln!("  {msg}");
+                    *last = Some(Instant::now());
+                }
+            }
+        }
+    }
+
+    /// A line above the bar (warnings).
+    fn println(&self, line: &str) {
+        match self {
+            Self::Bar(b) => b.println(line),
+            _ => eprintln!("{line}"),
+        }
+    }
+
+    fn finish(&self) {
+        if let Self::Bar(b) = self {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Set by the SIGINT/SIGTERM handler ([`install_interrupt_handler`]): the run loop then stops at the end of its
+/// batch, writes a checkpoint and the outputs, and returns [`SimError::Interrupted`].
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Routes SIGINT and SIGTERM to the run loop (see [`INTERRUPTED`]) instead of killing the process at once. Call
+/// once, before [`run_scene`] or [`resume_run`].
+pub fn install_interrupt_handler() -> Result<(), String> {
+    ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst))
+        .map_err(|e| format!("installing the SIGINT/SIGTERM handler: {e}"))
+}
+
+/// Stops the running loop as SIGINT would (tests and embedders).
+pub fn request_interrupt() {
+    INTERRUPTED.store(true, Ordering::SeqCst);
+}
+
+/// Whether an interrupt was asked for; a new run clears it.
+fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::SeqCst)
+}
+
+/// An I/O error that names the file.
+fn io_at(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
+    move |e| SimError::Output(format!("{}: {e}", path.display()))
+}
+
+/// Runs a scene to its end time, writing everything under `out`, which must not hold another run's outputs
+/// (unless `opts.force`, which removes them; see [`crate::output::claim_output_dir`]).
 pub fn run_scene(
     ctx: Arc<GpuContext>,
     scene: Scene,
     out: &Path,
     opts: &RunOptions,
 ) -> Result<RunSummary, SimError> {
+    let lock = crate::output::claim_output_dir(out, Claim::Fresh { force: opts.force })
+        .map_err(SimError::Folder)?;
+    run_segment(ctx, scene, out, opts, None, lock)
+}
+
+/// `splat resume DIR`: continues the run in `dir` from its checkpoint, to `t_end` (s) if given, else to the
+/// end time in force when the checkpoint was written. The resumed run's states equal those of the run that was
+/// never stopped, bit for bit.
+pub fn resume_run(
+    ctx: Arc<GpuContext>,
+    dir: &Path,
+    t_end: Option<f64>,
+    opts: &RunOptions,
+) -> Result<RunSummary, SimError> {
+    let lock = crate::output::claim_output_dir(dir, Claim::Resume).map_err(SimError::Folder)?;
+    let path = dir.join(crate::checkpoint::FILE);
+    if !path.exists() {
+        return Err(SimError::Checkpoint(format!(
+            "{} has no checkpoint ({} is missing): it is not a run folder, or its run wrote none \
+             (run.checkpoint_interval = 0 and it was killed)",
+            dir.display(),
+            path.display()
+        )));
+    }
+    let mut cp = crate::checkpoint::read(&path).map_err(SimError::Checkpoint)?;
+    let mut overrides = Vec::new();
+    if let Some(t) = t_end {
+        if !(t.is_finite() && t > cp.progress.t_end_s * (1.0 + TIME_MATCH_REL)) {
+            return Err(SimError::Checkpoint(format!(
+                "--t-end {t:e} s: the run in {} is at t = {:.6e} s; give a later end time",
+                dir.display(),
+                cp.progress.t_end_s
+            )));
+        }
+        overrides.push(format!("run.t_end={t:e}"));
+        cp.progress.t_end = t;
+    } else if cp.progress.t_end_s >= cp.progress.t_end * (1.0 - TIME_MATCH_REL) {
+        return Err(SimError::Checkpoint(format!(
+            "the run in {} is complete at t = {:.6e} s (its end time); give --t-end S beyond it to continue",
+            dir.display(),
+            cp.progress.t_end_s
+        )));
+    }
+    let scene = Scene::from_toml_str_with_overrides(&cp.scene_toml, &overrides)
+        .map_err(|e| SimError::Checkpoint(format!("the scene in {}: {e}", path.display())))?;
+    // What the interrupted segment wrote for itself alone.
+    if let Ok(rd) = std::fs::read_dir(dir.join("particles")) {
+        for e in rd.filter_map(|e| e.ok()) {
+            if e.file_name()
+                .to_string_lossy()
+                .starts_with(INTERRUPTED_PREFIX)
+            {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+    run_segment(ctx, scene, dir, opts, Some(cp), lock)
+}
+
+/// Name prefix of the snapshot an interrupted run writes of its last state (outside the .pvd series).
+const INTERRUPTED_PREFIX: &str = "interrupted_";
+
+/// Writes `run.json` for a run that failed before its first step (the scene, the adapter and the reason).
+fn write_failed_start(out: &Path, scene: &Scene, ctx: &GpuContext, e: &SimError) {
+    let report = serde_json::json!({
+        "scene": scene.name,
+        "adapter": { "name": ctx.summary.name, "backend": ctx.summary.backend },
+        "steps": 0,
+        "t_end_s": 0.0,
+        "outputs": 0,
+        "status": format!("stopped: {e}"),
+        "stop_reason": "error before the first step (see status)",
+    });
+    let _ = crate::output::write_json(&out.join("run.json"), &report);
+}
+
+/// One segment of a run: from t = 0 (`resume` None) or from a checkpoint, to the end time, an error or an
+/// interrupt.
+fn run_segment(
+    ctx: Arc<GpuContext>,
+    scene: Scene,
+    out: &Path,
+    opts: &RunOptions,
+    resume: Option<crate::checkpoint::Checkpoint>,
+    _lock: crate::output::OutputLock,
+) -> Result<RunSummary, SimError> {
+    INTERRUPTED.store(false, Ordering::SeqCst);
     let t0 = Instant::now();
-    let io = |e: std::io::Error| SimError::Output(e.to_string());
-    std::fs::create_dir_all(out).map_err(io)?;
-    crate::output::write_atomic(&out.join("scene.toml"), scene.to_toml_string().as_bytes())
-        .map_err(io)?;
-    let mut sim = Simulation::new(ctx.clone(), scene)?;
+    let scene_path = out.join("scene.toml");
+    crate::output::write_atomic(&scene_path, scene.to_toml_string().as_bytes())
+        .map_err(io_at(&scene_path))?;
+    let mut sim = match Simulation::new(ctx.clone(), scene.clone()) {
+        Ok(s) => s,
+        Err(e) => {
+            write_failed_start(out, &scene, &ctx, &e);
+            return Err(e);
+        }
+    };
     let scene = sim.scene.clone();
+    // Refuse what would not end well before the first step (runaway outputs, a step count past
+    // time.max_steps).
+    let dt0 = sim.engine.read_step()?.dt_cfl as f64;
+    let est = crate::cost::estimate(
+        &scene,
+        sim.particles.len(),
+        sim.engine.memory_bytes(),
+        Some(dt0),
+    );
+    if let Some(why) = crate::cost::refusal(&scene, &est) {
+        let e = SimError::Refused(why);
+        write_failed_start(out, &scene, &ctx, &e);
+        return Err(e);
+    }
     let adapter = AdapterInfo {
         name: ctx.summary.name.clone(),
         backend: ctx.summary.backend.clone(),
@@ -923,13 +1179,21 @@ pub fn run_scene(
         .iter()
         .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
         .fold(0.0, f64::max) as f32;
+    let header: Vec<String> = CSV_HEADER.iter().map(|s| s.to_string()).collect();
+    let pvd_path = out.join("particles.pvd");
+    let csv_path = out.join("diagnostics.csv");
     let mut outs = Outputs {
         dir: out.to_path_buf(),
-        pvd: PvdWriter::new(out.join("particles.pvd")),
-        csv: CsvLog::new(
-            out.join("diagnostics.csv"),
-            CSV_HEADER.iter().map(|s| s.to_string()).collect(),
-        ),
+        pvd: match &resume {
+            None => PvdWriter::new(pvd_path.clone()),
+            Some(cp) => PvdWriter::resume(pvd_path.clone(), cp.progress.pvd.clone())
+                .map_err(io_at(&pvd_path))?,
+        },
+        csv: match &resume {
+            None => CsvLog::new(csv_path.clone(), header),
+            Some(cp) => CsvLog::resume(csv_path.clone(), header, cp.progress.csv_rows.clone())
+                .map_err(|e| SimError::Output(e.to_string()))?,
+        },
         renderer: if scene.output.frames {
             Some(Renderer::new(&ctx.device).map_err(|e| SimError::Output(e.to_string()))?)
         } else {
@@ -938,11 +1202,39 @@ pub fn run_scene(
         index: 0,
     };
     let n = sim.particles.len();
-    let mut warnings: Vec<String> = Vec::new();
+    let operators = match crate::diagnostics::evaluate(&mut sim.engine) {
+        Ok(d) => d,
+        Err(e) => {
+            let e = SimError::from(e);
+            write_failed_start(out, &scene, &ctx, &e);
+            return Err(e);
+        }
+    };
+    let bodies = scene
+        .bodies
+        .iter()
+        .enumerate()
+        .map(|(b, body)| {
+            let mine = sim.particles.body.iter().zip(&sim.particles.fixed);
+            let mine: Vec<bool> = mine
+                .filter(|(x, _)| **x as usize == b)
+                .map(|(_, f)| *f)
+                .collect();
+            BodyCount {
+                name: body.name.clone(),
+                particles: mine.len(),
+                fixed: mine.iter().filter(|f| **f).count(),
+            }
+        })
+        .collect();
     let mut summary = RunSummary {
         scene: scene.name.clone(),
         adapter,
+        energy_error_rel_kinetic: 0.0,
+        dx_m: scene.discretisation.dx,
+        h_m: scene.smoothing_length(),
         particles: n,
+        bodies,
         steps: 0,
         steps_encoded: 0,
         t_end_s: 0.0,
@@ -954,7 +1246,7 @@ pub fn run_scene(
         splat: None,
         final_totals: sim.initial.clone(),
         outputs: 0,
-        operators: Some(crate::diagnostics::evaluate(&mut sim.engine)?),
+        operators: Some(operators),
         warnings: Vec::new(),
         status: "running".into(),
         stop_reason: "t_end".into(),
@@ -967,14 +1259,13 @@ pub fn run_scene(
                 t: &Totals,
                 summary: &mut RunSummary|
      -> Result<(), SimError> {
-        let io = |e: std::io::Error| SimError::Output(e.to_string());
         let snap_err = |e: crate::snapshot::SnapshotError| SimError::Output(e.to_string());
         if scene.output.snapshots {
             let name = snapshot_name(outs.index);
             write_snapshot(&outs.dir.join("particles").join(&name), s, th).map_err(snap_err)?;
             outs.pvd
                 .add(t.time, &format!("particles/{name}"))
-                .map_err(io)?;
+                .map_err(io_at(&pvd_path))?;
         }
         if let Some(r) = &outs.renderer {
             let fields = std::iter::once(&scene.output.frame_field)
@@ -1002,77 +1293,173 @@ pub fn run_scene(
         }
         outs.index += 1;
         summary.outputs = outs.index;
-        summary.steps = t.step;
-        summary.steps_encoded = sim.encoded_steps;
-        summary.t_end_s = t.time;
-        summary.conservation = conservation(sim, t);
-        summary.dissipation = dissipation(sim, t);
-        summary.final_totals = t.clone();
-        crate::output::write_json(&outs.dir.join("run.json"), &summary).map_err(io)?;
+        record_totals(summary, sim, t);
+        let path = outs.dir.join("run.json");
+        crate::output::write_json(&path, &summary).map_err(io_at(&path))?;
         Ok(())
     };
-    let t_init = sim.initial.clone();
     let th0 = ThermalFields::of(&sim, &state0);
     let mut tracker = SplatTracker::new(&sim, &state0);
-    if let Some(tr) = tracker.as_mut() {
-        tr.update(&t_init, Some(Geometry::of(&state0)));
-        summary.splat = Some(tr.summary.clone());
-    }
-    outs.csv
-        .push(&csv_row(&sim, &t_init, summary.splat.as_ref()))
-        .map_err(|e| SimError::Output(e.to_string()))?;
-    emit(&sim, &mut outs, &state0, &th0, &t_init, &mut summary)?;
+    let tol = &scene.conservation;
+    let checkpoint_every = scene.run.checkpoint_interval;
+    let fresh = resume.is_none();
+    let mut p = match resume {
+        None => {
+            let t_init = sim.initial.clone();
+            if let Some(tr) = tracker.as_mut() {
+                tr.update(&t_init, Some(Geometry::of(&state0)));
+                summary.splat = Some(tr.summary.clone());
+            }
+            outs.csv
+                .push(&csv_row(&sim, &t_init, summary.splat.as_ref()))
+                .map_err(|e| SimError::Output(e.to_string()))?;
+            emit(&sim, &mut outs, &state0, &th0, &t_init, &mut summary)?;
+            crate::checkpoint::RunProgress {
+                k: 1,
+                after_contact: Vec::new(),
+                contact_scheduled: false,
+                t_end: scene.run.t_end,
+                next_analysis: scene.run.analysis_interval,
+                // The spread radius of the last analysis (the totals of batches between analyses repeat it).
+                spread_radius: t_init.spread_radius,
+                pending_stop: None,
+                next_checkpoint: checkpoint_every.unwrap_or(0.0),
+                warnings: Vec::new(),
+                stop_reason: "t_end".into(),
+                outputs: 0,
+                steps: 0,
+                steps_encoded: 0,
+                t_end_s: 0.0,
+                conservation: Conservation::default(),
+                dissipation: Dissipation::default(),
+                final_totals: t_init,
+                tracker: None,
+                pvd: Vec::new(),
+                csv_rows: Vec::new(),
+                wall_s: 0.0,
+                sim_wall_s: 0.0,
+            }
+        }
+        Some(cp) => {
+            if cp.particles != n {
+                return Err(SimError::Checkpoint(format!(
+                    "the checkpoint holds {} particles, its scene gives {n}",
+                    cp.particles
+                )));
+            }
+            sim.restore(cp.sim, &cp.buffers)
+                .map_err(|e| SimError::Checkpoint(format!("it does not fit its scene: {e}")))?;
+            let p = cp.progress;
+            if let (Some(tr), Some(st)) = (tracker.as_mut(), p.tracker.clone()) {
+                tr.restore(st);
+            }
+            summary.splat = tracker.as_ref().map(|tr| tr.summary.clone());
+            summary.steps = p.steps;
+            summary.steps_encoded = p.steps_encoded;
+            summary.t_end_s = p.t_end_s;
+            summary.outputs = p.outputs;
+            summary.conservation = p.conservation.clone();
+            summary.energy_error_rel_kinetic = p.conservation.energy_error_rel_kinetic;
+            summary.dissipation = p.dissipation.clone();
+            summary.final_totals = p.final_totals.clone();
+            summary.stop_reason = p.stop_reason.clone();
+            outs.index = p.outputs;
+            p
+        }
+    };
     // Body 0's particles: the spread radius of the totals.
     let body0: Vec<bool> = state0
         .pword
         .iter()
         .map(|w| w >> pword::BODY_SHIFT == 0)
         .collect();
-    // The spread radius of the last analysis (the totals of batches between analyses repeat it).
-    let mut spread_radius = t_init.spread_radius;
-    let mut next_analysis = scene.run.analysis_interval;
-    // Output times after the first contact, scheduled once it is known.
-    let mut after_contact: Vec<f64> = Vec::new();
-    let mut contact_scheduled = false;
-    let mut t_end = scene.run.t_end;
+    drop(state0);
     let interval = if scene.run.output_interval > 0.0 {
         scene.run.output_interval
     } else {
-        t_end.max(f64::MIN_POSITIVE)
+        scene.run.t_end.max(f64::MIN_POSITIVE)
     };
-    let mut k = 1u64;
     // The state of the last output: the full state is read only at outputs (the last good one written on a
     // failure).
-    let mut last_good = state0;
+    let mut last_good = sim.read_state()?;
     let wall0 = Instant::now();
+    // The step and time this segment started from (the progress line's rate and ETA).
+    let steps0 = summary.steps;
+    let time0 = summary.t_end_s;
+    let mut progress = ProgressLine::new(opts.progress);
+    // Everything a checkpoint needs besides the simulation: the progress with the summary's, the tracker's and
+    // the outputs' state folded in.
+    let fold = |p: &mut crate::checkpoint::RunProgress,
+                summary: &RunSummary,
+                tracker: &Option<SplatTracker>,
+                outs: &Outputs| {
+        p.outputs = outs.index;
+        p.steps = summary.steps;
+        p.steps_encoded = summary.steps_encoded;
+        p.t_end_s = summary.t_end_s;
+        p.conservation = summary.conservation.clone();
+        p.dissipation = summary.dissipation.clone();
+        p.final_totals = summary.final_totals.clone();
+        p.stop_reason = summary.stop_reason.clone();
+        p.tracker = tracker.as_ref().map(|tr| tr.state());
+        p.pvd = outs.pvd.entries().to_vec();
+        p.csv_rows = outs.csv.lines().to_vec();
+    };
+    let cp_path = out.join(crate::checkpoint::FILE);
+    let write_checkpoint =
+        |sim: &Simulation, p: &crate::checkpoint::RunProgress| -> Result<(), SimError> {
+            let mut p = p.clone();
+            p.wall_s += t0.elapsed().as_secs_f64();
+            p.sim_wall_s += wall0.elapsed().as_secs_f64();
+            let cp = crate::checkpoint::Checkpoint {
+                scene_toml: scene.to_toml_string(),
+                particles: n,
+                sim: sim.bookkeeping(),
+                progress: p,
+                buffers: sim.engine.dump_buffers()?,
+            };
+            crate::checkpoint::write(&cp_path, &cp).map_err(SimError::Checkpoint)
+        };
+    if fresh && checkpoint_every.is_none() {
+        // Output 0 is an output: a run killed before its next one resumes from t = 0.
+        fold(&mut p, &summary, &tracker, &outs);
+        write_checkpoint(&sim, &p)?;
+    }
     let result: Result<(), SimError> = loop {
         // The GPU keeps time in f32 (Kahan pair): "reached" means within TIME_MATCH_REL of the stop.
-        if summary.t_end_s >= t_end * (1.0 - TIME_MATCH_REL) || t_end <= 0.0 {
+        if p.pending_stop.is_none()
+            && (summary.t_end_s >= p.t_end * (1.0 - TIME_MATCH_REL) || p.t_end <= 0.0)
+        {
             break Ok(());
         }
         let steps_before = summary.steps;
-        let regular = (k as f64 * interval).min(t_end);
-        let extra = after_contact.first().copied().filter(|t| *t < regular);
-        let t_stop = match extra {
-            Some(t) => {
-                after_contact.remove(0);
-                t
-            }
+        let t_stop = match p.pending_stop.take() {
+            Some(t) => t,
             None => {
-                k += 1;
-                regular
+                let regular = (p.k as f64 * interval).min(p.t_end);
+                let extra = p.after_contact.first().copied().filter(|t| *t < regular);
+                match extra {
+                    Some(t) => {
+                        p.after_contact.remove(0);
+                        t
+                    }
+                    None => {
+                        p.k += 1;
+                        regular
+                    }
+                }
             }
         };
         // Batches of readback_interval steps up to the next output: the totals (reduced on the GPU where it can)
         // for a diagnostics row and the conservation checks after every batch, the splat geometry at the analysis
         // readbacks, and the full state for the snapshot and frame at the output time.
         let batch_result: Result<(), SimError> = loop {
-            let (step, reached) = match sim.step_batch(t_stop.min(t_end)) {
+            let (step, reached) = match sim.step_batch(t_stop.min(p.t_end)) {
                 Ok(x) => x,
                 Err(e) => break Err(e),
             };
             // Without GPU totals (no f64) the host reduces a full readback of every batch.
-            let (mut t, mut full) = match sim.gpu_totals_at(&step, spread_radius) {
+            let (mut t, mut full) = match sim.gpu_totals_at(&step, p.spread_radius) {
                 Ok(Some(t)) => (t, None),
                 Ok(None) => match sim.read_state() {
                     Ok(s) => (sim.totals(&s), Some(s)),
@@ -1082,17 +1469,18 @@ pub fn run_scene(
             };
             if let Some(tr) = tracker.as_mut() {
                 tr.update_probes(&t);
-                if !contact_scheduled {
+                if !p.contact_scheduled {
                     if let Some(tc) = tr.summary.first_contact_s {
-                        contact_scheduled = true;
-                        after_contact = scene
+                        p.contact_scheduled = true;
+                        let t_end = p.t_end;
+                        p.after_contact = scene
                             .output
                             .after_contact
                             .iter()
                             .map(|d| tc + d)
                             .filter(|t| *t > step.time() && *t < t_end)
                             .collect();
-                        after_contact.sort_by(|a, b| a.total_cmp(b));
+                        p.after_contact.sort_by(|a, b| a.total_cmp(b));
                     }
                 }
                 if let (Some(d), Some(ts)) = (
@@ -1101,8 +1489,8 @@ pub fn run_scene(
                 ) {
                     // Stop a set time after the first solidification (not before the current time).
                     let stop = (ts + d).max(step.time());
-                    if stop < t_end {
-                        t_end = stop;
+                    if stop < p.t_end {
+                        p.t_end = stop;
                         summary.stop_reason = format!(
                             "{d:e} s after the first solidification (run.stop_after_solidification)"
                         );
@@ -1110,8 +1498,8 @@ pub fn run_scene(
                 }
                 if let Some(f) = scene.run.stop_when_solidified {
                     let solid = tr.summary.figures.solidified_fraction;
-                    if solid >= f && step.time() < t_end {
-                        t_end = step.time();
+                    if solid >= f && step.time() < p.t_end {
+                        p.t_end = step.time();
                         summary.stop_reason = format!(
                             "solidified: {solid:.4} of the droplet's mass at t = {:.6e} s \
                              (run.stop_when_solidified = {f})",
@@ -1120,7 +1508,7 @@ pub fn run_scene(
                     }
                 }
             }
-            let reached = reached || step.time() >= t_end * (1.0 - TIME_MATCH_REL);
+            let reached = reached || step.time() >= p.t_end * (1.0 - TIME_MATCH_REL);
             if reached && full.is_none() {
                 match sim.read_state() {
                     Ok(s) => full = Some(s),
@@ -1128,7 +1516,7 @@ pub fn run_scene(
                 }
             }
             // The geometry: from the full state where it was read, else at the analysis times.
-            let analyse = full.is_some() || step.time() >= next_analysis * (1.0 - TIME_MATCH_REL);
+            let analyse = full.is_some() || step.time() >= p.next_analysis * (1.0 - TIME_MATCH_REL);
             if analyse {
                 let lean;
                 let g = match &full {
@@ -1145,37 +1533,40 @@ pub fn run_scene(
                         }
                     }
                 };
-                spread_radius = crate::sim::spread_radius_of(g.pos, &body0);
-                t.spread_radius = spread_radius;
+                p.spread_radius = crate::sim::spread_radius_of(g.pos, &body0);
+                t.spread_radius = p.spread_radius;
                 if let Some(tr) = tracker.as_mut() {
                     tr.update_geometry(step.time(), g);
                 }
-                while next_analysis <= step.time() * (1.0 + TIME_MATCH_REL) {
+                while p.next_analysis <= step.time() * (1.0 + TIME_MATCH_REL) {
                     if scene.run.analysis_interval <= 0.0 {
-                        next_analysis = step.time();
+                        p.next_analysis = step.time();
                         break;
                     }
-                    next_analysis += scene.run.analysis_interval;
+                    p.next_analysis += scene.run.analysis_interval;
                 }
             }
             if let Some(tr) = tracker.as_ref() {
                 summary.splat = Some(tr.summary.clone());
             }
             let c = conservation(&sim, &t);
-            let tol = &scene.conservation;
-            if opts.progress {
+            {
                 let el = wall0.elapsed().as_secs_f64();
-                let frac = (step.time() / t_end).clamp(1e-12, 1.0);
-                eprint!(
-                    "\r  t = {:8.3} ns / {:.1} ns  step {:7}  {:6.1} steps/s  ETA {:6.0} s  energy error {:.2e} KE0   ",
-                    step.time() * 1e9,
-                    t_end * 1e9,
-                    step.steps,
-                    step.steps as f64 / el.max(1e-9),
-                    el * (1.0 - frac) / frac,
-                    c.energy_error_rel_kinetic
+                let frac = ((step.time() - time0) / (p.t_end - time0)).clamp(1e-12, 1.0);
+                progress.update(
+                    (step.time() / p.t_end).clamp(0.0, 1.0),
+                    format!(
+                        "t = {:.3} ns / {:.1} ns  step {}  {:.1} steps/s  ETA {:.0} s  energy error {:.2e} KE0  \
+                         momentum drift {:.2e}",
+                        step.time() * 1e9,
+                        p.t_end * 1e9,
+                        step.steps,
+                        (step.steps as u64).saturating_sub(steps0) as f64 / el.max(1e-9),
+                        el * (1.0 - frac) / frac,
+                        c.energy_error_rel_kinetic,
+                        c.momentum_drift_rel
+                    ),
                 );
-                let _ = std::io::stderr().flush();
             }
             if c.energy_error_rel_kinetic > tol.energy_runaway {
                 // The fastest particle names the runaway: its velocities are read only now.
@@ -1200,23 +1591,25 @@ pub fn run_scene(
                     speed,
                 });
             }
-            let mut violation = None;
+            // Each exceeded tolerance on its own: an energy alarm does not hide a momentum alarm of the same
+            // readback.
+            let mut violations = Vec::new();
             if c.momentum_drift_rel > tol.momentum_tolerance {
-                violation = Some((
+                violations.push((
                     "momentum drift",
                     c.momentum_drift_rel,
                     tol.momentum_tolerance,
                 ));
             }
             if c.energy_error_rel_kinetic > tol.energy_tolerance {
-                violation = Some((
+                violations.push((
                     "energy error / KE0",
                     c.energy_error_rel_kinetic,
                     tol.energy_tolerance,
                 ));
             }
-            if let Some((what, value, tol_v)) = violation {
-                if scene.conservation.stop_on_violation {
+            if scene.conservation.stop_on_violation {
+                if let Some(&(what, value, tol_v)) = violations.first() {
                     break Err(SimError::Conservation {
                         step: t.step,
                         time: t.time,
@@ -1225,17 +1618,19 @@ pub fn run_scene(
                         tol: tol_v,
                     });
                 }
-                let msg = format!("{what} {value:.3e} exceeds {tol_v:.3e}");
-                if !warnings
-                    .iter()
-                    .any(|w| w.starts_with(&msg[..msg.find(' ').unwrap_or(0)]))
-                {
-                    eprintln!("\nwarning: {msg} at t = {:.3e} s", t.time);
-                    warnings.push(format!("{msg} at t = {:.3e} s", t.time));
+            }
+            for (what, value, tol_v) in violations {
+                if !p.warnings.iter().any(|w| w.starts_with(what)) {
+                    let msg = format!(
+                        "{what} {value:.3e} exceeds {tol_v:.3e} at t = {:.3e} s",
+                        t.time
+                    );
+                    progress.println(&format!("warning: {msg}"));
+                    p.warnings.push(msg);
                 }
             }
-            if t.outside > 0 && !warnings.iter().any(|w| w.contains("outside the region")) {
-                warnings.push(format!(
+            if t.outside > 0 && !p.warnings.iter().any(|w| w.contains("outside the region")) {
+                p.warnings.push(format!(
                     "{} particles outside the region of interest at t = {:.3e} s",
                     t.outside, t.time
                 ));
@@ -1246,11 +1641,38 @@ pub fn run_scene(
             // `full` holds the state whenever `reached` (read above).
             if let (true, Some(s)) = (reached, full) {
                 let th = ThermalFields::of(&sim, &s);
+                summary.warnings = p.warnings.clone();
                 if let Err(e) = emit(&sim, &mut outs, &s, &th, &t, &mut summary) {
                     break Err(e);
                 }
                 last_good = s;
+                let due = match checkpoint_every {
+                    None => true,
+                    Some(c) if c > 0.0 => t.time >= p.next_checkpoint * (1.0 - TIME_MATCH_REL),
+                    Some(_) => false,
+                };
+                let done = t.time >= p.t_end * (1.0 - TIME_MATCH_REL);
+                if due || done || interrupted() {
+                    if let Some(c) = checkpoint_every.filter(|c| *c > 0.0) {
+                        while p.next_checkpoint <= t.time * (1.0 + TIME_MATCH_REL) {
+                            p.next_checkpoint += c;
+                        }
+                    }
+                    fold(&mut p, &summary, &tracker, &outs);
+                    if let Err(e) = write_checkpoint(&sim, &p) {
+                        break Err(e);
+                    }
+                }
+                if interrupted() {
+                    break Err(interrupt_error(&t, out));
+                }
                 break Ok(());
+            }
+            if interrupted() {
+                // Between outputs: the checkpoint resumes this output interval.
+                record_totals(&mut summary, &sim, &t);
+                p.pending_stop = Some(t_stop);
+                break Err(interrupt_error(&t, out));
             }
         };
         if let Err(e) = batch_result {
@@ -1263,21 +1685,51 @@ pub fn run_scene(
             )));
         }
     };
-    if opts.progress {
-        eprintln!();
-    }
-    summary.wall_s = t0.elapsed().as_secs_f64();
+    progress.finish();
+    summary.wall_s = p.wall_s + t0.elapsed().as_secs_f64();
     summary.steps_encoded = sim.encoded_steps;
-    let sim_wall = wall0.elapsed().as_secs_f64().max(1e-9);
+    let sim_wall = (p.sim_wall_s + wall0.elapsed().as_secs_f64()).max(1e-9);
     summary.particle_steps_per_s = summary.steps as f64 * n as f64 / sim_wall;
-    summary.warnings = warnings;
+    summary.warnings = p.warnings.clone();
+    let run_json = out.join("run.json");
+    // The animation of the frames so far, at the end of every segment that wrote frames.
+    if scene.output.frames {
+        let frames = out.join("frames");
+        let gif = frames.join("splat.gif");
+        if let Err(e) = crate::render::assemble_gif(&frames, &gif) {
+            p.warnings
+                .push(format!("{}: not written: {e}", gif.display()));
+            summary.warnings = p.warnings.clone();
+        }
+    }
     match result {
         Ok(()) => {
             summary.status = "completed".into();
-            crate::output::write_json(&out.join("run.json"), &summary).map_err(io)?;
+            crate::output::write_json(&run_json, &summary).map_err(io_at(&run_json))?;
             Ok(summary)
         }
+        Err(e @ SimError::Interrupted { .. }) => {
+            if p.pending_stop.is_some() {
+                // Between outputs: the state now, as its own snapshot, and a checkpoint of it.
+                let s = sim.read_state()?;
+                let th = ThermalFields::of(&sim, &s);
+                let name = format!("{INTERRUPTED_PREFIX}{}", snapshot_name(outs.index));
+                let path = out.join("particles").join(&name);
+                write_snapshot(&path, &s, &th).map_err(|e| SimError::Output(e.to_string()))?;
+                fold(&mut p, &summary, &tracker, &outs);
+                write_checkpoint(&sim, &p)?;
+            }
+            summary.status = "interrupted".into();
+            summary.stop_reason = format!("{e}");
+            crate::output::write_json(&run_json, &summary).map_err(io_at(&run_json))?;
+            Err(e)
+        }
         Err(e) => {
+            // The run stopped at the step of the last batch the GPU ran.
+            if let Some(st) = sim.last_step() {
+                summary.steps = st.steps as u64;
+                summary.t_end_s = st.time();
+            }
             // The last good state is written as its own snapshot, then the run stops with the reason.
             let name = format!("last_good_{}", snapshot_name(outs.index));
             let th = ThermalFields::of(&sim, &last_good);
@@ -1285,9 +1737,28 @@ pub fn run_scene(
                 .map_err(|e| SimError::Output(e.to_string()))?;
             summary.status = format!("stopped: {e}");
             summary.stop_reason = "error (see status)".into();
-            crate::output::write_json(&out.join("run.json"), &summary).map_err(io)?;
+            crate::output::write_json(&run_json, &summary).map_err(io_at(&run_json))?;
             Err(e)
         }
+    }
+}
+
+/// The summary's figures of the totals `t`: steps, time, conservation, dissipation.
+fn record_totals(summary: &mut RunSummary, sim: &Simulation, t: &Totals) {
+    summary.steps = t.step;
+    summary.steps_encoded = sim.encoded_steps;
+    summary.t_end_s = t.time;
+    summary.conservation = conservation(sim, t);
+    summary.energy_error_rel_kinetic = summary.conservation.energy_error_rel_kinetic;
+    summary.dissipation = dissipation(sim, t);
+    summary.final_totals = t.clone();
+}
+
+fn interrupt_error(t: &Totals, out: &Path) -> SimError {
+    SimError::Interrupted {
+        step: t.step,
+        time: t.time,
+        dir: out.display().to_string(),
     }
 }
 
@@ -1298,7 +1769,36 @@ pub fn render_dir(
     dir: &Path,
     field: Option<&str>,
     camera_name: Option<&str>,
+    force: bool,
 ) -> Result<usize, String> {
+    if !dir.join("scene.toml").is_file() {
+        return Err(format!(
+            "{} is not a run's folder (it has no scene.toml)",
+            dir.display()
+        ));
+    }
+    // The folder's lock: no run may be writing its frames meanwhile.
+    let _lock = crate::output::claim_output_dir(dir, Claim::Resume)?;
+    let frames_dir = dir.join("frames");
+    let old: Vec<PathBuf> = std::fs::read_dir(&frames_dir)
+        .map(|rd| {
+            rd.filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.file_name().is_some_and(|n| {
+                        let n = n.to_string_lossy();
+                        n.starts_with("frame_") || n == "splat.gif"
+                    })
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    if !old.is_empty() && !force {
+        return Err(format!(
+            "{} holds {} frames of the run; add --force to replace them",
+            frames_dir.display(),
+            old.len()
+        ));
+    }
     let mut scene = Scene::from_file(&dir.join("scene.toml")).map_err(|e| e.to_string())?;
     if let Some(f) = field {
         if !crate::scene::FRAME_FIELDS.contains(&f) {
@@ -1326,7 +1826,16 @@ pub fn render_dir(
             dir.join("particles.pvd").display()
         ));
     }
+    // The first contact, for the "after contact" stamp, from the run's own record.
+    let contact = std::fs::read_to_string(dir.join("run.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v.pointer("/splat/first_contact_s").and_then(|x| x.as_f64()));
     let renderer = Renderer::new(&ctx.device).map_err(|e| e.to_string())?;
+    // Replaced whole: no frame of an earlier rendering stays beside the new ones.
+    for p in &old {
+        std::fs::remove_file(p).map_err(|e| format!("removing {}: {e}", p.display()))?;
+    }
     let mut box0 = None;
     let mut speed_max = 0.0f32;
     for (k, (time, file)) in entries.iter().enumerate() {
@@ -1353,15 +1862,12 @@ pub fn render_dir(
             field: &scene.output.frame_field,
             speed_max,
             time: *time,
-            contact: None,
+            contact,
         };
-        render_frame(
-            &renderer,
-            ctx,
-            &frame,
-            &dir.join("frames").join(frame_name(k)),
-        )?;
+        render_frame(&renderer, ctx, &frame, &frames_dir.join(frame_name(k)))?;
     }
+    crate::render::assemble_gif(&frames_dir, &frames_dir.join("splat.gif"))
+        .map_err(|e| format!("{}: {e}", frames_dir.join("splat.gif").display()))?;
     Ok(entries.len())
 }
 
@@ -1440,6 +1946,17 @@ fn host_state_from_vtp(d: &crate::snapshot::VtpData) -> Result<(HostState, Therm
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_one_analysis_spike_does_not_set_the_held_spread() {
+        let mut w = Vec::new();
+        let held: Vec<f64> = [1.0, 1.2, 5.0, 1.25, 1.3, 1.3]
+            .iter()
+            .map(|v| hold(&mut w, *v))
+            .collect();
+        let max = held.iter().copied().fold(f64::MIN, f64::max);
+        assert_eq!(max, 1.25, "{held:?}");
+    }
 
     fn state(points: &[([f32; 3], u32, f32)]) -> HostState {
         let n = points.len();

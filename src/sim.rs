@@ -51,6 +51,19 @@ pub enum SimError {
     },
     #[error("writing the output: {0}")]
     Output(String),
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+    /// The scene would not end well (see [`crate::cost::refusal`]); refused before the first step.
+    #[error("refused: {0}")]
+    Refused(String),
+    /// The output folder cannot be taken (locked by another process, or holding another run's outputs).
+    #[error("{0}")]
+    Folder(String),
+    #[error(
+        "interrupted (SIGINT or SIGTERM) at step {step}, t = {time:.6e} s; a checkpoint is written: continue with \
+         `splat resume {dir}`"
+    )]
+    Interrupted { step: u64, time: f64, dir: String },
     #[error(
         "step {step}, t = {time:.6e} s: {what} exceeded its tolerance: {value:.3e} > {tol:.3e}"
     )]
@@ -134,7 +147,7 @@ pub fn eos_energy(m: &Material, rho: f64) -> f64 {
 }
 
 /// Initial specific enthalpy of conduction of a particle at temperature `t` (deg C) of material `m`, J/kg,
-/// measured from the solid at 0 deg C (numerics.md section 3): c_p T, plus L at or above the melting point.
+/// measured from the solid at 0 deg C (docs/method.md section 3): c_p T, plus L at or above the melting point.
 pub fn initial_enthalpy(m: &Material, t: f64) -> f64 {
     if t >= m.melting_temperature {
         m.heat_capacity * t + m.latent_heat
@@ -223,7 +236,7 @@ pub fn features(scene: &Scene) -> Features {
 }
 
 /// Conservation totals of one readback, f64.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct Totals {
     pub step: u64,
     pub time: f64,
@@ -284,7 +297,7 @@ pub struct Totals {
     /// kinetic + internal + artificial viscosity heat + hourglass work + contact work + body-force potential +
     /// heat + heat absorbed.
     pub total: f64,
-    /// total - dt^2/8 sum |F|^2 / m (conserved to rounding at fixed dt; numerics.md section 5).
+    /// total - dt^2/8 sum |F|^2 / m (conserved to rounding at fixed dt; docs/method.md section 5).
     pub shadow: f64,
     /// Particles on the fallback path at the last correction.
     pub fallback: u32,
@@ -409,7 +422,7 @@ impl HostState {
         self.dev[i][2] - self.pressure[i]
     }
 
-    /// Specific enthalpy H = H_c + dissipated heat, J/kg (numerics.md section 3; WGSL `enthalpy`).
+    /// Specific enthalpy H = H_c + dissipated heat, J/kg (docs/method.md section 3; WGSL `enthalpy`).
     pub fn enthalpy(&self, i: usize, dissipation_heating: bool) -> f64 {
         let h = &self.heat[i];
         let mut e = h[0] as f64 + h[1] as f64;
@@ -473,6 +486,19 @@ pub struct Simulation {
     pub droplet_body: Vec<bool>,
     /// Impulse and angular impulse that clamped particles absorbed before the last flush, N s and N m s, in f64
     /// ([`Self::flush_impulses`]): the GPU's f32 records hold only what came since.
+    pub impulse_base: [f64; 3],
+    pub ang_impulse_base: [f64; 3],
+}
+
+/// The host's share of a simulation's state between batches, which a checkpoint saves beside the GPU buffers
+/// ([`Simulation::bookkeeping`], [`Simulation::restore`]).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct SimBookkeeping {
+    pub initial: Totals,
+    pub last_fallback: u32,
+    pub encoded_steps: u64,
+    pub last_reset: u64,
+    pub last_step: Option<GpuStep>,
     pub impulse_base: [f64; 3],
     pub ang_impulse_base: [f64; 3],
 }
@@ -650,6 +676,43 @@ impl Simulation {
         let s0 = sim.read_state()?;
         sim.initial = sim.current_totals(&s0)?;
         Ok(sim)
+    }
+
+    /// The step record after the last batch (None before the first).
+    pub fn last_step(&self) -> Option<GpuStep> {
+        self.last_step
+    }
+
+    /// What a checkpoint saves of the host's side (see [`SimBookkeeping`]).
+    pub fn bookkeeping(&self) -> SimBookkeeping {
+        SimBookkeeping {
+            initial: self.initial.clone(),
+            last_fallback: self.last_fallback,
+            encoded_steps: self.encoded_steps,
+            last_reset: self.last_reset,
+            last_step: self.last_step,
+            impulse_base: self.impulse_base,
+            ang_impulse_base: self.ang_impulse_base,
+        }
+    }
+
+    /// Puts a checkpoint's state into a simulation built from the same scene: the GPU buffers
+    /// ([`Engine::dump_buffers`]) and the host's bookkeeping. The next batch then runs as it would have in the run
+    /// that wrote the checkpoint.
+    pub fn restore(
+        &mut self,
+        b: SimBookkeeping,
+        buffers: &[(String, Vec<u8>)],
+    ) -> Result<(), String> {
+        self.engine.restore_buffers(buffers)?;
+        self.initial = b.initial;
+        self.last_fallback = b.last_fallback;
+        self.encoded_steps = b.encoded_steps;
+        self.last_reset = b.last_reset;
+        self.last_step = b.last_step;
+        self.impulse_base = b.impulse_base;
+        self.ang_impulse_base = b.ang_impulse_base;
+        Ok(())
     }
 
     /// Reads the whole particle state back.

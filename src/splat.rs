@@ -101,7 +101,7 @@ pub struct SplatInput<'a> {
 
 /// Splat figures of one snapshot; see the [module documentation](self) for the
 /// definitions.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct SplatFigures {
     /// Lowest droplet z - highest substrate z - dx, m (<= 0: in contact); +inf
     /// if either set is empty.
@@ -160,7 +160,7 @@ pub struct SplatFigures {
 pub const FRAGMENT_LIST_MAX: usize = 200;
 
 /// One fragment: a connected group of droplet particles not in the splat.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct Fragment {
     pub particles: usize,
     /// Mass, kg.

@@ -152,7 +152,7 @@ impl StudyRow {
 pub struct Study {
     pub scene: String,
     pub rows: Vec<StudyRow>,
-    /// Exponent p of a least-squares fit onset ~ dx^p over the rows with an onset (numerics.md section 7
+    /// Exponent p of a least-squares fit onset ~ dx^p over the rows with an onset (docs/method.md section 7
     /// expects ~2); None with fewer than two.
     pub onset_exponent: Option<f64>,
     /// Observed orders of convergence of the figures over the three finest spacings.
@@ -354,7 +354,11 @@ pub fn run_study(
     out: &Path,
     opts: &RunOptions,
 ) -> anyhow::Result<Study> {
-    std::fs::create_dir_all(out)?;
+    if ctx.is_some() {
+        std::fs::create_dir_all(out)?;
+    } else if !out.is_dir() {
+        anyhow::bail!("{}: no such study folder to tabulate", out.display());
+    }
     let mut rows = Vec::new();
     let mut name = String::new();
     let mut neumann = None;
@@ -382,8 +386,25 @@ pub fn run_study(
                 ..Default::default()
             }),
         }
-        let study = finish(&name, &rows, neumann.clone());
-        write_outputs(out, &study)?;
+        if ctx.is_some() {
+            let study = finish(&name, &rows, neumann.clone());
+            write_outputs(out, &study)?;
+        }
+    }
+    if ctx.is_none() {
+        // --tabulate: a table of no run would replace one with content by empty rows.
+        if rows.iter().all(|r| r.status.starts_with("no run")) {
+            anyhow::bail!(
+                "{}: no run of this study found (none of {} has a run.json); nothing tabulated, the tables are \
+                 left as they were",
+                out.display(),
+                rows.iter()
+                    .map(|r| r.dir.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        write_outputs(out, &finish(&name, &rows, neumann.clone()))?;
     }
     Ok(finish(&name, &rows, neumann))
 }
@@ -535,7 +556,7 @@ pub fn markdown(study: &Study) -> String {
     }
     if let Some(p) = study.onset_exponent {
         s.push_str(&format!(
-            "\nSolidification onset after contact scales as dx^{p:.2} (least squares; numerics.md section 7 \
+            "\nSolidification onset after contact scales as dx^{p:.2} (least squares; docs/method.md section 7 \
              expects ~dx^2).\n"
         ));
     }

@@ -1,4 +1,4 @@
-//! Degenerate neighbourhoods (numerics.md section 1): a lone particle, a pair, a line, a flat sheet and a slightly
+//! Degenerate neighbourhoods (docs/method.md section 1): a lone particle, a pair, a line, a flat sheet and a slightly
 //! jittered sheet. No NaN/Inf, no weight larger than a few times the plain kernel's, and the ill-conditioned ones
 //! counted on the fallback path.
 // Index loops mirror the twins; `!(a <= b)` is deliberate: NaN must count as "not below".
@@ -126,7 +126,7 @@ fn jittered_sheet() {
     let mut p = lattice([6, 6, 1], 1.0, [0.0; 3]);
     jitter(&mut p, 0.02, 21);
     let o = run_case("jittered sheet", &p, WEIGHT_BOUND);
-    // Finite garbage is the danger here (numerics.md: |g| h of 16-49): every particle must be caught.
+    // Finite garbage is the danger here (docs/method.md: |g| h of 16-49): every particle must be caught.
     assert_eq!(
         o.fallback, 36,
         "a 2 % jittered film is ill-conditioned everywhere"

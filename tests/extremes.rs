@@ -7,7 +7,7 @@ use common::*;
 use splat::run::{run_scene, RunOptions};
 use splat::scene::Scene;
 
-/// validation.md / numerics.md section 4: the energy error of a run that completes stays within 0.1 % of KE0.
+/// validation.md / docs/method.md section 4: the energy error of a run that completes stays within 0.1 % of KE0.
 const ENERGY_TOL: f64 = 1e-3;
 
 fn coarse(overrides: &[&str]) -> Scene {

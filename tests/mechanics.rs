@@ -1,5 +1,5 @@
 //! Impact mechanics on the fallback adapter: conservation of momentum, angular momentum and energy, the
-//! time-step convergence of the energy error, and the shadow energy (numerics.md sections 1, 4, 5).
+//! time-step convergence of the energy error, and the shadow energy (docs/method.md sections 1, 4, 5).
 // Index loops over particles read like the physics; `!(a <= b)` is deliberate where NaN must fail.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 mod common;

@@ -1,4 +1,4 @@
-//! Analytic tests of the corrected operators on the GPU (numerics.md section 1, validation.md "Operators").
+//! Analytic tests of the corrected operators on the GPU (docs/method.md section 1, validation.md "Operators").
 // Index loops mirror the twins; `!(a <= b)` is deliberate: NaN must count as "not below".
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 mod common;
@@ -196,7 +196,7 @@ fn random_vec(rng: &mut ChaCha8Rng) -> [f32; 3] {
     ]
 }
 
-/// sum_i phi_i . (A F)_i = - sum_i V_i F_i : (G phi)_i (numerics.md section 1), for vector and tensor F, and the
+/// sum_i phi_i . (A F)_i = - sum_i V_i F_i : (G phi)_i (docs/method.md section 1), for vector and tensor F, and the
 /// pair antisymmetry sum_i (A F)_i = 0.
 #[test]
 fn integration_by_parts_and_pair_antisymmetry() {

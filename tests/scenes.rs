@@ -22,6 +22,19 @@ fn every_config_parses_validates_and_evaluates() {
             continue;
         }
         seen += 1;
+        if path
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().starts_with("sweep_"))
+        {
+            // A sweep file: every case's scene validates.
+            let sweep = splat::sweep::Sweep::from_file(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            for case in sweep.cases() {
+                Scene::from_file_with_overrides(&sweep.scene, &case.overrides)
+                    .unwrap_or_else(|e| panic!("{} {}: {e}", path.display(), case.name));
+            }
+            continue;
+        }
         let scene = Scene::from_file(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let parts = generate_particles(&scene).unwrap();
         assert!(!parts.is_empty());

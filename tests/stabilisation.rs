@@ -1,4 +1,4 @@
-//! Stabilisation by measurement (numerics.md sections 1-2): an off-centre collision of two jittered elastic cubes,
+//! Stabilisation by measurement (docs/method.md sections 1-2): an off-centre collision of two jittered elastic cubes,
 //! with and without the hourglass restraint and with artificial viscosity. Reports the closest approach between
 //! the bodies (dx), the rebound kinetic energy, the heat booked by each term and the checkerboard energy.
 // Index loops over particles read like the physics; `!(a <= b)` is deliberate where NaN must fail.

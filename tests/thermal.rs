@@ -1,4 +1,4 @@
-//! Heat conduction and phase change (numerics.md section 3) on the fallback adapter: the thermal passes against
+//! Heat conduction and phase change (docs/method.md section 3) on the fallback adapter: the thermal passes against
 //! their f64 twins, conservation of heat, the contact temperature of two bodies (erf solution) at three spacings,
 //! checkerboard damping of the three conduction forms, the one-phase Stefan and two-phase Neumann problems, and
 //! the energy balance of a hot droplet freezing on a cold block with dissipation heating on.
@@ -23,7 +23,7 @@ const HEAT_CONSERVATION_TOL: f64 = 1e-7;
 const CONTACT_TOL: f64 = 0.01;
 /// validation.md: the freezing front within 5 % of the analytic one by 20 dx from the wall.
 const FRONT_TOL: f64 = 0.05;
-/// validation.md / numerics.md section 4: total energy error <= 0.1 % of the initial kinetic energy.
+/// validation.md / docs/method.md section 4: total energy error <= 0.1 % of the initial kinetic energy.
 const ENERGY_TOL: f64 = 1e-3;
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -74,7 +74,7 @@ fn reference_functions_reproduce_validation_values() {
 // ---------------------------------------------------------------------------------------------------------------
 // Scenes.
 
-/// Steel of the paper (numerics.md section 7) with a chosen latent heat and melting point.
+/// Steel of the paper (docs/method.md section 7) with a chosen latent heat and melting point.
 fn steel(name: &str, latent: f64, t_melt: f64) -> String {
     format!(
         "[materials.{name}]\ndensity = 7870\nyoungs_modulus = 200e9\nshear_modulus = 70e9\nyield_stress = 1.2e6\n\
@@ -614,7 +614,7 @@ fn dissimilar_contact_matches_erf_solution_at_second_order() {
 }
 
 /// A checkerboard temperature perturbation on a lattice block: the amplitude left after t = dx^2 / alpha under
-/// each form (numerics.md section 3: the adjoint form cannot see it, the residual term damps it).
+/// each form (docs/method.md section 3: the adjoint form cannot see it, the residual term damps it).
 #[test]
 fn checkerboard_modes_are_damped_by_the_residual_term() {
     let dx = 1e-6;
@@ -909,7 +909,7 @@ fn held_wall_matches_dirichlet_erf() {
 /// the solid form one medium, T = T_s + B (1 + erf(x / (2 sqrt(alpha t)))) for x < s, B = (T_m - T_s) /
 /// (1 + erf lambda), the liquid T_l - C erfc(x / (2 sqrt(alpha t))), C = (T_l - T_m) / erfc lambda, and the
 /// Stefan condition gives lambda sqrt(pi) e^(lambda^2) = (c_p / L) (B - C). The interface stays at
-/// T_s + B (numerics.md section 7: 741 C for the paper's case) and the front is s = 2 lambda sqrt(alpha t).
+/// T_s + B (docs/method.md section 7: 741 C for the paper's case) and the front is s = 2 lambda sqrt(alpha t).
 #[test]
 fn three_region_contact_freezing() {
     let dx: f64 = 1e-6;
@@ -926,7 +926,7 @@ fn three_region_contact_freezing() {
     println!("three-region Neumann: lambda {lambda:.4}, interface temperature {t_interface:.1} C");
     assert!(
         (t_interface - 741.0).abs() < 1.0,
-        "numerics.md section 7 quotes ~741 C"
+        "docs/method.md section 7 quotes ~741 C"
     );
     let depths = [5.0, 10.0, 15.0, 20.0];
     let s_max = 20.0 * dx;

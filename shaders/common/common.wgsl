@@ -102,7 +102,7 @@ fn pw_liquid(w: u32) -> bool {
 }
 
 // Temperature (deg C) and liquid fraction from the specific enthalpy H (J/kg, zero at 0 deg C solid) of the
-// enthalpy method (numerics.md section 3): solid H <= c_p T_m; mushy at T_m up to c_p T_m + L; liquid above.
+// enthalpy method (docs/method.md section 3): solid H <= c_p T_m; mushy at T_m up to c_p T_m + L; liquid above.
 fn phase_of(m: Material, h: f32) -> vec2<f32> {
     let hs = m.heat_capacity * m.melting_temperature;
     if (h <= hs) {
@@ -114,7 +114,7 @@ fn phase_of(m: Material, h: f32) -> vec2<f32> {
     return vec2<f32>((h - m.latent_heat) / m.heat_capacity, 1.0);
 }
 
-// Pressure from the equation of state, with the tension cutoff (numerics.md section 2).
+// Pressure from the equation of state, with the tension cutoff (docs/method.md section 2).
 fn eos_pressure(m: Material, rho: f32) -> f32 {
     return eos_pressure_lo(m, rho, 0.0);
 }
@@ -256,7 +256,7 @@ fn harmonic_weight(li: f32, lj: f32) -> f32 {
     return 2.0 * lj / (li + lj);
 }
 
-// The 4-vector w_ij = (W, grad_r W) at r = x_j - x_i (numerics.md section 1).
+// The 4-vector w_ij = (W, grad_r W) at r = x_j - x_i (docs/method.md section 1).
 fn kernel_w4(d: vec3<f32>, h: f32, kind: u32) -> vec4<f32> {
     let r = sqrt(dot(d, d));
     let wf = kernel_wf(r, h, kind);
@@ -289,7 +289,7 @@ fn pair_weights(bi: mat4x4<f32>, bj: mat4x4<f32>, vol_i: f32, vol_j: f32, xi: ve
 }
 
 // ---------------------------------------------------------------------------------------------------------------
-// Cell grid (numerics.md section 6). Base cells of size (2h + skin) / 2, so the 5 x 5 x 5 cells around a particle's
+// Cell grid (docs/method.md section 6). Base cells of size (2h + skin) / 2, so the 5 x 5 x 5 cells around a particle's
 // cell hold everything within 2h + skin of it. Cell coordinates are clamped to +-CELL_CLAMP, then into the region of
 // interest (a particle flown arbitrarily far lands in a border cell; distances decide, so the search stays exact).
 // The grid spans the occupied box of base cells, coarsened by an integer factor when it would exceed the cell
@@ -338,7 +338,7 @@ fn unbias_i32(x: u32) -> i32 {
 }
 
 // ---------------------------------------------------------------------------------------------------------------
-// Dense 4x4 algebra of the correction (numerics.md section 1).
+// Dense 4x4 algebra of the correction (docs/method.md section 1).
 
 // Inverse by Gauss-Jordan elimination with partial pivoting. Returns false when a pivot is zero or non-finite.
 struct Inv4 {

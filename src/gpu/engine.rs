@@ -807,7 +807,7 @@ pub enum Stage {
     ContactField,
 }
 
-/// One time step (numerics.md section 5).
+/// One time step (docs/method.md section 5).
 pub const STEP: &[Stage] = &[
     Stage::Kick1,
     Stage::VelocityGradient,
@@ -2023,6 +2023,58 @@ impl Engine {
     /// Slot order: order()[k] is the caller's index of the particle now in slot k.
     pub fn order(&self) -> &[u32] {
         &self.order
+    }
+
+    /// Every storage buffer of the engine, raw, sorted by name: with the uniforms (fixed by the scene) this is the
+    /// whole GPU state, so that [`Self::restore_buffers`] continues a run bit for bit (checkpoints).
+    pub fn dump_buffers(&self) -> Result<Vec<(String, Vec<u8>)>, GpuError> {
+        let mut names: Vec<&&'static str> = self.bufs.keys().collect();
+        names.sort();
+        names
+            .into_iter()
+            .map(|name| {
+                let buf = &self.bufs[*name];
+                Ok((
+                    name.to_string(),
+                    self.read_raw::<u8>(buf, buf.size() as usize)?,
+                ))
+            })
+            .collect()
+    }
+
+    /// Writes back buffers that [`Self::dump_buffers`] read from an engine of the same scene; every buffer must be
+    /// there, each with its size (else the error names the first mismatch and nothing is written).
+    pub fn restore_buffers(&mut self, data: &[(String, Vec<u8>)]) -> Result<(), String> {
+        if data.len() != self.bufs.len() {
+            return Err(format!(
+                "{} GPU buffers saved, this scene has {}",
+                data.len(),
+                self.bufs.len()
+            ));
+        }
+        for (name, bytes) in data {
+            match self.bufs.get(name.as_str()) {
+                None => return Err(format!("buffer `{name}` is not in this scene")),
+                Some(b) if b.size() != bytes.len() as u64 => {
+                    return Err(format!(
+                        "buffer `{name}` holds {} B, this scene's {} B",
+                        bytes.len(),
+                        b.size()
+                    ))
+                }
+                Some(_) => {}
+            }
+        }
+        for (name, bytes) in data {
+            self.ctx
+                .queue
+                .write_buffer(&self.bufs[name.as_str()], 0, bytes);
+        }
+        self.ctx.queue.submit([]);
+        self.order = self
+            .read_u32("ids", self.n)
+            .map_err(|e| format!("reading the particle order back: {e}"))?;
+        Ok(())
     }
 
     /// Bytes bound by the dispatches of `stages` (each binding once per dispatch); a conditional re-sort counts

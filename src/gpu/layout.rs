@@ -132,7 +132,17 @@ impl GpuMaterial {
 
 /// Mirrors WGSL `Step` (32 bytes).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable, PartialEq, Default)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    bytemuck::Pod,
+    bytemuck::Zeroable,
+    PartialEq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+)]
 pub struct GpuStep {
     pub dt: f32,
     pub t_hi: f32,

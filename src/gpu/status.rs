@@ -15,7 +15,7 @@ pub struct Status {
     pub nan: u32,
     /// Largest neighbour count seen before truncation.
     pub max_neighbours: u32,
-    /// Particles with non-finite positions.
+    /// Particle-steps with a non-finite position since the last reset (a particle counts at every step).
     pub bad_positions: u32,
     /// Smallest id of a particle with a non-finite state (u32::MAX: none).
     pub bad_id: u32,
@@ -37,7 +37,10 @@ pub enum StatusError {
     },
     #[error("non-finite values (NaN/Inf) produced in {count} evaluations{detail}")]
     NonFinite { count: u32, detail: String },
-    #[error("{count} particles have non-finite positions")]
+    #[error(
+        "non-finite particle positions: {count} particle-steps over the last batch (each particle counts once per \
+         step it is bad, so this can exceed the particle count)"
+    )]
     BadPositions { count: u32 },
 }
 

@@ -1,5 +1,5 @@
 //! Twin of `shaders/force.wgsl` (with `viscosity_av.wgsl` and `hourglass.wgsl`) in f64:
-//! m a = A sigma + F_av + F_hg + m b, and L = G v_h with the same weights (numerics.md sections 1, 2 and 5), from
+//! m a = A sigma + F_av + F_hg + m b, and L = G v_h with the same weights (docs/method.md sections 1, 2 and 5), from
 //! which `material_book` ([`super::mechanics::material_book`]) books the second kick's stress power.
 use super::kernel::kernel_wf;
 use super::mechanics::Mat3;

@@ -1,5 +1,5 @@
 //! Twin of `shaders/integrate.wgsl` in f64: the kick-drift-kick steps and the time-step control
-//! (numerics.md section 5).
+//! (docs/method.md section 5).
 use super::dot3;
 
 /// One particle's integrator state.

@@ -1,5 +1,5 @@
 //! Twins of `shaders/gradient.wgsl` and `shaders/adjoint.wgsl` in f64: the corrected gradient G (difference form)
-//! and its adjoint A (pair form), numerics.md section 1.
+//! and its adjoint A (pair form), docs/method.md section 1.
 use super::kernel::kernel_w4;
 use super::{mat4_mul_vec, sub3, Mat4};
 use crate::scene::KernelKind;

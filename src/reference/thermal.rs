@@ -1,5 +1,5 @@
 //! Twins of `shaders/thermal.wgsl` in f64: the enthalpy method's temperature, the three conduction forms and the
-//! heat update with the phase switch (numerics.md section 3).
+//! heat update with the phase switch (docs/method.md section 3).
 use super::operators::OperatorInputs;
 use super::{dot3, sub3};
 use crate::gpu::layout::GpuMaterial;

@@ -1,129 +1,59 @@
-//! A tiny built-in 5x7 bitmap font and a CPU text rasteriser for the overlay.
+//! Text for the frame overlay and the plots: a real font rasteriser (ab_glyph) with a bundled open font, DejaVu
+//! Sans (Bitstream Vera licence, `fonts/LICENSE-DejaVu.txt`), antialiased onto RGBA images.
 //!
-//! Each glyph is 7 rows of 5 bits; bit 4 is the leftmost column.
+//! Sizes are in the units the layouts use: `scale` multiplies the capital height [`GLYPH_H`] and the line
+//! spacing [`LINE_H`]; widths come from [`text_width`] (the font is proportional).
 
-/// Glyph cell width in font pixels (5 columns plus 1 column of spacing).
-pub(crate) const ADVANCE: u32 = 6;
-/// Glyph height in font pixels.
+use std::sync::OnceLock;
+
+use ab_glyph::{point, Font, FontRef, PxScale, ScaleFont};
+
+/// Capital height, pixels at scale 1.
 pub(crate) const GLYPH_H: u32 = 7;
-/// Line height in font pixels (7 rows plus 2 rows of spacing).
+/// Line spacing, pixels at scale 1.
 pub(crate) const LINE_H: u32 = 9;
 
-#[rustfmt::skip]
-const FONT: &[(char, [u8; 7])] = &[
-    (' ', [0, 0, 0, 0, 0, 0, 0]),
-    ('0', [0b01110, 0b10001, 0b10011, 0b10101, 0b11001, 0b10001, 0b01110]),
-    ('1', [0b00100, 0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110]),
-    ('2', [0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0b01000, 0b11111]),
-    ('3', [0b11111, 0b00010, 0b00100, 0b00010, 0b00001, 0b10001, 0b01110]),
-    ('4', [0b00010, 0b00110, 0b01010, 0b10010, 0b11111, 0b00010, 0b00010]),
-    ('5', [0b11111, 0b10000, 0b11110, 0b00001, 0b00001, 0b10001, 0b01110]),
-    ('6', [0b00110, 0b01000, 0b10000, 0b11110, 0b10001, 0b10001, 0b01110]),
-    ('7', [0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b01000, 0b01000]),
-    ('8', [0b01110, 0b10001, 0b10001, 0b01110, 0b10001, 0b10001, 0b01110]),
-    ('9', [0b01110, 0b10001, 0b10001, 0b01111, 0b00001, 0b00010, 0b01100]),
-    ('A', [0b01110, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001]),
-    ('B', [0b11110, 0b10001, 0b10001, 0b11110, 0b10001, 0b10001, 0b11110]),
-    ('C', [0b01110, 0b10001, 0b10000, 0b10000, 0b10000, 0b10001, 0b01110]),
-    ('D', [0b11100, 0b10010, 0b10001, 0b10001, 0b10001, 0b10010, 0b11100]),
-    ('E', [0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b11111]),
-    ('F', [0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b10000]),
-    ('G', [0b01110, 0b10001, 0b10000, 0b10111, 0b10001, 0b10001, 0b01111]),
-    ('H', [0b10001, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001]),
-    ('I', [0b01110, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110]),
-    ('J', [0b00111, 0b00010, 0b00010, 0b00010, 0b00010, 0b10010, 0b01100]),
-    ('K', [0b10001, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010, 0b10001]),
-    ('L', [0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b11111]),
-    ('M', [0b10001, 0b11011, 0b10101, 0b10101, 0b10001, 0b10001, 0b10001]),
-    ('N', [0b10001, 0b10001, 0b11001, 0b10101, 0b10011, 0b10001, 0b10001]),
-    ('O', [0b01110, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110]),
-    ('P', [0b11110, 0b10001, 0b10001, 0b11110, 0b10000, 0b10000, 0b10000]),
-    ('Q', [0b01110, 0b10001, 0b10001, 0b10001, 0b10101, 0b10010, 0b01101]),
-    ('R', [0b11110, 0b10001, 0b10001, 0b11110, 0b10100, 0b10010, 0b10001]),
-    ('S', [0b01111, 0b10000, 0b10000, 0b01110, 0b00001, 0b00001, 0b11110]),
-    ('T', [0b11111, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100]),
-    ('U', [0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110]),
-    ('V', [0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100]),
-    ('W', [0b10001, 0b10001, 0b10001, 0b10101, 0b10101, 0b10101, 0b01010]),
-    ('X', [0b10001, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001, 0b10001]),
-    ('Y', [0b10001, 0b10001, 0b10001, 0b01010, 0b00100, 0b00100, 0b00100]),
-    ('Z', [0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b11111]),
-    ('a', [0b00000, 0b00000, 0b01110, 0b00001, 0b01111, 0b10001, 0b01111]),
-    ('b', [0b10000, 0b10000, 0b10110, 0b11001, 0b10001, 0b10001, 0b11110]),
-    ('c', [0b00000, 0b00000, 0b01110, 0b10000, 0b10000, 0b10001, 0b01110]),
-    ('d', [0b00001, 0b00001, 0b01101, 0b10011, 0b10001, 0b10001, 0b01111]),
-    ('e', [0b00000, 0b00000, 0b01110, 0b10001, 0b11111, 0b10000, 0b01110]),
-    ('f', [0b00110, 0b01001, 0b01000, 0b11100, 0b01000, 0b01000, 0b01000]),
-    ('g', [0b00000, 0b01111, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110]),
-    ('h', [0b10000, 0b10000, 0b10110, 0b11001, 0b10001, 0b10001, 0b10001]),
-    ('i', [0b00100, 0b00000, 0b01100, 0b00100, 0b00100, 0b00100, 0b01110]),
-    ('j', [0b00010, 0b00000, 0b00110, 0b00010, 0b00010, 0b10010, 0b01100]),
-    ('k', [0b10000, 0b10000, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010]),
-    ('l', [0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110]),
-    ('m', [0b00000, 0b00000, 0b11010, 0b10101, 0b10101, 0b10001, 0b10001]),
-    ('n', [0b00000, 0b00000, 0b10110, 0b11001, 0b10001, 0b10001, 0b10001]),
-    ('o', [0b00000, 0b00000, 0b01110, 0b10001, 0b10001, 0b10001, 0b01110]),
-    ('p', [0b00000, 0b11110, 0b10001, 0b10001, 0b11110, 0b10000, 0b10000]),
-    ('q', [0b00000, 0b01101, 0b10011, 0b10001, 0b01111, 0b00001, 0b00001]),
-    ('r', [0b00000, 0b00000, 0b10110, 0b11001, 0b10000, 0b10000, 0b10000]),
-    ('s', [0b00000, 0b00000, 0b01110, 0b10000, 0b01110, 0b00001, 0b11110]),
-    ('t', [0b01000, 0b01000, 0b11100, 0b01000, 0b01000, 0b01001, 0b00110]),
-    ('u', [0b00000, 0b00000, 0b10001, 0b10001, 0b10001, 0b10011, 0b01101]),
-    ('v', [0b00000, 0b00000, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100]),
-    ('w', [0b00000, 0b00000, 0b10001, 0b10001, 0b10101, 0b10101, 0b01010]),
-    ('x', [0b00000, 0b00000, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001]),
-    ('y', [0b00000, 0b10001, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110]),
-    ('z', [0b00000, 0b00000, 0b11111, 0b00010, 0b00100, 0b01000, 0b11111]),
-    ('.', [0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b01100, 0b01100]),
-    (',', [0b00000, 0b00000, 0b00000, 0b00000, 0b01100, 0b00100, 0b01000]),
-    ('-', [0b00000, 0b00000, 0b00000, 0b01110, 0b00000, 0b00000, 0b00000]),
-    ('+', [0b00000, 0b00100, 0b00100, 0b11111, 0b00100, 0b00100, 0b00000]),
-    (':', [0b00000, 0b01100, 0b01100, 0b00000, 0b01100, 0b01100, 0b00000]),
-    ('=', [0b00000, 0b00000, 0b11111, 0b00000, 0b11111, 0b00000, 0b00000]),
-    ('/', [0b00001, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b10000]),
-    ('(', [0b00010, 0b00100, 0b01000, 0b01000, 0b01000, 0b00100, 0b00010]),
-    (')', [0b01000, 0b00100, 0b00010, 0b00010, 0b00010, 0b00100, 0b01000]),
-    ('[', [0b01110, 0b01000, 0b01000, 0b01000, 0b01000, 0b01000, 0b01110]),
-    (']', [0b01110, 0b00010, 0b00010, 0b00010, 0b00010, 0b00010, 0b01110]),
-    ('%', [0b11000, 0b11001, 0b00010, 0b00100, 0b01000, 0b10011, 0b00011]),
-    ('|', [0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100]),
-    ('_', [0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b11111]),
-    ('*', [0b00000, 0b00100, 0b10101, 0b01110, 0b10101, 0b00100, 0b00000]),
-    ('^', [0b00100, 0b01010, 0b10001, 0b00000, 0b00000, 0b00000, 0b00000]),
-    ('<', [0b00010, 0b00100, 0b01000, 0b10000, 0b01000, 0b00100, 0b00010]),
-    ('>', [0b01000, 0b00100, 0b00010, 0b00001, 0b00010, 0b00100, 0b01000]),
-    ('!', [0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00000, 0b00100]),
-    ('\'', [0b00100, 0b00100, 0b01000, 0b00000, 0b00000, 0b00000, 0b00000]),
-    ('#', [0b01010, 0b01010, 0b11111, 0b01010, 0b11111, 0b01010, 0b01010]),
-    ('?', [0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0b00000, 0b00100]),
-];
+/// DejaVu Sans' capital height over its ascent-to-descent height (1556 / 2384 font units of a 2048 em): the pixel
+/// size that gives capitals [`GLYPH_H`] pixels tall.
+const CAP_HEIGHT_OVER_PX: f32 = 0.653;
 
-/// The bitmap of `c`; micro signs map to `u`, anything unknown to `?`.
-pub(crate) fn glyph(c: char) -> [u8; 7] {
-    let c = match c {
-        '\u{00b5}' | '\u{03bc}' => 'u',
-        '\u{00b0}' => 'o',
-        other => other,
-    };
-    FONT.iter()
-        .find(|(k, _)| *k == c)
-        .or_else(|| FONT.iter().find(|(k, _)| *k == '?'))
-        .map(|(_, g)| *g)
-        .unwrap_or([0; 7])
+/// The bundled font file.
+const FONT_TTF: &[u8] = include_bytes!("fonts/DejaVuSans.ttf");
+
+fn font() -> &'static FontRef<'static> {
+    static FONT: OnceLock<FontRef<'static>> = OnceLock::new();
+    FONT.get_or_init(|| FontRef::try_from_slice(FONT_TTF).expect("the bundled DejaVu Sans parses"))
 }
 
-/// Width in pixels of `text` drawn at integer `scale` (no trailing spacing).
+/// The font's pixel size for a layout scale.
+fn px_scale(scale: u32) -> PxScale {
+    PxScale::from(GLYPH_H as f32 * scale.max(1) as f32 / CAP_HEIGHT_OVER_PX)
+}
+
+/// Whether the font has a glyph for `c` (else it draws its "missing" box).
+#[cfg(test)]
+pub(crate) fn has_glyph(c: char) -> bool {
+    c == ' ' || font().glyph_id(c).0 != 0
+}
+
+/// Width of `text` in pixels at `scale` (advances and kerning, rounded up).
 pub(crate) fn text_width(text: &str, scale: u32) -> u32 {
-    let n = text.chars().count() as u32;
-    if n == 0 {
-        0
-    } else {
-        (n * ADVANCE - 1) * scale
+    let f = font().as_scaled(px_scale(scale));
+    let mut w = 0.0f32;
+    let mut prev = None;
+    for c in text.chars() {
+        let id = f.glyph_id(c);
+        if let Some(p) = prev {
+            w += f.kern(p, id);
+        }
+        w += f.h_advance(id);
+        prev = Some(id);
     }
+    w.ceil().max(0.0) as u32
 }
 
-/// Draws `text` with its top-left corner at (`x`, `y`); pixels outside the
-/// image are clipped.
+/// Draws `text` with its top-left corner at (`x`, `y`) (the top of the capitals), antialiased over what is there;
+/// pixels outside the image are clipped.
 pub(crate) fn draw_text(
     img: &mut image::RgbaImage,
     x: i64,
@@ -132,32 +62,45 @@ pub(crate) fn draw_text(
     scale: u32,
     colour: [u8; 3],
 ) {
-    let s = i64::from(scale.max(1));
+    let f = font().as_scaled(px_scale(scale));
     let (w, h) = (i64::from(img.width()), i64::from(img.height()));
-    let px = image::Rgba([colour[0], colour[1], colour[2], 255]);
-    for (i, c) in text.chars().enumerate() {
-        let gx = x + i as i64 * i64::from(ADVANCE) * s;
-        if gx >= w {
+    // The capitals' top at y: the baseline lies one capital height below.
+    let baseline = y as f32 + GLYPH_H as f32 * scale.max(1) as f32;
+    let mut caret = x as f32;
+    let mut prev = None;
+    for c in text.chars() {
+        let id = f.glyph_id(c);
+        if let Some(p) = prev {
+            caret += f.kern(p, id);
+        }
+        let glyph = id.with_scale_and_position(f.scale(), point(caret, baseline));
+        caret += f.h_advance(id);
+        prev = Some(id);
+        if caret < 0.0 {
+            continue;
+        }
+        if caret as i64 - f.h_advance(id) as i64 >= w {
             break;
         }
-        let g = glyph(c);
-        for (row, bits) in g.iter().enumerate() {
-            for col in 0..5i64 {
-                if bits & (0b10000 >> col) == 0 {
-                    continue;
-                }
-                let x0 = gx + col * s;
-                let y0 = y + row as i64 * s;
-                for dy in 0..s {
-                    for dx in 0..s {
-                        let (xx, yy) = (x0 + dx, y0 + dy);
-                        if (0..w).contains(&xx) && (0..h).contains(&yy) {
-                            img.put_pixel(xx as u32, yy as u32, px);
-                        }
-                    }
-                }
+        let Some(outline) = font().outline_glyph(glyph) else {
+            continue;
+        };
+        let b = outline.px_bounds();
+        outline.draw(|gx, gy, cov| {
+            let (xx, yy) = (
+                b.min.x as i64 + i64::from(gx),
+                b.min.y as i64 + i64::from(gy),
+            );
+            if cov <= 0.0 || !(0..w).contains(&xx) || !(0..h).contains(&yy) {
+                return;
             }
-        }
+            let a = cov.min(1.0);
+            let p = img.get_pixel_mut(xx as u32, yy as u32);
+            for (ch, c) in p.0.iter_mut().zip(colour) {
+                *ch = (*ch as f32 * (1.0 - a) + c as f32 * a).round() as u8;
+            }
+            p.0[3] = p.0[3].max((a * 255.0).round() as u8);
+        });
     }
 }
 
@@ -166,27 +109,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn required_glyphs_exist_and_are_distinct() {
-        let required = "0123456789abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ.-+e :=/()%|";
-        let question = glyph('?');
+    fn the_labels_characters_have_glyphs_and_lowercase_differs_from_uppercase() {
+        let required = "0123456789abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ.-+e :=/()%|\u{00b5}\u{00b0}";
         for c in required.chars() {
-            assert!(
-                FONT.iter().any(|(k, _)| *k == c),
-                "glyph for {c:?} is missing"
-            );
-            if c != ' ' {
-                assert_ne!(glyph(c), [0; 7], "glyph {c:?} is blank");
-                assert_ne!(glyph(c), question, "glyph {c:?} equals '?'");
-            }
+            assert!(has_glyph(c), "no glyph for {c:?}");
         }
-        assert_eq!(glyph('\u{00b5}'), glyph('u'));
-        assert_eq!(glyph('~'), question);
-        // No glyph uses more than 5 columns.
-        assert!(FONT.iter().all(|(_, g)| g.iter().all(|r| *r < 32)));
-        // No duplicated keys.
-        for (i, (a, _)) in FONT.iter().enumerate() {
-            assert!(FONT[i + 1..].iter().all(|(b, _)| a != b), "duplicate {a:?}");
-        }
+        // "p" is not drawn as "P" (the bitmap font's fault that this font replaced).
+        let draw = |t: &str| {
+            let mut img = image::RgbaImage::from_pixel(40, 30, image::Rgba([255, 255, 255, 255]));
+            draw_text(&mut img, 2, 4, t, 2, [0, 0, 0]);
+            img
+        };
+        assert_ne!(draw("p").as_raw(), draw("P").as_raw());
+        // Proportional: "i" is narrower than "m", and widths scale with the scale.
+        assert!(text_width("i", 1) < text_width("m", 1));
+        let (w1, w2) = (text_width("temperature", 1), text_width("temperature", 2));
+        assert!(w2 + 2 >= 2 * w1 && w2 <= 2 * w1 + 2, "{w1} {w2}");
     }
 
     #[test]
@@ -194,9 +132,9 @@ mod tests {
         let mut img = image::RgbaImage::from_pixel(20, 10, image::Rgba([0, 0, 0, 255]));
         draw_text(&mut img, -3, -2, "H1", 1, [255, 255, 255]);
         draw_text(&mut img, 15, 5, "WWW", 2, [255, 255, 255]);
-        let lit = img.pixels().filter(|p| p.0[0] == 255).count();
+        let lit = img.pixels().filter(|p| p.0[0] > 128).count();
         assert!(lit > 10);
-        assert_eq!(text_width("ab", 2), 22);
         assert_eq!(text_width("", 3), 0);
+        assert!(text_width("ab", 2) > text_width("a", 2));
     }
 }

@@ -1,6 +1,6 @@
 //! CPU-drawn overlay: colour bar with ticks and title, and the time stamp.
 
-use crate::render::font::{self, text_width, ADVANCE, GLYPH_H, LINE_H};
+use crate::render::font::{self, text_width, GLYPH_H, LINE_H};
 use crate::render::FrameSpec;
 
 /// Fraction of the frame width reserved on the right for the colour bar.
@@ -86,13 +86,37 @@ pub(crate) fn tick_labels(range: (f32, f32)) -> Vec<(f32, String)> {
     let quarter = mantissa == 2.5;
     let first = (lo / step - 1e-5).ceil() as i64;
     let last = (hi / step + 1e-5).floor() as i64;
-    (first..=last)
+    let mut ticks: Vec<(f64, f32, String)> = (first..=last)
         .map(|k| {
             let v = k as f64 * step;
-            (fraction(v), format_tick(v, max_abs, step, quarter))
+            (v, fraction(v), format_tick(v, max_abs, step, quarter))
         })
-        .collect()
+        .collect();
+    // The ends of the bar are labelled with the range's values where no tick is at them (a bar from 0 to 1380
+    // would otherwise end unlabelled above its 1250).
+    let end_step = step / END_LABEL_DIGITS_PER_STEP;
+    for (t, v) in [(0.0f32, f64::from(range.0)), (1.0f32, f64::from(range.1))] {
+        if ticks
+            .iter()
+            .any(|(_, f, _)| (f - t).abs() <= END_TICK_MATCH)
+        {
+            continue;
+        }
+        // A tick too near the end to leave room gives its place to the end's label.
+        ticks.retain(|(_, f, _)| (f - t).abs() > END_LABEL_GAP);
+        ticks.push((v, t, format_tick(v, max_abs, end_step, false)));
+    }
+    ticks.sort_by(|a, b| a.0.total_cmp(&b.0));
+    ticks.into_iter().map(|(_, f, l)| (f, l)).collect()
 }
+
+/// A bar end gets its own label; ticks within this fraction of the bar's length of it make way (closer, the
+/// labels would overlap).
+const END_LABEL_GAP: f32 = 0.12;
+/// A tick this near a bar end (fraction of its length) is the end's label.
+const END_TICK_MATCH: f32 = 1e-3;
+/// An end label shows one digit more than the ticks: its tick step is divided by this.
+const END_LABEL_DIGITS_PER_STEP: f64 = 10.0;
 
 /// Formats a tick value `v` on a scale with spacing `step`.
 fn format_tick(v: f64, max_abs: f64, step: f64, quarter: bool) -> String {
@@ -172,7 +196,10 @@ pub(crate) fn compute_layout(
     }
     let line_h = LINE_H * scale;
     let title_y = pad.max((height as f32 * 0.03) as u32);
-    let title_chars = (width.saturating_sub(bar_x0 + 1) / (ADVANCE * scale)).max(1);
+    // Wrap by the title's own mean glyph width (the font is proportional).
+    let mean_advance =
+        (text_width(title, scale) as f32 / title.chars().count().max(1) as f32).max(1.0);
+    let title_chars = ((width.saturating_sub(bar_x0 + 1) as f32 / mean_advance) as u32).max(1);
     let mut title_lines = wrap(title, title_chars as usize);
     // Keep at least ~70 % of the height for the bar on small frames.
     let max_lines = ((height as f32 * 0.3) as u32 / line_h).max(1) as usize;
@@ -302,11 +329,20 @@ mod tests {
             ["-2e-6", "-1e-6", "0", "1e-6", "2e-6"]
         );
         assert_eq!(labels((0.0, 8e-6)), ["0", "2e-6", "4e-6", "6e-6", "8e-6"]);
-        assert_eq!(labels((0.0, 9e-6)), ["0", "2.5e-6", "5.0e-6", "7.5e-6"]);
+        assert_eq!(
+            labels((0.0, 9e-6)),
+            ["0", "2.5e-6", "5.0e-6", "7.5e-6", "9.0e-6"]
+        );
+        // The top of a 0-1380 bar is labelled (1250 is too near to keep), the bottom's 0 is a tick already.
+        assert_eq!(
+            labels((0.0, 1380.0)),
+            ["0", "250", "500", "750", "1000", "1380"]
+        );
         assert_eq!(labels((0.0, 2.5e-3))[1], "5e-4");
         let l = tick_labels((273.0, 1800.0));
         assert!(l.iter().all(|(t, _)| (0.0..=1.0).contains(t)));
-        assert_eq!(l[0].1, "500");
+        assert_eq!(l[0].1, "273");
+        assert_eq!(l[1].1, "500");
         // Reversed ranges put the low value at the top of the bar.
         let l = tick_labels((1.0, 0.0));
         assert_eq!(l[0], (1.0, "0".to_string()));

@@ -220,7 +220,14 @@ fn time_stamp_is_drawn() {
         let mut lit = 0;
         for y in lay.time_y..lay.time_y + h {
             for x in lay.time_x..lay.time_x + w {
-                if img.get_pixel(x, y).0[..3] == fg {
+                // Antialiased text: a pixel nearer the text colour than the background is ink.
+                let q = img.get_pixel(x, y).0;
+                let d = |c: [u8; 3]| {
+                    (0..3)
+                        .map(|k| (q[k] as i32 - c[k] as i32).abs())
+                        .sum::<i32>()
+                };
+                if d(fg) < d(background) {
                     lit += 1;
                 }
             }
@@ -458,10 +465,12 @@ fn empty_frame_has_background_and_bar() {
     for y in 0..spec.height {
         for x in 0..lay.plot_w {
             let q = img.get_pixel(x, y).0;
-            assert!(
-                q[..3] == spec.background || q[..3] == fg,
-                "unexpected pixel {q:?} at ({x}, {y})"
-            );
+            // Background, text, or the antialiased blend of the two.
+            let between = (0..3).all(|k| {
+                let (a, b) = (spec.background[k].min(fg[k]), spec.background[k].max(fg[k]));
+                (a..=b).contains(&q[k])
+            });
+            assert!(between, "unexpected pixel {q:?} at ({x}, {y})");
         }
     }
     let cx = (lay.bar_x0 + lay.bar_x1) / 2;

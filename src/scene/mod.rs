@@ -32,6 +32,7 @@ pub use schema::{
     KernelKind, Material, MaterialPhase, Mechanics, NeighbourMode, Neighbours, Output, Run, Scene,
     Shape, TimeStepping, ALWAYS_LIQUID_C, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS, NEVER_MELTS_C,
 };
+pub use validate::g;
 
 use schema::RawScene;
 use std::path::{Path, PathBuf};
@@ -60,7 +61,7 @@ pub enum SceneError {
         message: String,
     },
     /// A command-line override is malformed or cannot be applied.
-    #[error("scene override `{text}`: {message}")]
+    #[error("--set `{text}`: {message}")]
     Override {
         /// The override as given.
         text: String,
@@ -143,6 +144,27 @@ fn parse_override_value(text: &str) -> Value {
 }
 
 /// Applies one `dotted.key=value` override to the document `root`.
+/// An error about a key that an override set is the override's ([`SceneError::Override`]); others pass.
+fn blame_override(e: SceneError, overrides: &[String]) -> SceneError {
+    let key = match &e {
+        SceneError::Invalid { key, .. } => Some(key.as_str()),
+        SceneError::Parse { key, .. } => key.as_deref(),
+        _ => None,
+    };
+    let Some(key) = key else { return e };
+    match overrides
+        .iter()
+        .rev()
+        .find(|spec| spec.split_once('=').is_some_and(|(k, _)| k.trim() == key))
+    {
+        Some(spec) => SceneError::Override {
+            text: spec.clone(),
+            message: e.to_string(),
+        },
+        None => e,
+    }
+}
+
 fn apply_override(root: &mut Value, spec: &str) -> Result<(), SceneError> {
     let fail = |message: String| SceneError::Override {
         text: spec.to_owned(),
@@ -241,9 +263,13 @@ impl Scene {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::from_toml_str_with_overrides(&text, overrides).map_err(|e| SceneError::File {
-            path: path.to_path_buf(),
-            source: Box::new(e),
+        Self::from_toml_str_with_overrides(&text, overrides).map_err(|e| match e {
+            // An override's error is the command line's, not the file's.
+            e @ SceneError::Override { .. } => e,
+            e => SceneError::File {
+                path: path.to_path_buf(),
+                source: Box::new(e),
+            },
         })
     }
 
@@ -279,14 +305,19 @@ impl Scene {
             } else {
                 None
             };
-            SceneError::Parse {
-                key: e.key,
-                message: one_line(&e.message),
-                location,
-            }
+            blame_override(
+                SceneError::Parse {
+                    key: e.key,
+                    message: one_line(&e.message),
+                    location,
+                },
+                overrides,
+            )
         })?;
-        let scene = raw.resolve()?;
-        scene.validate()?;
+        let scene = raw
+            .resolve()
+            .and_then(|scene| scene.validate().map(|()| scene))
+            .map_err(|e| blame_override(e, overrides))?;
         Ok(scene)
     }
 
@@ -823,7 +854,7 @@ material = "steel"
             let e = Scene::from_toml_str_with_overrides(MINIMAL, &overrides(&[bad]))
                 .unwrap_err()
                 .to_string();
-            assert!(e.contains(&format!("override `{bad}`")), "{bad}: {e}");
+            assert!(e.contains(&format!("--set `{bad}`")), "{bad}: {e}");
         }
         let e = Scene::from_toml_str_with_overrides(
             MINIMAL,

@@ -325,7 +325,7 @@ impl Default for Mechanics {
     }
 }
 
-/// Form of the conduction operator (`heat.conduction`); numerics.md section 3, measured in docs/heat.md.
+/// Form of the conduction operator (`heat.conduction`); docs/method.md section 3, measured in docs/heat.md.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ConductionForm {
@@ -349,7 +349,7 @@ impl ConductionForm {
     }
 }
 
-/// Heat conduction and phase change (`[heat]`, optional): the enthalpy method of numerics.md section 3.
+/// Heat conduction and phase change (`[heat]`, optional): the enthalpy method of docs/method.md section 3.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Heat {
@@ -360,7 +360,7 @@ pub struct Heat {
     /// Conduction operator: "adjoint_residual" (default), "adjoint" or "pairwise".
     pub conduction: ConductionForm,
     /// Coefficient of the residual term of "adjoint_residual", dimensionless, in [0, 2]; default 0.3
-    /// (numerics.md section 3: second order, kills the checkerboard, 7 % of the stable step).
+    /// (docs/method.md section 3: second order, kills the checkerboard, 7 % of the stable step).
     pub residual_coefficient: f64,
     /// Singularity guard eta^2 of the pairwise weights r^2 / (r^2 + eta^2 h^2), dimensionless, > 0; default 0.01
     /// (Cleary & Monaghan 1999).
@@ -378,7 +378,7 @@ pub struct Heat {
     /// front's position moves by at most a twentieth of the mushy range.
     pub switch_band: f64,
     /// Heat the material with the energy that viscosity, plasticity and the stabilisation dissipate
-    /// (numerics.md section 4); default true.
+    /// (docs/method.md section 4); default true.
     pub dissipation_heating: bool,
 }
 
@@ -397,7 +397,7 @@ impl Default for Heat {
 }
 
 /// Time stepping (`[time]`, optional). dt = min of the acoustic limit C_a h / (c + |v|), the force limit
-/// C_f sqrt(h / |a|) and the viscous limit C_v rho h^2 / mu (numerics.md section 5).
+/// C_f sqrt(h / |a|) and the viscous limit C_v rho h^2 / mu (docs/method.md section 5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TimeStepping {
@@ -462,6 +462,10 @@ pub struct Output {
     /// 70 ns and 140 ns): a snapshot and frames at each, named by their output index like the others;
     /// default none.
     pub after_contact: Vec<f64>,
+    /// Most outputs a run may write, count, >= 1; default 10 000. A run whose `run.t_end` and
+    /// `run.output_interval` ask for more is refused before it starts (a typo such as t_end = 1e300 would fill the
+    /// disk); raise it if you mean it.
+    pub max_outputs: u64,
 }
 
 impl Default for Output {
@@ -475,6 +479,7 @@ impl Default for Output {
             height: 720,
             extra_frame_fields: Vec::new(),
             after_contact: Vec::new(),
+            max_outputs: 10_000,
         }
     }
 }
@@ -654,6 +659,11 @@ pub struct Run {
     /// particles on the host. 0 (the default): at every readback batch. Contact, freezing and the stop conditions
     /// are reduced on the GPU at every batch whatever this is, and every output analyses its full state.
     pub analysis_interval: f64,
+    /// Simulated time between checkpoints (`checkpoint.bin`: the whole GPU state and the run's bookkeeping, from
+    /// which `splat resume` continues bit for bit), s, >= 0. Default none: a checkpoint at every output. A
+    /// checkpoint is also written at the end and when the run is interrupted (SIGINT, SIGTERM). 0: only those.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint_interval: Option<f64>,
 }
 
 impl Default for Run {
@@ -665,6 +675,7 @@ impl Default for Run {
             stop_after_solidification: None,
             stop_when_solidified: None,
             analysis_interval: 0.0,
+            checkpoint_interval: None,
         }
     }
 }

@@ -9,13 +9,43 @@ const ABSOLUTE_ZERO_C: f64 = -273.15;
 
 type Check = Result<(), SceneError>;
 
+/// Relative slack of the size rules (a body at least dx or 2 dx across, bodies dx/2 apart): sizes typed in decimal differ from the
+/// exact multiple of dx by f64 rounding, a few 1e-16 relative; 1e-9 admits that and nothing a user would mean.
+const SIZE_ROUNDING_REL: f64 = 1e-9;
+
+/// A number as C's `%g` prints it: six significant digits, an exponent outside [1e-4, 1e6).
+pub fn g(v: f64) -> String {
+    if !v.is_finite() || v == 0.0 {
+        return format!("{v}");
+    }
+    let a = v.abs();
+    if (1e-4..1e6).contains(&a) {
+        let digits = (5 - a.log10().floor() as i32).max(0) as usize;
+        let s = format!("{v:.digits$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    } else {
+        let s = format!("{v:.5e}");
+        let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
+        let m = if m.contains('.') {
+            m.trim_end_matches('0').trim_end_matches('.')
+        } else {
+            m
+        };
+        format!("{m}e{e}")
+    }
+}
+
 fn finite(key: &str, v: f64) -> Check {
     if v.is_finite() {
         Ok(())
     } else {
         Err(SceneError::invalid(
             key,
-            format!("must be a finite number (got {v})"),
+            format!("must be a finite number (got {})", g(v)),
         ))
     }
 }
@@ -25,7 +55,10 @@ fn positive(key: &str, v: f64) -> Check {
     if v > 0.0 {
         Ok(())
     } else {
-        Err(SceneError::invalid(key, format!("must be > 0 (got {v})")))
+        Err(SceneError::invalid(
+            key,
+            format!("must be > 0 (got {})", g(v)),
+        ))
     }
 }
 
@@ -34,7 +67,10 @@ fn non_negative(key: &str, v: f64) -> Check {
     if v >= 0.0 {
         Ok(())
     } else {
-        Err(SceneError::invalid(key, format!("must be >= 0 (got {v})")))
+        Err(SceneError::invalid(
+            key,
+            format!("must be >= 0 (got {})", g(v)),
+        ))
     }
 }
 
@@ -45,7 +81,7 @@ fn in_range(key: &str, v: f64, lo: f64, hi: f64) -> Check {
     } else {
         Err(SceneError::invalid(
             key,
-            format!("must be in [{lo}, {hi}] (got {v})"),
+            format!("must be in [{}, {}] (got {})", g(lo), g(hi), g(v)),
         ))
     }
 }
@@ -57,7 +93,10 @@ fn above_absolute_zero(key: &str, v: f64) -> Check {
     } else {
         Err(SceneError::invalid(
             key,
-            format!("must be above absolute zero, {ABSOLUTE_ZERO_C} deg C (got {v})"),
+            format!(
+                "must be above absolute zero, {ABSOLUTE_ZERO_C} deg C (got {})",
+                g(v)
+            ),
         ))
     }
 }
@@ -78,7 +117,7 @@ pub(crate) fn validate(scene: &Scene) -> Check {
     if c <= 1.0 {
         return Err(SceneError::invalid(
             "correction.condition_threshold",
-            format!("must be > 1 (got {c})"),
+            format!("must be > 1 (got {})", g(c)),
         ));
     }
     let n = &scene.neighbours;
@@ -116,6 +155,9 @@ fn validate_mechanics(scene: &Scene) -> Check {
     in_range("mechanics.density_diffusion", m.density_diffusion, 0.0, 1.0)?;
     in_range("mechanics.shifting", m.shifting, 0.0, 10.0)?;
     non_negative("run.analysis_interval", scene.run.analysis_interval)?;
+    if let Some(c) = scene.run.checkpoint_interval {
+        non_negative("run.checkpoint_interval", c)?;
+    }
     if let Some(d) = scene.run.stop_after_solidification {
         non_negative("run.stop_after_solidification", d)?;
     }
@@ -124,7 +166,10 @@ fn validate_mechanics(scene: &Scene) -> Check {
         if !(f > 0.0 && f <= 1.0) {
             return Err(SceneError::invalid(
                 "run.stop_when_solidified",
-                format!("must be in (0, 1], a mass fraction of the droplet (got {f})"),
+                format!(
+                    "must be in (0, 1], a mass fraction of the droplet (got {})",
+                    g(f)
+                ),
             ));
         }
         let droplets = (0..scene.bodies.len())
@@ -229,6 +274,12 @@ fn validate_mechanics(scene: &Scene) -> Check {
                 o.camera,
                 crate::scene::schema::CAMERAS.join(", ")
             ),
+        ));
+    }
+    if o.max_outputs == 0 {
+        return Err(SceneError::invalid(
+            "output.max_outputs",
+            "must be at least 1 (the output at t = 0)",
         ));
     }
     if !(16..=8192).contains(&o.width) || !(16..=8192).contains(&o.height) {
@@ -399,12 +450,14 @@ fn validate_bodies(bodies: &[Body], materials: &BTreeMap<String, Material>, dx: 
             Shape::Sphere { center, radius } => {
                 finite3(&key("center"), center)?;
                 positive(&key("radius"), radius)?;
-                if radius < dx {
+                if radius < dx * (1.0 - SIZE_ROUNDING_REL) {
                     return Err(SceneError::invalid(
                         key("radius"),
                         format!(
-                            "must be at least dx = {dx} m (got {radius} m): \
-                             the particle spacing must be smaller than the bodies"
+                            "must be at least dx = {} m (got {} m): \
+                             the particle spacing must be smaller than the bodies",
+                            g(dx),
+                            g(radius)
                         ),
                     ));
                 }
@@ -418,12 +471,21 @@ fn validate_bodies(bodies: &[Body], materials: &BTreeMap<String, Material>, dx: 
                 finite3(&key("center"), center)?;
                 positive(&key("radius"), radius)?;
                 positive(&key("length"), length)?;
-                if radius < dx || length < 2.0 * dx {
+                if radius < dx * (1.0 - SIZE_ROUNDING_REL)
+                    || length < 2.0 * dx * (1.0 - SIZE_ROUNDING_REL)
+                {
                     return Err(SceneError::invalid(
-                        key(if radius < dx { "radius" } else { "length" }),
+                        key(if radius < dx * (1.0 - SIZE_ROUNDING_REL) {
+                            "radius"
+                        } else {
+                            "length"
+                        }),
                         format!(
-                            "a cylinder needs radius >= dx and length >= 2 dx (dx = {dx} m; got radius {radius} m, \
-                             length {length} m): the particle spacing must be smaller than the bodies"
+                            "a cylinder needs radius >= dx and length >= 2 dx (dx = {} m; got radius {} m, \
+                             length {} m): the particle spacing must be smaller than the bodies",
+                            g(dx),
+                            g(radius),
+                            g(length)
                         ),
                     ));
                 }
@@ -433,14 +495,15 @@ fn validate_bodies(bodies: &[Body], materials: &BTreeMap<String, Material>, dx: 
                 finite3(&key("max"), max)?;
                 for axis in 0..3 {
                     let extent = max[axis] - min[axis];
-                    if extent < 2.0 * dx {
+                    if extent < 2.0 * dx * (1.0 - SIZE_ROUNDING_REL) {
                         return Err(SceneError::invalid(
                             key("max"),
                             format!(
-                                "box extent along {} is {extent} m, must be at least 2 dx = {} m: \
+                                "box extent along {} is {} m, must be at least 2 dx = {} m: \
                                  the particle spacing must be smaller than the bodies",
                                 ["x", "y", "z"][axis],
-                                2.0 * dx
+                                g(extent),
+                                g(2.0 * dx)
                             ),
                         ));
                     }
@@ -456,7 +519,7 @@ fn validate_bodies(bodies: &[Body], materials: &BTreeMap<String, Material>, dx: 
     }
     for (j, b) in bodies.iter().enumerate() {
         for (i, a) in bodies[..j].iter().enumerate() {
-            let g = gap(&a.shape, &b.shape);
+            let gp = gap(&a.shape, &b.shape);
             // Boxes may touch face to face (ideal contact): their lattices sit dx/2 inside each face, so
             // particles across the face are dx apart. Anything else needs a gap of dx/2.
             let touching_boxes = match (&a.shape, &b.shape) {
@@ -466,15 +529,16 @@ fn validate_bodies(bodies: &[Body], materials: &BTreeMap<String, Material>, dx: 
                 }
                 _ => false,
             };
-            if g < 0.5 * dx && !touching_boxes {
+            if gp < 0.5 * dx * (1.0 - SIZE_ROUNDING_REL) && !touching_boxes {
                 return Err(SceneError::invalid(
                     format!("bodies[{j}]"),
                     format!(
                         "body {:?} overlaps body {:?} (bodies[{i}]): the gap between them is \
-                         {g} m, must be at least dx/2 = {} m",
+                         {} m, must be at least dx/2 = {} m",
                         b.name,
                         a.name,
-                        0.5 * dx
+                        g(gp),
+                        g(0.5 * dx)
                     ),
                 ));
             }
@@ -492,7 +556,7 @@ fn validate_run(scene: &Scene) -> Check {
             "run.output_interval",
             format!(
                 "must be > 0 when run.t_end > 0 (got {})",
-                run.output_interval
+                g(run.output_interval)
             ),
         ));
     }
@@ -634,6 +698,17 @@ pub(crate) fn gap(a: &Shape, b: &Shape) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn numbers_print_as_percent_g() {
+        assert_eq!(g(1e300), "1e300");
+        assert_eq!(g(4.2e-6 - 2.2e-6), "2e-6");
+        assert_eq!(g(0.5), "0.5");
+        assert_eq!(g(1234.5678), "1234.57");
+        assert_eq!(g(-2.0), "-2");
+        assert_eq!(g(123456789.0), "1.23457e8");
+        assert_eq!(g(0.0), "0");
+    }
 
     fn sphere(c: [f64; 3], r: f64) -> Shape {
         Shape::Sphere {

@@ -105,6 +105,23 @@ impl CsvLog {
         Ok(())
     }
 
+    /// The data rows so far, formatted (a checkpoint keeps them).
+    pub fn lines(&self) -> &[String] {
+        &self.rows
+    }
+
+    /// A log that continues from `rows` (formatted lines, as [`lines`](CsvLog::lines) gave them), written
+    /// at once: a resumed run's log, without the rows its last run pushed after the checkpoint.
+    pub fn resume(
+        path: PathBuf,
+        header: Vec<String>,
+        rows: Vec<String>,
+    ) -> Result<Self, SnapshotError> {
+        let log = CsvLog { path, header, rows };
+        log.write()?;
+        Ok(log)
+    }
+
     /// Number of data rows pushed.
     pub fn rows(&self) -> usize {
         self.rows.len()

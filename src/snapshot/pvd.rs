@@ -52,6 +52,13 @@ impl PvdWriter {
         Ok(())
     }
 
+    /// A writer that continues from `entries` (a resumed run's), written at once.
+    pub fn resume(path: PathBuf, entries: Vec<(f64, String)>) -> io::Result<Self> {
+        let w = PvdWriter { path, entries };
+        write_atomic(&w.path, pvd_document(&w.entries).as_bytes())?;
+        Ok(w)
+    }
+
     /// The entries written so far, in order.
     pub fn entries(&self) -> &[(f64, String)] {
         &self.entries

@@ -1,13 +1,14 @@
-//! A small XML tokenizer and tree builder, enough for the `.vtp` and `.pvd`
-//! files this module writes (and similar hand-written ones).
+//! The XML tree of the `.vtp` and `.pvd` files this module writes (and similar hand-written ones), read with
+//! `quick-xml`.
 //!
-//! Supported: the XML declaration and other processing instructions, comments,
-//! elements with single- or double-quoted attributes, self-closing tags, text,
-//! CDATA sections, the five predefined entities and numeric character
-//! references. Not supported (reported as errors): DOCTYPE declarations and
-//! other `<!` markup, and nesting deeper than [`MAX_DEPTH`]. Parsing is
-//! iterative and the depth is bounded, so no input can overflow the stack, and
-//! every malformed input is an error, never a panic.
+//! Accepted: the XML declaration and other processing instructions, comments, elements with single- or
+//! double-quoted attributes, self-closing tags, text, CDATA sections, the five predefined entities and numeric
+//! character references. Refused (errors that give the byte offset): DOCTYPE declarations, unknown entities, text
+//! or a second element outside the root, mismatched or unclosed tags, duplicate attributes, `<` in an attribute
+//! value, and nesting deeper than [`MAX_DEPTH`]. Every malformed input is an error, never a panic.
+
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::Reader;
 
 use crate::snapshot::SnapshotError;
 
@@ -59,283 +60,157 @@ impl Element {
     }
 }
 
-fn err_at(src: &str, pos: usize, msg: &str) -> SnapshotError {
-    let line = src.as_bytes()[..pos.min(src.len())]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
-        + 1;
-    SnapshotError::Format(format!("XML: {msg} (line {line})"))
+fn err_at(pos: u64, msg: impl std::fmt::Display) -> SnapshotError {
+    SnapshotError::Format(format!("XML at byte {pos}: {msg}"))
 }
 
-fn is_ws(b: u8) -> bool {
-    matches!(b, b' ' | b'\t' | b'\n' | b'\r')
-}
-
-fn skip_ws(b: &[u8], mut pos: usize) -> usize {
-    while pos < b.len() && is_ws(b[pos]) {
-        pos += 1;
-    }
-    pos
-}
-
-/// End of a name starting at `pos` (equal to `pos` when there is none).
-fn scan_name(b: &[u8], mut pos: usize) -> usize {
-    while pos < b.len()
-        && !is_ws(b[pos])
-        && !matches!(
-            b[pos],
-            b'/' | b'>' | b'<' | b'=' | b'"' | b'\'' | b'&' | b'?' | b'!'
-        )
-    {
-        pos += 1;
-    }
-    pos
-}
-
-/// Position just after the first `pat` at or after `pos`.
-fn skip_past(src: &str, pos: usize, pat: &str, what: &str) -> Result<usize, SnapshotError> {
-    match src[pos..].find(pat) {
-        Some(i) => Ok(pos + i + pat.len()),
-        None => Err(err_at(src, pos, &format!("unterminated {what}"))),
-    }
-}
-
-/// Replaces entity and character references.
+/// Replaces entity and character references (the tests' inverse of [`escape`]).
+#[cfg(test)]
 pub(crate) fn unescape(s: &str) -> Result<String, SnapshotError> {
-    if !s.contains('&') {
-        return Ok(s.to_string());
-    }
-    let bad = |e: &str| SnapshotError::Format(format!("XML: bad entity reference '&{e}'"));
-    let mut out = String::with_capacity(s.len());
-    let mut rest = s;
-    while let Some(amp) = rest.find('&') {
-        out.push_str(&rest[..amp]);
-        let after = &rest[amp + 1..];
-        let semi = after.find(';').ok_or_else(|| bad(after))?;
-        let ent = &after[..semi];
-        let c = match ent {
-            "lt" => '<',
-            "gt" => '>',
-            "amp" => '&',
-            "quot" => '"',
-            "apos" => '\'',
-            _ => {
-                let code = if let Some(hex) = ent.strip_prefix("#x") {
-                    u32::from_str_radix(hex, 16).ok()
-                } else if let Some(dec) = ent.strip_prefix('#') {
-                    dec.parse::<u32>().ok()
-                } else {
-                    None
-                };
-                code.and_then(char::from_u32).ok_or_else(|| bad(ent))?
-            }
-        };
-        out.push(c);
-        rest = &after[semi + 1..];
-    }
-    out.push_str(rest);
-    Ok(out)
+    quick_xml::escape::unescape(s)
+        .map(|c| c.into_owned())
+        .map_err(|e| SnapshotError::Format(format!("XML: {e}")))
 }
 
-/// Escapes text for use inside a double-quoted attribute value (or text).
+/// Escapes text for use inside a double-quoted attribute value (or text); line breaks and tabs as character
+/// references, so that attribute values keep them.
 pub(crate) fn escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            '\n' => out.push_str("&#10;"),
-            '\r' => out.push_str("&#13;"),
-            '\t' => out.push_str("&#9;"),
-            c => out.push(c),
-        }
-    }
-    out
+    quick_xml::escape::escape(s)
+        .replace('\n', "&#10;")
+        .replace('\r', "&#13;")
+        .replace('\t', "&#9;")
 }
 
-/// Parses a start tag beginning at `pos` (which holds `<`). Returns the
-/// element, whether it is self-closing, and the position after the tag.
-fn parse_start_tag(src: &str, pos: usize) -> Result<(Element, bool, usize), SnapshotError> {
-    let b = src.as_bytes();
-    let name_start = pos + 1;
-    let name_end = scan_name(b, name_start);
-    if name_end == name_start {
-        return Err(err_at(src, pos, "missing element name"));
-    }
+/// An element from its start tag: name and attributes (unescaped, duplicates refused).
+fn element_of(e: &BytesStart, pos: u64) -> Result<Element, SnapshotError> {
+    let name = std::str::from_utf8(e.name().as_ref())
+        .map_err(|x| err_at(pos, x))?
+        .to_string();
     let mut el = Element {
-        name: src[name_start..name_end].to_string(),
-        ..Element::default()
+        name,
+        ..Default::default()
     };
-    let mut i = name_end;
-    loop {
-        let j = skip_ws(b, i);
-        if j >= b.len() {
-            return Err(err_at(src, pos, &format!("unterminated tag <{}", el.name)));
-        }
-        match b[j] {
-            b'>' => return Ok((el, false, j + 1)),
-            b'/' => {
-                if j + 1 < b.len() && b[j + 1] == b'>' {
-                    return Ok((el, true, j + 2));
+    // XML wants whitespace between attributes (`x="1"y="2"` is malformed); quick-xml's attribute reader
+    // accepts it, so the raw tag is checked here.
+    let raw = e.attributes_raw();
+    let mut quote: Option<u8> = None;
+    for (k, &b) in raw.iter().enumerate() {
+        match quote {
+            Some(q) if b == q => {
+                quote = None;
+                if let Some(&next) = raw.get(k + 1) {
+                    if !(next.is_ascii_whitespace() || next == b'/') {
+                        return Err(err_at(pos, "attributes must be separated by whitespace"));
+                    }
                 }
-                return Err(err_at(src, j, "'/' not followed by '>' in a tag"));
             }
-            _ => {}
+            Some(_) => {}
+            None if b == b'"' || b == b'\'' => quote = Some(b),
+            None => {}
         }
-        if j == i {
-            return Err(err_at(src, j, "expected whitespace before an attribute"));
-        }
-        let key_end = scan_name(b, j);
-        if key_end == j {
-            return Err(err_at(src, j, "invalid character in a tag"));
-        }
-        let key = &src[j..key_end];
-        let eq = skip_ws(b, key_end);
-        if eq >= b.len() || b[eq] != b'=' {
-            return Err(err_at(src, eq, &format!("attribute '{key}' without '='")));
-        }
-        let q = skip_ws(b, eq + 1);
-        if q >= b.len() || !matches!(b[q], b'"' | b'\'') {
-            return Err(err_at(
-                src,
-                q,
-                &format!("attribute '{key}' value not quoted"),
-            ));
-        }
-        let quote = b[q];
-        let close = match b[q + 1..].iter().position(|&c| c == quote) {
-            Some(k) => q + 1 + k,
-            None => return Err(err_at(src, q, &format!("unterminated value of '{key}'"))),
-        };
-        let raw = &src[q + 1..close];
-        if raw.contains('<') {
-            return Err(err_at(src, q, &format!("'<' in the value of '{key}'")));
-        }
-        if el.attr(key).is_some() {
-            return Err(err_at(src, j, &format!("duplicate attribute '{key}'")));
-        }
-        let value = unescape(raw)?;
-        el.attrs.push((key.to_string(), value));
-        i = close + 1;
     }
+    for a in e.attributes().with_checks(true) {
+        let a = a.map_err(|x| err_at(pos, x))?;
+        let key = std::str::from_utf8(a.key.as_ref())
+            .map_err(|x| err_at(pos, x))?
+            .to_string();
+        if a.value.contains(&b'<') {
+            return Err(err_at(pos, format!("'<' in the value of '{key}'")));
+        }
+        let value = a.unescape_value().map_err(|x| err_at(pos, x))?.into_owned();
+        el.attrs.push((key, value));
+    }
+    Ok(el)
 }
 
 /// Parses a whole document and returns its root element.
 pub(crate) fn parse_document(src: &str) -> Result<Element, SnapshotError> {
-    let b = src.as_bytes();
-    let mut pos = if src.starts_with('\u{feff}') { 3 } else { 0 };
+    let mut reader = Reader::from_str(src.strip_prefix('\u{feff}').unwrap_or(src));
+    reader.config_mut().check_end_names = true;
+    reader.config_mut().check_comments = true;
     let mut stack: Vec<Element> = Vec::new();
     let mut root: Option<Element> = None;
-
+    // An element closes: into its parent, or as the root.
+    let close = |el: Element, stack: &mut Vec<Element>, root: &mut Option<Element>, pos| {
+        match stack.last_mut() {
+            Some(parent) => parent.children.push(el),
+            None if root.is_none() => *root = Some(el),
+            None => return Err(err_at(pos, "a second root element")),
+        }
+        Ok(())
+    };
     loop {
-        if stack.is_empty() {
-            // Before or after the root element: only markup and whitespace.
-            pos = skip_ws(b, pos);
-            if pos >= b.len() {
-                break;
-            }
-            let rest = &src[pos..];
-            if !rest.starts_with('<') {
-                return Err(err_at(src, pos, "text outside the root element"));
-            }
-            if rest.starts_with("<?") {
-                pos = skip_past(src, pos + 2, "?>", "processing instruction")?;
-            } else if rest.starts_with("<!--") {
-                pos = skip_past(src, pos + 4, "-->", "comment")?;
-            } else if rest.starts_with("<!") {
-                return Err(err_at(
-                    src,
-                    pos,
-                    "DOCTYPE and '<!' declarations are not supported",
-                ));
-            } else if root.is_some() {
-                return Err(err_at(src, pos, "a second root element"));
-            } else if rest.starts_with("</") {
-                return Err(err_at(src, pos, "end tag before any start tag"));
-            } else {
-                let (el, self_closing, next) = parse_start_tag(src, pos)?;
-                pos = next;
-                if self_closing {
-                    root = Some(el);
-                } else {
-                    stack.push(el);
+        let pos = reader.buffer_position();
+        let ev = reader.read_event().map_err(|e| err_at(pos, e))?;
+        let outside = stack.is_empty();
+        match ev {
+            Event::Start(e) => {
+                if outside && root.is_some() {
+                    return Err(err_at(pos, "a second root element"));
                 }
-            }
-            continue;
-        }
-
-        let lt = match b[pos..].iter().position(|&c| c == b'<') {
-            Some(k) => pos + k,
-            None => {
-                let open = stack.last().map(|e| e.name.as_str()).unwrap_or("");
-                return Err(err_at(
-                    src,
-                    b.len(),
-                    &format!("unexpected end of file inside <{open}>"),
-                ));
-            }
-        };
-        if lt > pos {
-            let text = unescape(&src[pos..lt])?;
-            if let Some(top) = stack.last_mut() {
-                top.text.push_str(&text);
-            }
-        }
-        pos = lt;
-        let rest = &src[pos..];
-        if rest.starts_with("</") {
-            let name_end = scan_name(b, pos + 2);
-            let name = &src[pos + 2..name_end];
-            let gt = skip_ws(b, name_end);
-            if gt >= b.len() || b[gt] != b'>' {
-                return Err(err_at(src, pos, "malformed end tag"));
-            }
-            let el = stack.pop().unwrap_or_default();
-            if el.name != name {
-                return Err(err_at(
-                    src,
-                    pos,
-                    &format!("end tag </{name}> does not match <{}>", el.name),
-                ));
-            }
-            pos = gt + 1;
-            match stack.last_mut() {
-                Some(parent) => parent.children.push(el),
-                None => root = Some(el),
-            }
-        } else if rest.starts_with("<!--") {
-            pos = skip_past(src, pos + 4, "-->", "comment")?;
-        } else if rest.starts_with("<![CDATA[") {
-            let start = pos + 9;
-            let end = skip_past(src, start, "]]>", "CDATA section")?;
-            if let Some(top) = stack.last_mut() {
-                top.text.push_str(&src[start..end - 3]);
-            }
-            pos = end;
-        } else if rest.starts_with("<?") {
-            pos = skip_past(src, pos + 2, "?>", "processing instruction")?;
-        } else if rest.starts_with("<!") {
-            return Err(err_at(src, pos, "unsupported '<!' markup"));
-        } else {
-            let (el, self_closing, next) = parse_start_tag(src, pos)?;
-            pos = next;
-            if self_closing {
-                if let Some(top) = stack.last_mut() {
-                    top.children.push(el);
-                }
-            } else {
                 if stack.len() >= MAX_DEPTH {
-                    return Err(err_at(src, pos, "elements nested too deeply"));
+                    return Err(err_at(
+                        pos,
+                        format!("elements nest deeper than {MAX_DEPTH}"),
+                    ));
                 }
-                stack.push(el);
+                stack.push(element_of(&e, pos)?);
             }
+            Event::Empty(e) => {
+                let el = element_of(&e, pos)?;
+                close(el, &mut stack, &mut root, pos)?;
+            }
+            Event::End(_) => {
+                let el = stack
+                    .pop()
+                    .ok_or_else(|| err_at(pos, "a closing tag without its opening tag"))?;
+                close(el, &mut stack, &mut root, pos)?;
+            }
+            Event::Text(t) => {
+                let text = t.decode().map_err(|e| err_at(pos, e))?;
+                match stack.last_mut() {
+                    Some(el) => el.text.push_str(&text),
+                    None if text.trim().is_empty() => {}
+                    None => return Err(err_at(pos, "text outside the root element")),
+                }
+            }
+            Event::CData(c) => {
+                let text = c.decode().map_err(|e| err_at(pos, e))?;
+                match stack.last_mut() {
+                    Some(el) => el.text.push_str(&text),
+                    None => return Err(err_at(pos, "CDATA outside the root element")),
+                }
+            }
+            Event::GeneralRef(r) => {
+                let Some(el) = stack.last_mut() else {
+                    return Err(err_at(pos, "a reference outside the root element"));
+                };
+                let name = r.decode().map_err(|e| err_at(pos, e))?;
+                if let Some(c) = r.resolve_char_ref().map_err(|e| err_at(pos, e))? {
+                    el.text.push(c);
+                } else if let Some(v) = quick_xml::escape::resolve_predefined_entity(&name) {
+                    el.text.push_str(v);
+                } else {
+                    return Err(err_at(pos, format!("unknown entity '&{name};'")));
+                }
+            }
+            Event::DocType(_) => {
+                return Err(err_at(pos, "DOCTYPE declarations are not supported"));
+            }
+            Event::Decl(_) | Event::PI(_) | Event::Comment(_) => {}
+            Event::Eof => break,
         }
     }
-    root.ok_or_else(|| err_at(src, b.len(), "no root element"))
+    if !stack.is_empty() {
+        return Err(err_at(
+            reader.buffer_position(),
+            format!(
+                "<{}> is not closed",
+                stack.last().map_or("", |e| e.name.as_str())
+            ),
+        ));
+    }
+    root.ok_or_else(|| err_at(0, "no root element"))
 }
 
 #[cfg(test)]

@@ -1,0 +1,681 @@
+//! `splat sweep`: one scene over a grid of parameter values, one run per case, locally or as a Slurm job array,
+//! and the table of all cases.
+//!
+//! A sweep file (TOML) names a scene, overrides for every case, and the parameters:
+//!
+//! ```toml
+//! name = "velocity"
+//! scene = "paper_steel_coarse.toml"   # relative to the sweep file
+//! set = ["discretisation.dx=1e-5"]    # every case
+//! [[parameters]]
+//! key = "bodies.0.velocity"
+//! values = [[0.0, 0.0, -150.0], [0.0, 0.0, -200.0]]
+//! [[parameters]]
+//! key = "bodies.0.temperature"
+//! range = { start = 1380, stop = 1580, count = 3 }   # linear; `log = true` for geometric
+//! ```
+//!
+//! The cases are the Cartesian product of the parameters (the first varies slowest), each a scene key set as
+//! `--set` would. Preparing a sweep validates every case's scene before anything runs, then writes
+//! `sweep_plan.json` (the cases and their values) and `scenes/case_NNN.toml` (each case's resolved scene) into
+//! the sweep's folder; case K runs into `case_NNN/`. `--collect` tabulates the cases' `run.json` into
+//! `sweep.csv`, `sweep.md`, `sweep.json` and `sweep.png`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{anyhow, bail, Context, Result};
+use serde::{Deserialize, Serialize};
+
+use crate::gpu::GpuContext;
+use crate::plot::{Axis, Panel, Series, Style};
+use crate::run::RunOptions;
+use crate::scene::Scene;
+use crate::study::StudyRow;
+
+/// Most cases one sweep may expand to: a guard against a range typed with one zero too many (each case is a
+/// run with its own folder).
+pub const MAX_CASES: usize = 10_000;
+
+/// The plan's file name in the sweep's folder.
+pub const PLAN_FILE: &str = "sweep_plan.json";
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSweep {
+    name: Option<String>,
+    scene: PathBuf,
+    #[serde(default)]
+    set: Vec<String>,
+    #[serde(default)]
+    parameters: Vec<RawParameter>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawParameter {
+    key: String,
+    values: Option<Vec<toml::Value>>,
+    range: Option<RawRange>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRange {
+    start: f64,
+    stop: f64,
+    count: usize,
+    #[serde(default)]
+    log: bool,
+}
+
+/// One swept scene key and its values (TOML text, as `--set` takes them).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Parameter {
+    pub key: String,
+    pub values: Vec<String>,
+}
+
+/// A parsed sweep file.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    pub name: String,
+    /// The scene file, resolved against the sweep file's folder.
+    pub scene: PathBuf,
+    pub set: Vec<String>,
+    pub parameters: Vec<Parameter>,
+}
+
+/// One case of a sweep.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Case {
+    pub index: usize,
+    /// `case_NNN`: its run folder and scene file name.
+    pub name: String,
+    /// (key, value) of every parameter.
+    pub values: Vec<(String, String)>,
+    /// Every override of the case: the sweep's `set`, then its values.
+    pub overrides: Vec<String>,
+    /// The case's particle spacing, m.
+    pub dx: f64,
+}
+
+/// What `sweep_plan.json` holds.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Plan {
+    pub name: String,
+    pub scene: PathBuf,
+    pub parameters: Vec<Parameter>,
+    pub cases: Vec<Case>,
+}
+
+/// The values of a range: `count` points from `start` to `stop`, both included, equally spaced (or in equal
+/// ratios with `log`).
+fn range_values(key: &str, r: &RawRange) -> Result<Vec<String>> {
+    if !(r.start.is_finite() && r.stop.is_finite()) {
+        bail!("parameter `{key}`: range start and stop must be finite numbers");
+    }
+    if r.count == 0 {
+        bail!("parameter `{key}`: range count must be at least 1");
+    }
+    if r.log && !(r.start > 0.0 && r.stop > 0.0) {
+        bail!("parameter `{key}`: a log range needs start and stop > 0");
+    }
+    Ok((0..r.count)
+        .map(|i| {
+            let a = if r.count == 1 {
+                0.0
+            } else {
+                i as f64 / (r.count - 1) as f64
+            };
+            let v = if r.log {
+                (r.start.ln() + a * (r.stop.ln() - r.start.ln())).exp()
+            } else {
+                r.start + a * (r.stop - r.start)
+            };
+            format!("{v:e}")
+        })
+        .collect())
+}
+
+impl Sweep {
+    /// Reads and checks a sweep file; errors name the file and the parameter.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading the sweep file {}", path.display()))?;
+        let raw: RawSweep = toml::from_str(&text)
+            .map_err(|e| anyhow!("sweep file {}: {}", path.display(), e.message()))?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let scene = if raw.scene.is_absolute() {
+            raw.scene.clone()
+        } else {
+            base.join(&raw.scene)
+        };
+        let name = raw.name.unwrap_or_else(|| {
+            path.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "sweep".into())
+        });
+        if raw.parameters.is_empty() {
+            bail!(
+                "sweep file {}: no [[parameters]]: a sweep varies at least one scene key",
+                path.display()
+            );
+        }
+        let mut parameters = Vec::new();
+        for p in &raw.parameters {
+            let values = match (&p.values, &p.range) {
+                (Some(v), None) => {
+                    if v.is_empty() {
+                        bail!(
+                            "sweep file {}: parameter `{}` has no values",
+                            path.display(),
+                            p.key
+                        );
+                    }
+                    v.iter().map(|x| x.to_string()).collect()
+                }
+                (None, Some(r)) => range_values(&p.key, r)
+                    .map_err(|e| anyhow!("sweep file {}: {e}", path.display()))?,
+                _ => bail!(
+                    "sweep file {}: parameter `{}` needs either `values` or `range`",
+                    path.display(),
+                    p.key
+                ),
+            };
+            parameters.push(Parameter {
+                key: p.key.clone(),
+                values,
+            });
+        }
+        let count: usize = parameters
+            .iter()
+            .try_fold(1usize, |a, p| a.checked_mul(p.values.len()))
+            .unwrap_or(usize::MAX);
+        if count > MAX_CASES {
+            bail!(
+                "sweep file {}: {count} cases, more than sweep::MAX_CASES = {MAX_CASES}",
+                path.display()
+            );
+        }
+        Ok(Self {
+            name,
+            scene,
+            set: raw.set,
+            parameters,
+        })
+    }
+
+    /// The cases without their spacing (filled in by [`prepare`]): the Cartesian product, first parameter
+    /// slowest.
+    pub fn cases(&self) -> Vec<Case> {
+        let count: usize = self.parameters.iter().map(|p| p.values.len()).product();
+        (0..count)
+            .map(|index| {
+                let mut rest = index;
+                let mut values = vec![(String::new(), String::new()); self.parameters.len()];
+                for (k, p) in self.parameters.iter().enumerate().rev() {
+                    let n = p.values.len();
+                    values[k] = (p.key.clone(), p.values[rest % n].clone());
+                    rest /= n;
+                }
+                let mut overrides = self.set.clone();
+                overrides.extend(values.iter().map(|(k, v)| format!("{k}={v}")));
+                Case {
+                    index,
+                    name: case_name(index),
+                    values,
+                    overrides,
+                    dx: 0.0,
+                }
+            })
+            .collect()
+    }
+}
+
+/// The folder (and scene file) name of case `index`.
+pub fn case_name(index: usize) -> String {
+    format!("case_{index:03}")
+}
+
+/// Validates every case's scene, then writes the plan and the cases' scenes into `out`. Nothing is written
+/// when a case is invalid (the error names it and its values).
+pub fn prepare(sweep: &Sweep, out: &Path) -> Result<Plan> {
+    let mut cases = sweep.cases();
+    let mut scenes = Vec::with_capacity(cases.len());
+    for c in &mut cases {
+        let scene = Scene::from_file_with_overrides(&sweep.scene, &c.overrides).map_err(|e| {
+            let vals: Vec<String> = c.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            anyhow!("{} ({}): {e}", c.name, vals.join(", "))
+        })?;
+        c.dx = scene.discretisation.dx;
+        scenes.push(scene);
+    }
+    std::fs::create_dir_all(out.join("scenes"))
+        .with_context(|| format!("creating {}", out.join("scenes").display()))?;
+    for (c, s) in cases.iter().zip(&scenes) {
+        let path = out.join("scenes").join(format!("{}.toml", c.name));
+        crate::output::write_atomic(&path, s.to_toml_string().as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    let plan = Plan {
+        name: sweep.name.clone(),
+        scene: sweep.scene.clone(),
+        parameters: sweep.parameters.clone(),
+        cases,
+    };
+    let path = out.join(PLAN_FILE);
+    crate::output::write_json(&path, &plan)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(plan)
+}
+
+/// Reads the plan of the sweep in `out`.
+pub fn read_plan(out: &Path) -> Result<Plan> {
+    let path = out.join(PLAN_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        anyhow!(
+            "{}: {e} (is {} a sweep's folder? `splat sweep FILE --local` or `--slurm` makes one)",
+            path.display(),
+            out.display()
+        )
+    })?;
+    serde_json::from_str(&text).with_context(|| format!("{} is damaged", path.display()))
+}
+
+/// The status word of a run folder's `run.json` (None without one).
+fn run_status(dir: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(dir.join("run.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    v["status"].as_str().map(str::to_string)
+}
+
+/// What [`run_case`] did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum CaseOutcome {
+    /// It was already complete (or stopped by an error, which would stop it again the same way).
+    Skipped(String),
+    Completed,
+    Failed(String),
+}
+
+/// Runs case `index` of the sweep in `out`, resumably: a completed case (or one stopped by an error) is left as
+/// it is, one with a checkpoint (interrupted or killed) is resumed, any other is run afresh.
+pub fn run_case(
+    ctx: Arc<GpuContext>,
+    out: &Path,
+    index: usize,
+    opts: &RunOptions,
+) -> Result<CaseOutcome> {
+    let plan = read_plan(out)?;
+    let case = plan.cases.get(index).ok_or_else(|| {
+        anyhow!(
+            "case {index}: the sweep in {} has {} cases (0 to {})",
+            out.display(),
+            plan.cases.len(),
+            plan.cases.len().saturating_sub(1)
+        )
+    })?;
+    let dir = out.join(&case.name);
+    let status = run_status(&dir);
+    if let Some(s) = &status {
+        if s == "completed" || s.starts_with("stopped") {
+            return Ok(CaseOutcome::Skipped(s.clone()));
+        }
+    }
+    let result = if dir.join(crate::checkpoint::FILE).exists() && status.is_some() {
+        crate::run::resume_run(ctx, &dir, None, opts)
+    } else {
+        let path = out.join("scenes").join(format!("{}.toml", case.name));
+        let scene = Scene::from_file(&path)?;
+        // No checkpoint: whatever is in the folder is a start that did not get far; it is redone.
+        let opts = RunOptions {
+            force: true,
+            ..opts.clone()
+        };
+        crate::run::run_scene(ctx, scene, &dir, &opts)
+    };
+    Ok(match result {
+        Ok(s) => {
+            if s.status == "completed" {
+                CaseOutcome::Completed
+            } else {
+                CaseOutcome::Failed(s.status)
+            }
+        }
+        Err(e @ crate::sim::SimError::Interrupted { .. }) => return Err(e.into()),
+        Err(e) => CaseOutcome::Failed(e.to_string()),
+    })
+}
+
+/// The Slurm batch script of a sweep: one array task per case, each running [`run_case`] through this
+/// executable; `sbatch_options` become `#SBATCH` lines (GPU requests, time limits, partitions).
+pub fn slurm_script(plan: &Plan, out: &Path, exe: &Path, sbatch_options: &[String]) -> String {
+    let mut s = String::from("#!/bin/bash\n");
+    s.push_str(&format!("#SBATCH --job-name=splat_{}\n", plan.name));
+    s.push_str(&format!(
+        "#SBATCH --array=0-{}\n",
+        plan.cases.len().saturating_sub(1)
+    ));
+    s.push_str(&format!(
+        "#SBATCH --output={}/slurm/%x_%A_%a.out\n",
+        out.display()
+    ));
+    for o in sbatch_options {
+        s.push_str(&format!("#SBATCH {o}\n"));
+    }
+    s.push_str("set -eu\n");
+    s.push_str(&format!(
+        "exec '{}' sweep --run-case \"$SLURM_ARRAY_TASK_ID\" --out '{}' --quiet\n",
+        exe.display(),
+        out.display()
+    ));
+    s
+}
+
+/// One row of the sweep table: the case and its run's figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepRow {
+    pub case: String,
+    pub values: Vec<(String, String)>,
+    pub run: StudyRow,
+}
+
+/// The collected sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct Collected {
+    pub name: String,
+    pub parameters: Vec<String>,
+    pub rows: Vec<SweepRow>,
+}
+
+/// `splat sweep --collect DIR`: the table of every case that has a `run.json`, written as `sweep.csv`,
+/// `sweep.md`, `sweep.json` and `sweep.png`. Fails, writing nothing, when no case has run.
+pub fn collect(out: &Path) -> Result<Collected> {
+    let plan = read_plan(out)?;
+    let mut rows = Vec::new();
+    for c in &plan.cases {
+        let run = match StudyRow::from_dir(c.dx, out, &c.name, &[]) {
+            Ok(r) => r,
+            Err(_) => StudyRow {
+                dx_m: c.dx,
+                status: "not run".into(),
+                dir: c.name.clone(),
+                ..Default::default()
+            },
+        };
+        rows.push(SweepRow {
+            case: c.name.clone(),
+            values: c.values.clone(),
+            run,
+        });
+    }
+    if rows.iter().all(|r| r.run.status == "not run") {
+        bail!(
+            "{}: none of the {} cases has run yet (no case_NNN/run.json); nothing collected, no table written",
+            out.display(),
+            plan.cases.len()
+        );
+    }
+    let collected = Collected {
+        name: plan.name.clone(),
+        parameters: plan.parameters.iter().map(|p| p.key.clone()).collect(),
+        rows,
+    };
+    write_collected(out, &collected)?;
+    Ok(collected)
+}
+
+/// Columns of `sweep.csv` after the case and the parameters.
+const FIGURES: &[&str] = &[
+    "status",
+    "particles",
+    "steps",
+    "t_end_s",
+    "wall_s",
+    "particle_steps_per_s",
+    "energy_error_rel_kinetic",
+    "momentum_drift_rel",
+    "first_contact_s",
+    "max_spread_factor",
+    "spread_factor",
+    "solidified_fraction",
+    "fragments",
+    "kinetic_remaining",
+];
+
+fn figure_cells(r: &StudyRow) -> Vec<String> {
+    let o = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:e}"));
+    vec![
+        r.status.clone(),
+        r.particles.to_string(),
+        r.steps.to_string(),
+        format!("{:e}", r.t_end_s),
+        format!("{:.3}", r.wall_s),
+        format!("{:e}", r.particle_steps_per_s),
+        format!("{:e}", r.energy_error_rel_kinetic),
+        format!("{:e}", r.momentum_drift_rel),
+        o(r.first_contact_s),
+        format!("{:e}", r.max_spread_factor),
+        format!("{:e}", r.spread_factor),
+        format!("{:e}", r.solidified_fraction),
+        r.fragments.to_string(),
+        format!("{:e}", r.kinetic_remaining),
+    ]
+}
+
+fn csv_cell(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// The sweep table as Markdown.
+pub fn markdown(c: &Collected) -> String {
+    let mut s = format!("# Sweep `{}`\n\n| case |", c.name);
+    for p in &c.parameters {
+        s.push_str(&format!(" {p} |"));
+    }
+    s.push_str(
+        " status | particles | steps | wall (s) | energy error / KE0 | momentum drift | max spread factor | \
+         solidified | fragments |\n|",
+    );
+    s.push_str(&"---|".repeat(c.parameters.len() + 10));
+    s.push('\n');
+    for r in &c.rows {
+        s.push_str(&format!("| {} |", r.case));
+        for (_, v) in &r.values {
+            s.push_str(&format!(" {v} |"));
+        }
+        let x = &r.run;
+        s.push_str(&format!(
+            " {} | {} | {} | {:.1} | {:.2e} | {:.2e} | {:.3} | {:.3} | {} |\n",
+            x.status.replace('|', "/"),
+            x.particles,
+            x.steps,
+            x.wall_s,
+            x.energy_error_rel_kinetic,
+            x.momentum_drift_rel,
+            x.max_spread_factor,
+            x.solidified_fraction,
+            x.fragments
+        ));
+    }
+    s
+}
+
+/// The sweep plot: the figures against the first parameter where its values are numbers, else against the
+/// case index.
+pub fn plot(c: &Collected) -> Vec<Panel> {
+    let numeric: Option<Vec<f64>> = c
+        .rows
+        .iter()
+        .map(|r| r.values.first().and_then(|(_, v)| v.parse::<f64>().ok()))
+        .collect();
+    let (xs, x_label) = match numeric {
+        Some(v) => (v, c.parameters[0].clone()),
+        None => (
+            (0..c.rows.len()).map(|i| i as f64).collect(),
+            "case".to_string(),
+        ),
+    };
+    let panel = |title: &str, y: &str, log: bool, get: &dyn Fn(&StudyRow) -> f64| Panel {
+        title: title.into(),
+        x: Axis {
+            label: x_label.clone(),
+            log: false,
+        },
+        y: Axis {
+            label: y.into(),
+            log,
+        },
+        series: vec![Series {
+            label: "cases".into(),
+            points: xs
+                .iter()
+                .zip(&c.rows)
+                .map(|(x, r)| (*x, get(&r.run)))
+                .filter(|(_, y)| y.is_finite())
+                .collect(),
+            colour: [31, 119, 180],
+            style: Style::LineMarkers,
+        }],
+    };
+    vec![
+        panel("Max spread factor", "spread factor", false, &|r| {
+            r.max_spread_factor
+        }),
+        panel("Energy error", "|E - E0| / KE0", true, &|r| {
+            r.energy_error_rel_kinetic
+        }),
+        panel("Solidified fraction", "fraction", false, &|r| {
+            r.solidified_fraction
+        }),
+        panel("Wall time", "s", false, &|r| r.wall_s),
+    ]
+}
+
+/// Plot panel size, pixels.
+const PANEL_W: u32 = 480;
+const PANEL_H: u32 = 360;
+
+fn write_collected(out: &Path, c: &Collected) -> Result<()> {
+    let mut csv = String::from("case");
+    for p in &c.parameters {
+        csv.push(',');
+        csv.push_str(&csv_cell(p));
+    }
+    for f in FIGURES {
+        csv.push(',');
+        csv.push_str(f);
+    }
+    csv.push('\n');
+    for r in &c.rows {
+        let mut cells = vec![r.case.clone()];
+        cells.extend(r.values.iter().map(|(_, v)| v.clone()));
+        cells.extend(figure_cells(&r.run));
+        let cells: Vec<String> = cells.iter().map(|x| csv_cell(x)).collect();
+        csv.push_str(&cells.join(","));
+        csv.push('\n');
+    }
+    let write = |name: &str, bytes: &[u8]| -> Result<()> {
+        let p = out.join(name);
+        crate::output::write_atomic(&p, bytes).with_context(|| format!("writing {}", p.display()))
+    };
+    write("sweep.csv", csv.as_bytes())?;
+    write("sweep.md", markdown(c).as_bytes())?;
+    let json = serde_json::to_string_pretty(c)?;
+    write("sweep.json", json.as_bytes())?;
+    let img = crate::plot::render_panels(&plot(c), 2, PANEL_W, PANEL_H);
+    let p = out.join("sweep.png");
+    crate::plot::save_plot(&img, &p).with_context(|| format!("writing {}", p.display()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sweep(params: Vec<Parameter>) -> Sweep {
+        Sweep {
+            name: "t".into(),
+            scene: PathBuf::from("x.toml"),
+            set: vec!["a=1".into()],
+            parameters: params,
+        }
+    }
+
+    #[test]
+    fn cases_are_the_product_first_parameter_slowest() {
+        let s = sweep(vec![
+            Parameter {
+                key: "p".into(),
+                values: vec!["1".into(), "2".into()],
+            },
+            Parameter {
+                key: "q".into(),
+                values: vec!["a".into(), "b".into(), "c".into()],
+            },
+        ]);
+        let c = s.cases();
+        assert_eq!(c.len(), 6);
+        let pairs: Vec<(String, String)> = c
+            .iter()
+            .map(|c| (c.values[0].1.clone(), c.values[1].1.clone()))
+            .collect();
+        let want: Vec<(String, String)> = [
+            ("1", "a"),
+            ("1", "b"),
+            ("1", "c"),
+            ("2", "a"),
+            ("2", "b"),
+            ("2", "c"),
+        ]
+        .iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect();
+        assert_eq!(pairs, want);
+        assert_eq!(c[4].overrides, vec!["a=1", "p=2", "q=b"]);
+        assert_eq!(c[4].name, "case_004");
+    }
+
+    #[test]
+    fn ranges_include_both_ends() {
+        let lin = range_values(
+            "k",
+            &RawRange {
+                start: 1.0,
+                stop: 3.0,
+                count: 3,
+                log: false,
+            },
+        )
+        .unwrap();
+        let v: Vec<f64> = lin.iter().map(|s| s.parse().unwrap()).collect();
+        assert_eq!(v, vec![1.0, 2.0, 3.0]);
+        let geo = range_values(
+            "k",
+            &RawRange {
+                start: 1e-6,
+                stop: 1e-4,
+                count: 3,
+                log: true,
+            },
+        )
+        .unwrap();
+        let v: Vec<f64> = geo.iter().map(|s| s.parse().unwrap()).collect();
+        assert!((v[1] / 1e-5 - 1.0).abs() < 1e-12 && (v[2] / 1e-4 - 1.0).abs() < 1e-12);
+        assert!(range_values(
+            "k",
+            &RawRange {
+                start: 0.0,
+                stop: 1.0,
+                count: 2,
+                log: true
+            }
+        )
+        .is_err());
+    }
+}

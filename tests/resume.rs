@@ -1,0 +1,536 @@
+//! The run as users drive it, through the `splat` binary: checkpoint and resume bit for bit after SIGKILL and
+//! after SIGINT, output folders that cannot mix, stopped runs that record where they stopped.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// The scene of the resume tests: the shipped coarse paper case made small (dx = 10 um: 208 droplet and 1152
+/// substrate particles, heat and contact) and short (120 ns, past the first contact at ~57 ns), an output every
+/// 30 ns (5 outputs, a checkpoint at each) and a readback every 5 steps (some 15 batches between outputs, so
+/// that a signal lands between outputs).
+const PAPER_SMALL: &[&str] = &[
+    "--set",
+    "discretisation.dx=1e-5",
+    "--set",
+    "run.output_interval=3e-8",
+    "--set",
+    "run.readback_interval=5",
+    "--set",
+    "output.frames=false",
+    "--t-end",
+    "1.2e-7",
+    "--quiet",
+];
+
+/// The longest a test waits for a run to reach a point, s (lavapipe takes ~10 s for the whole run).
+const WAIT_S: u64 = 600;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_splat"))
+}
+
+fn config(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("configs")
+        .join(name)
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("splat_resume_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn run_paper(out: &Path) -> Command {
+    let mut c = bin();
+    c.arg("run")
+        .arg(config("paper_steel_coarse.toml"))
+        .arg("--out")
+        .arg(out)
+        .args(PAPER_SMALL);
+    c
+}
+
+fn ok(out: Output, what: &str) -> Output {
+    assert!(
+        out.status.success(),
+        "{what} failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn run_json(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).expect("run.json"))
+        .expect("run.json parses")
+}
+
+/// Waits until `ready` holds for the run in `dir`, while the child still runs; panics when the child ends first.
+fn wait_for(child: &mut Child, dir: &Path, ready: impl Fn(&Path) -> bool) {
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended ({status}) before the point the test stops it at");
+        }
+        if ready(dir) {
+            return;
+        }
+        assert!(start.elapsed() < Duration::from_secs(WAIT_S), "timed out");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Outputs written so far, from run.json (0 while it is missing or being replaced).
+fn outputs(dir: &Path) -> u64 {
+    std::fs::read_to_string(dir.join("run.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["outputs"].as_u64())
+        .unwrap_or(0)
+}
+
+/// Rows of diagnostics.csv so far (header excluded).
+fn csv_rows(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("diagnostics.csv"))
+        .map(|t| t.lines().count().saturating_sub(1))
+        .unwrap_or(0)
+}
+
+/// run.json without what depends on the wall clock.
+fn comparable(mut v: serde_json::Value) -> serde_json::Value {
+    let o = v.as_object_mut().unwrap();
+    for key in ["wall_s", "particle_steps_per_s"] {
+        o.remove(key);
+    }
+    v
+}
+
+/// The files of a finished run that must be bit-identical to the uninterrupted run's: diagnostics.csv,
+/// particles.pvd and every snapshot it lists.
+fn assert_same_run(reference: &Path, resumed: &Path) {
+    for f in ["diagnostics.csv", "particles.pvd"] {
+        assert!(
+            std::fs::read(reference.join(f)).unwrap() == std::fs::read(resumed.join(f)).unwrap(),
+            "{f} differs between the uninterrupted and the resumed run"
+        );
+    }
+    let mut snapshots = 0;
+    for e in std::fs::read_dir(reference.join("particles")).unwrap() {
+        let name = e.unwrap().file_name();
+        let a = std::fs::read(reference.join("particles").join(&name)).unwrap();
+        let b = std::fs::read(resumed.join("particles").join(&name))
+            .unwrap_or_else(|_| panic!("the resumed run lacks {name:?}"));
+        assert!(a == b, "snapshot {name:?} differs");
+        snapshots += 1;
+    }
+    assert!(snapshots >= 5, "{snapshots} snapshots");
+    assert_eq!(
+        comparable(run_json(reference)),
+        comparable(run_json(resumed)),
+        "run.json differs beyond the wall-clock figures"
+    );
+}
+
+#[test]
+fn killed_and_interrupted_runs_resume_bit_for_bit() {
+    let reference = fresh_dir("reference");
+    ok(
+        run_paper(&reference).output().unwrap(),
+        "the uninterrupted run",
+    );
+    let r = run_json(&reference);
+    assert_eq!(r["status"], "completed");
+    assert!(
+        r["splat"]["first_contact_s"].as_f64().is_some(),
+        "the test's run must reach the contact"
+    );
+
+    // SIGKILL after the third output: nothing of the process survives but its files.
+    let killed = fresh_dir("killed");
+    let mut child = run_paper(&killed)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for(&mut child, &killed, |d| outputs(d) >= 3);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let k = run_json(&killed);
+    assert_eq!(k["status"], "running", "a killed run cannot say more");
+    let steps_at_kill = k["steps"].as_u64().unwrap();
+    assert!(steps_at_kill > 0 && steps_at_kill < r["steps"].as_u64().unwrap());
+    let out = ok(
+        bin()
+            .arg("resume")
+            .arg(&killed)
+            .arg("--quiet")
+            .output()
+            .unwrap(),
+        "resume after SIGKILL",
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("completed"));
+    assert_same_run(&reference, &killed);
+
+    // SIGINT between outputs: the run finishes its batch, writes a checkpoint and its outputs, says
+    // `interrupted` and exits non-zero.
+    let stopped = fresh_dir("sigint");
+    let mut child = run_paper(&stopped)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // A batch row past the second output's: the batch under way is between outputs (unless this process was
+    // held up for a whole output interval; the resume must be exact either way).
+    wait_for(&mut child, &stopped, |d| outputs(d) >= 2);
+    let rows = csv_rows(&stopped);
+    wait_for(&mut child, &stopped, |d| csv_rows(d) > rows);
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "an interrupted run exits with 130"
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("splat resume"), "{stderr}");
+    let s = run_json(&stopped);
+    assert_eq!(s["status"], "interrupted");
+    assert!(
+        s["steps"].as_u64().unwrap() > 0,
+        "run.json records the step it stopped at"
+    );
+    assert!(stopped.join("checkpoint.bin").exists());
+    let between = std::fs::read_dir(stopped.join("particles"))
+        .unwrap()
+        .any(|e| {
+            e.unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with("interrupted_")
+        });
+    eprintln!(
+        "SIGINT landed {} (step {})",
+        if between {
+            "between outputs"
+        } else {
+            "at an output"
+        },
+        s["steps"]
+    );
+    ok(
+        bin()
+            .arg("resume")
+            .arg(&stopped)
+            .arg("--quiet")
+            .output()
+            .unwrap(),
+        "resume after SIGINT",
+    );
+    assert_same_run(&reference, &stopped);
+    let leftovers: Vec<_> = std::fs::read_dir(stopped.join("particles"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("interrupted_"))
+        .collect();
+    assert!(
+        leftovers.is_empty(),
+        "the resume removes the interrupt's own snapshot: {leftovers:?}"
+    );
+
+    // A finished run is extended by --t-end (its checkpoint is at its end), and refused without it.
+    let out = bin()
+        .arg("resume")
+        .arg(&reference)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--t-end"));
+    ok(
+        bin()
+            .arg("resume")
+            .arg(&reference)
+            .args(["--t-end", "1.4e-7", "--quiet"])
+            .output()
+            .unwrap(),
+        "extending a finished run",
+    );
+    let e = run_json(&reference);
+    assert_eq!(e["status"], "completed");
+    assert!((e["t_end_s"].as_f64().unwrap() - 1.4e-7).abs() < 1e-12);
+    for d in [&reference, &killed, &stopped] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+fn tiny(out: &Path, extra: &[&str]) -> Output {
+    tiny_to(out, "2e-9", extra)
+}
+
+/// tiny_box run to `t_end` (s) with extra arguments.
+fn tiny_to(out: &Path, t_end: &str, extra: &[&str]) -> Output {
+    bin()
+        .arg("run")
+        .arg(config("tiny_box.toml"))
+        .arg("--out")
+        .arg(out)
+        .args(["--t-end", t_end, "--quiet"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn output_folders_cannot_mix() {
+    let dir = fresh_dir("mix");
+    ok(tiny(&dir, &[]), "the first run");
+    // A second run into the same folder is refused and changes nothing.
+    let before = std::fs::read(dir.join("run.json")).unwrap();
+    let out = tiny(&dir, &[]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("holds the outputs of another run") && stderr.contains("--force"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(dir.join("run.json")).unwrap(), before);
+
+    // While another process holds the folder's lock, even --force is refused.
+    let lock = std::fs::OpenOptions::new()
+        .write(true)
+        .open(dir.join("run.lock"))
+        .unwrap();
+    lock.try_lock().unwrap();
+    let out = tiny(&dir, &["--force"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("another splat process"), "{stderr}");
+    drop(lock);
+
+    // --force clears the earlier run's outputs (stale later snapshots and frames included) and nothing else.
+    std::fs::write(dir.join("particles").join("particles_000099.vtp"), b"stale").unwrap();
+    std::fs::create_dir_all(dir.join("frames_pressure")).unwrap();
+    std::fs::write(
+        dir.join("frames_pressure").join("frame_000099.png"),
+        b"stale",
+    )
+    .unwrap();
+    std::fs::write(dir.join("notes.txt"), b"mine").unwrap();
+    ok(tiny(&dir, &["--force"]), "the run with --force");
+    assert!(!dir.join("particles").join("particles_000099.vtp").exists());
+    assert!(!dir.join("frames_pressure").exists());
+    assert_eq!(std::fs::read(dir.join("notes.txt")).unwrap(), b"mine");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn stopped_runs_record_where_they_stopped() {
+    // A failure at step 0 still writes run.json, with the reason.
+    let dir = fresh_dir("step0");
+    let out = tiny(&dir, &["--set", "neighbours.max_neighbours=8"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    // The reason once, not repeated by the error chain.
+    assert_eq!(
+        stderr.matches("neighbour list overflow").count(),
+        1,
+        "{stderr}"
+    );
+    let j = run_json(&dir);
+    assert!(j["status"].as_str().unwrap().starts_with("stopped: "));
+    assert!(j["status"]
+        .as_str()
+        .unwrap()
+        .contains("neighbour list overflow"));
+    assert_eq!(j["steps"], 0);
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // A run stopped mid-way (here by a conservation tolerance no run meets, with stop_on_violation) records the
+    // step the GPU reached and its time, not the last output's (t = 0).
+    let dir = fresh_dir("stopped");
+    let mut c = run_paper(&dir);
+    c.args([
+        "--set",
+        "conservation.stop_on_violation=true",
+        "--set",
+        "conservation.energy_tolerance=1e-300",
+    ]);
+    let out = c.output().unwrap();
+    assert!(!out.status.success());
+    let j = run_json(&dir);
+    assert!(
+        j["status"]
+            .as_str()
+            .unwrap()
+            .contains("exceeded its tolerance"),
+        "{}",
+        j["status"]
+    );
+    let steps = j["steps"].as_u64().unwrap();
+    assert!(steps > 0, "run.json says step {steps}");
+    assert!(j["t_end_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(j["outputs"], 1, "stopped before the second output");
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // --set errors are named as such, not as the file's.
+    let out = bin()
+        .arg("check")
+        .arg(config("tiny_box.toml"))
+        .args(["--set", "discretisation.dx=-1", "--no-gpu"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("--set `discretisation.dx=-1`"), "{stderr}");
+    assert!(!stderr.contains("tiny_box.toml"), "{stderr}");
+}
+
+#[test]
+fn study_tabulate_without_runs_fails_and_keeps_the_tables() {
+    let dir = fresh_dir("tabulate");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("study.md"), b"an earlier table").unwrap();
+    let out = bin()
+        .arg("study")
+        .arg(config("tiny_box.toml"))
+        .args(["--dx", "1e-6", "--tabulate", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(!out.status.success(), "a table of no run is an error");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("no run of this study found"), "{stderr}");
+    assert_eq!(
+        std::fs::read(dir.join("study.md")).unwrap(),
+        b"an earlier table"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn runaway_and_degenerate_scenes_are_named_before_they_run() {
+    // t_end = 1e300: refused before the first step, the number in %g form, nothing but run.json written.
+    let dir = fresh_dir("runaway");
+    let out = tiny_to(&dir, "1e300", &[]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("output.max_outputs") && stderr.contains("1e300"),
+        "{stderr}"
+    );
+    assert!(
+        !stderr.contains("000000000000"),
+        "numbers in %g form: {stderr}"
+    );
+    assert!(!dir.join("particles").exists());
+    assert!(run_json(&dir)["status"]
+        .as_str()
+        .unwrap()
+        .contains("refused"));
+    let _ = std::fs::remove_dir_all(&dir);
+    // More steps at the initial dt than time.max_steps: refused up front too (tiny_box at rest keeps its dt:
+    // 2 ns is 47 steps).
+    let dir = fresh_dir("maxsteps_refused");
+    let out = tiny(&dir, &["--set", "time.max_steps=30"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("time.max_steps = 30"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // check: the cost, and warnings for a droplet under 8 particles across and for too few neighbours.
+    let out = ok(
+        bin()
+            .arg("check")
+            .arg(config("paper_steel_coarse.toml"))
+            .args(["--set", "discretisation.dx=1.2e-5", "--no-gpu"])
+            .output()
+            .unwrap(),
+        "check of a coarse droplet",
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("outputs 23"), "{stdout}");
+    assert!(stdout.contains("disk about"), "{stdout}");
+    assert!(
+        stdout.contains("warning: droplet `droplet` is 6.3"),
+        "{stdout}"
+    );
+    let out = ok(
+        bin()
+            .arg("check")
+            .arg(config("tiny_box.toml"))
+            .args(["--set", "discretisation.h_over_dx=0.8"])
+            .output()
+            .unwrap(),
+        "check of a sparse lattice",
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("neighbours per particle on average, fewer than 20"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("initial dt"), "{stdout}");
+
+    // A box exactly 2 dx wide in decimal (2.2 um to 4.2 um at dx = 1 um: 1.9999999999999995e-6 m in f64) is
+    // accepted.
+    let out = ok(
+        bin()
+            .arg("check")
+            .arg(config("tiny_box.toml"))
+            .args([
+                "--set",
+                "bodies.0.min=[2.2e-6, 0.0, 0.0]",
+                "--set",
+                "bodies.0.max=[4.2e-6, 6e-6, 6e-6]",
+                "--no-gpu",
+            ])
+            .output()
+            .unwrap(),
+        "check of a box 2 dx wide",
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("particles"));
+}
+
+#[test]
+fn render_replaces_frames_only_when_told() {
+    let dir = fresh_dir("render");
+    ok(tiny(&dir, &[]), "the run");
+    assert!(
+        dir.join("frames").join("splat.gif").exists(),
+        "the run's animation"
+    );
+    let out = bin().arg("render").arg(&dir).output().unwrap();
+    assert!(!out.status.success(), "frames are not replaced silently");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--force"));
+    // An earlier rendering's extra frame does not survive a new one.
+    std::fs::write(dir.join("frames").join("frame_000099.png"), b"stale").unwrap();
+    ok(
+        bin()
+            .arg("render")
+            .arg(&dir)
+            .args(["--field", "pressure", "--force"])
+            .output()
+            .unwrap(),
+        "render --force",
+    );
+    assert!(!dir.join("frames").join("frame_000099.png").exists());
+    assert!(dir.join("frames").join("frame_000000.png").exists());
+    assert!(dir.join("frames").join("splat.gif").exists());
+    let out = bin()
+        .arg("render")
+        .arg(dir.join("nothing"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(
+        !dir.join("nothing").exists(),
+        "no folder is made for a wrong path"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
