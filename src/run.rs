@@ -1069,6 +1069,12 @@ pub fn resume_run(
     t_end: Option<f64>,
     opts: &RunOptions,
 ) -> Result<RunSummary, SimError> {
+    if !dir.is_dir() {
+        return Err(SimError::Folder(format!(
+            "{}: no such run folder to resume",
+            dir.display()
+        )));
+    }
     let lock = crate::output::claim_output_dir(dir, Claim::Resume).map_err(SimError::Folder)?;
     let path = dir.join(crate::checkpoint::FILE);
     if !path.exists() {

@@ -522,15 +522,13 @@ fn render_replaces_frames_only_when_told() {
     assert!(!dir.join("frames").join("frame_000099.png").exists());
     assert!(dir.join("frames").join("frame_000000.png").exists());
     assert!(dir.join("frames").join("splat.gif").exists());
-    let out = bin()
-        .arg("render")
-        .arg(dir.join("nothing"))
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(
-        !dir.join("nothing").exists(),
-        "no folder is made for a wrong path"
-    );
+    for verb in ["render", "resume"] {
+        let out = bin().arg(verb).arg(dir.join("nothing")).output().unwrap();
+        assert!(!out.status.success());
+        assert!(
+            !dir.join("nothing").exists(),
+            "{verb}: no folder is made for a wrong path"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
