@@ -12,6 +12,9 @@ use std::path::Path;
 use image::RgbaImage;
 use plotters::prelude::*;
 
+// The bundled font is the frames' own (included once).
+use crate::render::font::FONT_TTF;
+
 /// Fraction of the data span added as padding on each side of an axis range.
 pub const RANGE_PAD_FRACTION: f64 = 0.05;
 /// Half-width of the range of a flat linear axis, as a fraction of the magnitude of its value (so that the value
@@ -49,9 +52,6 @@ pub const TICK_PX: u32 = 12;
 pub const GRID_COLOUR: RGBColor = RGBColor(225, 225, 225);
 /// The family name the bundled font is registered under.
 const FONT_FAMILY: &str = "sans-serif";
-/// The bundled font (also the frames').
-const FONT_TTF: &[u8] = include_bytes!("render/fonts/DejaVuSans.ttf");
-
 /// How a series is drawn.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Style {

@@ -464,14 +464,6 @@ fn figure_cells(r: &StudyRow) -> Vec<String> {
     ]
 }
 
-fn csv_cell(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
 /// The sweep table as Markdown.
 pub fn markdown(c: &Collected) -> String {
     let mut s = format!("# Sweep `{}`\n\n| case |", c.name);
@@ -565,7 +557,7 @@ fn write_collected(out: &Path, c: &Collected) -> Result<()> {
     let mut csv = String::from("case");
     for p in &c.parameters {
         csv.push(',');
-        csv.push_str(&csv_cell(p));
+        csv.push_str(&crate::snapshot::csv::quote(p));
     }
     for f in FIGURES {
         csv.push(',');
@@ -576,7 +568,10 @@ fn write_collected(out: &Path, c: &Collected) -> Result<()> {
         let mut cells = vec![r.case.clone()];
         cells.extend(r.values.iter().map(|(_, v)| v.clone()));
         cells.extend(figure_cells(&r.run));
-        let cells: Vec<String> = cells.iter().map(|x| csv_cell(x)).collect();
+        let cells: Vec<String> = cells
+            .iter()
+            .map(|x| crate::snapshot::csv::quote(x))
+            .collect();
         csv.push_str(&cells.join(","));
         csv.push('\n');
     }

@@ -78,6 +78,16 @@ fn assert_collected(dir: &Path) {
     );
 }
 
+/// `splat sweep --collect DIR`.
+fn collect(dir: &Path) -> Output {
+    bin()
+        .arg("sweep")
+        .arg("--collect")
+        .arg(dir)
+        .output()
+        .unwrap()
+}
+
 /// `splat sweep configs/sweep_example.toml --local --out DIR --quiet`.
 fn local_sweep(dir: &Path) -> Output {
     bin()
@@ -96,12 +106,7 @@ fn example_sweep_runs_locally_resumably_and_is_collected() {
     let dir = fresh_dir("local");
     // Collecting a folder that is no sweep's fails and writes nothing.
     std::fs::create_dir_all(&dir).unwrap();
-    let out = bin()
-        .arg("sweep")
-        .arg("--collect")
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let out = collect(&dir);
     assert!(!out.status.success());
     assert!(!dir.join("sweep.csv").exists());
     // A planned sweep whose cases have not run: refused too, no empty table.
@@ -116,12 +121,7 @@ fn example_sweep_runs_locally_resumably_and_is_collected() {
         "planning the sweep",
     );
     assert!(String::from_utf8_lossy(&out.stdout).contains("2 cases"));
-    let out = bin()
-        .arg("sweep")
-        .arg("--collect")
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let out = collect(&dir);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("none of the 2 cases has run"));
     assert!(!dir.join("sweep.csv").exists());
@@ -229,15 +229,7 @@ fn example_sweep_runs_as_a_slurm_array_and_is_collected() {
         );
         std::thread::sleep(Duration::from_millis(500));
     }
-    ok(
-        bin()
-            .arg("sweep")
-            .arg("--collect")
-            .arg(&dir)
-            .output()
-            .unwrap(),
-        "collecting the array",
-    );
+    ok(collect(&dir), "collecting the array");
     assert_collected(&dir);
     // One log per array task.
     let logs = std::fs::read_dir(dir.join("slurm")).unwrap().count();

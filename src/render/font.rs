@@ -17,8 +17,8 @@ pub(crate) const LINE_H: u32 = 9;
 /// size that gives capitals [`GLYPH_H`] pixels tall.
 const CAP_HEIGHT_OVER_PX: f32 = 0.653;
 
-/// The bundled font file.
-const FONT_TTF: &[u8] = include_bytes!("fonts/DejaVuSans.ttf");
+/// The bundled font file (also the plots', through plotters).
+pub(crate) const FONT_TTF: &[u8] = include_bytes!("fonts/DejaVuSans.ttf");
 
 fn font() -> &'static FontRef<'static> {
     static FONT: OnceLock<FontRef<'static>> = OnceLock::new();

@@ -23,7 +23,8 @@ fn needs_quotes(cell: &str) -> bool {
     cell.contains([',', '"', '\n', '\r'])
 }
 
-fn quote(cell: &str) -> String {
+/// A CSV cell, quoted when it holds a comma, a quote or a line break.
+pub(crate) fn quote(cell: &str) -> String {
     if needs_quotes(cell) {
         format!("\"{}\"", cell.replace('"', "\"\""))
     } else {

@@ -5,7 +5,7 @@
 //! (ParaView, a plotting script, a test) never sees a half-written file, and a
 //! crash leaves the previous version in place.
 
-mod csv;
+pub(crate) mod csv;
 mod pvd;
 mod vtp;
 mod xml;
