@@ -23,7 +23,7 @@ pub const FILE: &str = "checkpoint.bin";
 const MAGIC: &[u8; 8] = b"SPLATCKP";
 /// Format version: bumped whenever [`Checkpoint`] changes shape, so that an old file is refused by name, not
 /// misread.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// The splat tracker's state that changes over a run (the rest follows from the scene).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -64,6 +64,10 @@ pub struct RunProgress {
     pub tracker: Option<TrackerState>,
     /// `particles.pvd`'s entries: (time, file).
     pub pvd: Vec<(f64, String)>,
+    /// `surface.pvd`'s entries, when the surfaces are written.
+    pub surface_pvd: Vec<(f64, String)>,
+    /// The surface reconstructions so far.
+    pub surface: Option<crate::run::SurfaceStats>,
     /// `diagnostics.csv`'s rows, formatted.
     pub csv_rows: Vec<String>,
     /// Wall time of the run's earlier segments (before the resumes), s: all of it, and the stepping's.

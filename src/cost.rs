@@ -12,9 +12,9 @@ pub const SNAPSHOT_BYTES_PER_PARTICLE: f64 = 160.0;
 pub const FRAME_BYTES_PER_PIXEL: f64 = 0.7;
 /// Bytes of one `diagnostics.csv` row (about 60 columns of up to 24 characters): an upper bound.
 pub const CSV_ROW_BYTES: f64 = 1500.0;
-/// Host memory per particle of a run: the full-state readback at outputs (~100 B), the last good state (~100 B),
-/// the snapshot being encoded (~160 B) and the splat analysis (~100 B); a round upper bound.
-pub const HOST_BYTES_PER_PARTICLE: f64 = 600.0;
+/// Host memory per particle of a run besides its copy of the GPU state: the full-state readback at outputs
+/// (~100 B), the snapshot being encoded (~160 B) and the splat analysis (~100 B); a round upper bound.
+pub const HOST_BYTES_PER_PARTICLE: f64 = 500.0;
 
 /// Warn below this mean neighbour count: the corrected operators need about 30 neighbours in 3D (h = 1.2 dx on a
 /// cubic lattice gives 32 within 2h); below 20 the 4x4 moment matrices are poorly conditioned near surfaces.
@@ -39,7 +39,7 @@ pub struct Estimate {
     pub snapshot_bytes: f64,
     pub frame_bytes: f64,
     pub csv_bytes: f64,
-    /// The checkpoint: the GPU buffers, one file rewritten in place.
+    /// The checkpoint: the GPU buffers and the diagnostics rows, one file rewritten in place.
     pub checkpoint_bytes: f64,
     pub disk_bytes: f64,
     pub host_bytes: f64,
@@ -80,7 +80,8 @@ pub fn estimate(scene: &Scene, n: usize, gpu_bytes: u64, dt0: Option<f64>) -> Es
         .map(|s| s / scene.run.readback_interval.max(1) as f64 + outputs)
         .unwrap_or(outputs)
         * CSV_ROW_BYTES;
-    let checkpoint_bytes = gpu_bytes as f64;
+    // The GPU state, and the rows of diagnostics.csv (kept to rewrite it on resume).
+    let checkpoint_bytes = gpu_bytes as f64 + csv_bytes;
     Estimate {
         outputs,
         dt0_s: dt0,
@@ -90,7 +91,8 @@ pub fn estimate(scene: &Scene, n: usize, gpu_bytes: u64, dt0: Option<f64>) -> Es
         csv_bytes,
         checkpoint_bytes,
         disk_bytes: snapshot_bytes + frame_bytes + csv_bytes + checkpoint_bytes,
-        host_bytes: n as f64 * HOST_BYTES_PER_PARTICLE,
+        // The state of the last output is kept on the host (a failure replays from it to the last good step).
+        host_bytes: n as f64 * HOST_BYTES_PER_PARTICLE + gpu_bytes as f64,
     }
 }
 
@@ -107,6 +109,23 @@ pub fn refusal(scene: &Scene, est: &Estimate) -> Option<String> {
             g(scene.run.t_end),
             g(scene.run.output_interval)
         ));
+    }
+    if let Some(dt0) = est.dt0_s {
+        let (what, gap) =
+            if scene.run.output_interval > 0.0 && scene.run.output_interval < scene.run.t_end {
+                ("run.output_interval", scene.run.output_interval)
+            } else {
+                ("run.t_end", scene.run.t_end)
+            };
+        if gap < crate::gpu::engine::STOP_SNAP * dt0 {
+            return Some(format!(
+                "{what} = {} s is less than {} of the initial time step {} s: the run cannot stop that soon after \
+                 a step; raise {what}",
+                g(gap),
+                g(crate::gpu::engine::STOP_SNAP),
+                g(dt0)
+            ));
+        }
     }
     if let Some(steps) = est.steps {
         if steps > scene.time.max_steps as f64 {

@@ -20,4 +20,5 @@ pub mod sim;
 pub mod snapshot;
 pub mod splat;
 pub mod study;
+pub mod surface;
 pub mod sweep;

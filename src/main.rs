@@ -143,6 +143,9 @@ enum Command {
         /// Camera (oblique, side, top, cross_section).
         #[arg(long)]
         camera: Option<String>,
+        /// Frame style (particles, or surface: each body's surface reconstructed from the snapshot).
+        #[arg(long)]
+        style: Option<String>,
         /// Replace the frames already in DIR/frames (without it such a folder is refused).
         #[arg(long)]
         force: bool,
@@ -342,11 +345,19 @@ fn run_cli(cli: Cli) -> Result<()> {
             dir,
             field,
             camera,
+            style,
             force,
         } => {
             let ctx = gpu(&cli.adapter)?;
-            let n = splat::run::render_dir(&ctx, &dir, field.as_deref(), camera.as_deref(), force)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+            let n = splat::run::render_dir(
+                &ctx,
+                &dir,
+                field.as_deref(),
+                camera.as_deref(),
+                style.as_deref(),
+                force,
+            )
+            .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
             println!("rendered {n} frames into {}", dir.join("frames").display());
         }
         Command::Check { scene, set, no_gpu } => {

@@ -18,6 +18,8 @@ pub const RUN_OUTPUTS: &[&str] = &[
     "diagnostics.csv",
     "particles.pvd",
     "particles",
+    "surface.pvd",
+    "surface",
     "frames",
     crate::checkpoint::FILE,
 ];

@@ -9,10 +9,11 @@ use std::time::Instant;
 use crate::gpu::layout::pword;
 use crate::gpu::GpuContext;
 use crate::output::Claim;
-use crate::render::{CameraPreset, ColourMap, FrameSpec, ParticleColours, Renderer};
+use crate::render::{CameraPreset, ColourMap, FrameSpec, MeshInput, ParticleColours, Renderer};
 use crate::scene::Scene;
 use crate::sim::{HostState, SimError, Simulation, Totals};
 use crate::snapshot::{frame_name, snapshot_name, CsvLog, Field, FieldData, PvdWriter, Snapshot};
+use crate::surface::Surfaces;
 
 /// Options of a run beyond the scene.
 #[derive(Debug, Clone, Default)]
@@ -60,6 +61,31 @@ pub struct RunSummary {
     /// Why a completed run ended: "t_end", or what stopped it first (`run.stop_when_solidified`,
     /// `run.stop_after_solidification`).
     pub stop_reason: String,
+    /// The surface reconstructions (`output.surface.meshes` or `output.frame_style = "surface"`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub surface: Option<SurfaceStats>,
+}
+
+/// What the surface reconstructions cost and gave (run.json `surface`).
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+pub struct SurfaceStats {
+    /// Outputs whose surfaces were reconstructed.
+    pub reconstructions: usize,
+    /// Wall-clock time of all of them, s (splashsurf on the CPU, all cores), and per reconstruction.
+    pub seconds: f64,
+    pub seconds_per_reconstruction: f64,
+    /// Vertices and triangles of the last one, all bodies.
+    pub vertices: usize,
+    pub triangles: usize,
+}
+
+impl SurfaceStats {
+    fn add(&mut self, sf: &Surfaces) {
+        self.reconstructions += 1;
+        self.seconds += sf.seconds;
+        self.seconds_per_reconstruction = self.seconds / self.reconstructions as f64;
+        (self.vertices, self.triangles) = sf.counts();
+    }
 }
 
 /// One body's particles in `run.json`.
@@ -602,6 +628,74 @@ pub fn write_snapshot(
     crate::snapshot::write_vtp(path, &snap)
 }
 
+/// Writes the surfaces of all bodies as one triangle mesh (`surface/surface_NNNNNN.vtp`): point fields `body`,
+/// `normal`, and the particles' `velocity`, `pressure`, `temperature` and `liquid_fraction` interpolated to the
+/// vertices.
+pub fn write_surface(
+    path: &Path,
+    sf: &Surfaces,
+    s: &HostState,
+    th: &ThermalFields,
+) -> Result<(), crate::snapshot::SnapshotError> {
+    let mut vertices = Vec::new();
+    let mut normals = Vec::new();
+    let mut triangles = Vec::new();
+    let mut body = Vec::new();
+    let pressure = s.pressure();
+    let vel: [Vec<f32>; 3] = [0, 1, 2].map(|k| s.vel.iter().map(|v| v[k]).collect());
+    let thermal = th.temperature.len() == s.len();
+    let (mut v_out, mut p_out, mut t_out, mut l_out) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for b in &sf.bodies {
+        let base = vertices.len() as u32;
+        vertices.extend_from_slice(&b.vertices);
+        normals.extend_from_slice(&b.normals);
+        triangles.extend(b.triangles.iter().map(|t| t.map(|i| base + i)));
+        body.extend(std::iter::repeat_n(b.body, b.vertices.len()));
+        let [vx, vy, vz] = [0, 1, 2].map(|k| b.interpolate(&vel[k]));
+        v_out.extend((0..vx.len()).map(|i| [vx[i], vy[i], vz[i]]));
+        p_out.extend(b.interpolate(&pressure));
+        if thermal {
+            t_out.extend(b.interpolate(&th.temperature));
+            l_out.extend(b.interpolate(&th.liquid_fraction));
+        }
+    }
+    let mut snap = Snapshot::new(s.step.time(), s.step.steps as u64, &vertices)
+        .with_triangles(&triangles)
+        .with_field("body", FieldData::U32(&body))
+        .with_field("normal", FieldData::Vec3(&normals))
+        .with_field("velocity", FieldData::Vec3(&v_out))
+        .with_field("pressure", FieldData::F32(&p_out));
+    if thermal {
+        snap = snap
+            .with_field("temperature", FieldData::F32(&t_out))
+            .with_field("liquid_fraction", FieldData::F32(&l_out));
+    }
+    crate::snapshot::write_vtp(path, &snap)
+}
+
+/// The bodies' surfaces in state `s`: whole, or for a cross-section frame (`cut`) those of the particles behind
+/// the frame's plane (y at least the centre of the frame box `box0`), whose cut face shows the plane.
+fn surfaces_of(
+    scene: &Scene,
+    box0: ([f64; 3], [f64; 3]),
+    s: &HostState,
+    cut: bool,
+) -> Result<Surfaces, String> {
+    let (dx, p) = (scene.discretisation.dx, &scene.output.surface);
+    if cut {
+        let y0 = (0.5 * (box0.0[1] + box0.1[1])) as f32;
+        crate::surface::reconstruct_where(s, dx, p, |x| x[1] >= y0)
+    } else {
+        crate::surface::reconstruct(s, dx, p)
+    }
+}
+
+/// File name of surface `index` inside the `surface/` folder: `surface_000012.vtp`.
+pub fn surface_name(index: usize) -> String {
+    format!("surface_{index:06}.vtp")
+}
+
 /// The camera of a scene's `output.camera`.
 pub fn camera(name: &str) -> CameraPreset {
     match name {
@@ -842,16 +936,19 @@ pub fn frame_values(field: &str, s: &HostState, speed_max: f32) -> (Vec<f32>, (f
                 .iter()
                 .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
                 .collect();
-            (
-                v,
-                (0.0, speed_max.max(f32::MIN_POSITIVE)),
-                "speed |v| m/s".into(),
-            )
+            // A scene at rest has no speed scale: 0-1 m/s then.
+            let top = if speed_max > 0.0 { speed_max } else { 1.0 };
+            (v, (0.0, top), "speed |v| m/s".into())
         }
     }
 }
 
-/// Frame geometry from the initial particles: centre and half-extent of their bounding box.
+/// Room left around the initial bodies in a frame, as a factor on their half-size on screen (the splat spreads
+/// within the substrate's box; the room takes what rises above it).
+const FRAME_MARGIN: f64 = 1.15;
+
+/// Frame geometry from the initial particles: the centre of their bounding box, and an extent that shows all of
+/// it in the camera's projection.
 pub fn frame_spec(
     scene: &Scene,
     bbox: ([f64; 3], [f64; 3]),
@@ -865,14 +962,18 @@ pub fn frame_spec(
         (0.5 * (lo[1] + hi[1])) as f32,
         (0.5 * (lo[2] + hi[2])) as f32,
     ];
-    let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max) as f32 * 0.6;
-    let dx = scene.discretisation.dx as f32;
+    let dx = scene.discretisation.dx;
+    let preset = camera(&scene.output.camera);
+    // The whole box on screen, its particles' spheres (radius dx/2) or surface (about as far out) included.
+    let half = [0, 1, 2].map(|k| 0.5 * (hi[k] - lo[k]));
+    let extent = FRAME_MARGIN * (crate::render::projected_half_extent(preset, half) + 0.5 * dx);
+    let dx = dx as f32;
     FrameSpec {
         width: scene.output.width,
         height: scene.output.height,
-        camera: camera(&scene.output.camera),
+        camera: preset,
         center,
-        extent: extent.max(dx),
+        extent: extent as f32,
         slab_half_width: dx,
         radius: 0.5 * dx,
         colour_map: if field_title.starts_with("pressure") || field_title.starts_with("temperature")
@@ -913,6 +1014,8 @@ pub struct FrameInput<'a> {
     pub time: f64,
     /// Time of the droplet's first contact, s: the time stamp then also gives the time since it.
     pub contact: Option<f64>,
+    /// The bodies' surfaces: drawn instead of the particles when given (`output.frame_style = "surface"`).
+    pub surfaces: Option<&'a Surfaces>,
 }
 
 /// Renders one frame coloured by `frame.field` and writes it to `path` (whole or absent).
@@ -940,23 +1043,63 @@ pub fn render_frame(
             (frame.time - tc) * 1e9
         );
     }
-    let colours = ParticleColours {
-        values: &fc.values,
-        explicit: fc.explicit.as_deref(),
-    };
-    let img = r
-        .render(&ctx.device, &ctx.queue, &pos, &colours, &spec)
-        .map_err(|e| e.to_string())?;
+    let img = match frame.surfaces {
+        None => {
+            let colours = ParticleColours {
+                values: &fc.values,
+                explicit: fc.explicit.as_deref(),
+            };
+            r.render(&ctx.device, &ctx.queue, &pos, &colours, &spec)
+        }
+        Some(sf) => {
+            // The frame field's colours at the vertices: the field interpolated then mapped, or explicit colours
+            // interpolated.
+            let colours: Vec<Vec<[u8; 3]>> = sf
+                .bodies
+                .iter()
+                .map(|b| match &fc.explicit {
+                    Some(ex) => b.interpolate_colours(ex),
+                    None => b
+                        .interpolate(&fc.values)
+                        .iter()
+                        .map(|v| spec.colour_map.colour_of(*v, spec.range))
+                        .collect(),
+                })
+                .collect();
+            let meshes: Vec<MeshInput> = sf
+                .bodies
+                .iter()
+                .zip(&colours)
+                .map(|(b, c)| MeshInput {
+                    vertices: &b.vertices,
+                    normals: &b.normals,
+                    colours: c,
+                    triangles: &b.triangles,
+                })
+                .collect();
+            let none = ParticleColours {
+                values: &[],
+                explicit: None,
+            };
+            r.render_with_meshes(&ctx.device, &ctx.queue, &[], &none, &meshes, &spec)
+        }
+    }
+    .map_err(|e| e.to_string())?;
     crate::render::save_png(&img, path).map_err(|e| e.to_string())
 }
 
 struct Outputs {
     dir: PathBuf,
     pvd: PvdWriter,
+    /// `surface.pvd`, when the surfaces are written.
+    surface_pvd: Option<PvdWriter>,
     csv: CsvLog,
     renderer: Option<Renderer>,
     index: usize,
 }
+
+/// The series of the surface meshes, beside `particles.pvd`.
+pub const SURFACE_PVD: &str = "surface.pvd";
 
 /// Seconds between the plain progress lines when stderr is not a terminal (logs, Slurm task output).
 const PLAIN_PROGRESS_INTERVAL_S: f64 = 10.0;
@@ -1187,6 +1330,10 @@ fn run_segment(
         .fold(0.0, f64::max) as f32;
     let header: Vec<String> = CSV_HEADER.iter().map(|s| s.to_string()).collect();
     let pvd_path = out.join("particles.pvd");
+    let surface_pvd_path = out.join(SURFACE_PVD);
+    // Surfaces are reconstructed at outputs for their files or for surface frames.
+    let surfaces_wanted = scene.output.surface.meshes
+        || (scene.output.frames && scene.output.frame_style == "surface");
     let csv_path = out.join("diagnostics.csv");
     let mut outs = Outputs {
         dir: out.to_path_buf(),
@@ -1195,6 +1342,18 @@ fn run_segment(
             Some(cp) => PvdWriter::resume(pvd_path.clone(), cp.progress.pvd.clone())
                 .map_err(io_at(&pvd_path))?,
         },
+        surface_pvd: scene
+            .output
+            .surface
+            .meshes
+            .then(|| match &resume {
+                None => Ok(PvdWriter::new(surface_pvd_path.clone())),
+                Some(cp) => {
+                    PvdWriter::resume(surface_pvd_path.clone(), cp.progress.surface_pvd.clone())
+                }
+            })
+            .transpose()
+            .map_err(io_at(&surface_pvd_path))?,
         csv: match &resume {
             None => CsvLog::new(csv_path.clone(), header),
             Some(cp) => CsvLog::resume(csv_path.clone(), header, cp.progress.csv_rows.clone())
@@ -1216,6 +1375,8 @@ fn run_segment(
             return Err(e);
         }
     };
+    // The diagnostics' scratch is not needed for the rest of the run.
+    sim.engine.release_scratch();
     let bodies = scene
         .bodies
         .iter()
@@ -1256,6 +1417,7 @@ fn run_segment(
         warnings: Vec::new(),
         status: "running".into(),
         stop_reason: "t_end".into(),
+        surface: surfaces_wanted.then(SurfaceStats::default),
     };
     let state0 = sim.read_state()?;
     let emit = |sim: &Simulation,
@@ -1272,6 +1434,36 @@ fn run_segment(
             outs.pvd
                 .add(t.time, &format!("particles/{name}"))
                 .map_err(io_at(&pvd_path))?;
+        }
+        let mut reconstruct = |cut: bool| -> Result<Surfaces, SimError> {
+            let sf = surfaces_of(&scene, box0, s, cut).map_err(SimError::Output)?;
+            if let Some(st) = summary.surface.as_mut() {
+                st.add(&sf);
+            }
+            Ok(sf)
+        };
+        let surface_frames = outs.renderer.is_some() && scene.output.frame_style == "surface";
+        let cut = scene.output.camera == "cross_section";
+        let surfaces = if scene.output.surface.meshes || (surface_frames && !cut) {
+            Some(reconstruct(false)?)
+        } else {
+            None
+        };
+        let cut_surfaces = if surface_frames && cut {
+            Some(reconstruct(true)?)
+        } else {
+            None
+        };
+        let frame_surfaces = if cut {
+            cut_surfaces.as_ref()
+        } else {
+            surfaces.as_ref().filter(|_| surface_frames)
+        };
+        if let (Some(sf), Some(pvd)) = (&surfaces, outs.surface_pvd.as_mut()) {
+            let name = surface_name(outs.index);
+            write_surface(&outs.dir.join("surface").join(&name), sf, s, th).map_err(snap_err)?;
+            pvd.add(t.time, &format!("surface/{name}"))
+                .map_err(io_at(&surface_pvd_path))?;
         }
         if let Some(r) = &outs.renderer {
             let fields = std::iter::once(&scene.output.frame_field)
@@ -1292,6 +1484,7 @@ fn run_segment(
                     speed_max,
                     time: t.time,
                     contact: summary.splat.as_ref().and_then(|sp| sp.first_contact_s),
+                    surfaces: frame_surfaces,
                 };
                 render_frame(r, &ctx, &frame, &dir.join(frame_name(outs.index)))
                     .map_err(SimError::Output)?;
@@ -1309,6 +1502,7 @@ fn run_segment(
     let tol = &scene.conservation;
     let checkpoint_every = scene.run.checkpoint_interval;
     let fresh = resume.is_none();
+    let mut resumed_buffers = None;
     let mut p = match resume {
         None => {
             let t_init = sim.initial.clone();
@@ -1341,6 +1535,8 @@ fn run_segment(
                 final_totals: t_init,
                 tracker: None,
                 pvd: Vec::new(),
+                surface_pvd: Vec::new(),
+                surface: None,
                 csv_rows: Vec::new(),
                 wall_s: 0.0,
                 sim_wall_s: 0.0,
@@ -1355,6 +1551,7 @@ fn run_segment(
             }
             sim.restore(cp.sim, &cp.buffers)
                 .map_err(|e| SimError::Checkpoint(format!("it does not fit its scene: {e}")))?;
+            resumed_buffers = Some(cp.buffers);
             let p = cp.progress;
             if let (Some(tr), Some(st)) = (tracker.as_mut(), p.tracker.clone()) {
                 tr.restore(st);
@@ -1369,6 +1566,9 @@ fn run_segment(
             summary.dissipation = p.dissipation.clone();
             summary.final_totals = p.final_totals.clone();
             summary.stop_reason = p.stop_reason.clone();
+            if summary.surface.is_some() {
+                summary.surface = Some(p.surface.clone().unwrap_or_default());
+            }
             outs.index = p.outputs;
             p
         }
@@ -1385,9 +1585,16 @@ fn run_segment(
     } else {
         scene.run.t_end.max(f64::MIN_POSITIVE)
     };
-    // The state of the last output: the full state is read only at outputs (the last good one written on a
-    // failure).
-    let mut last_good = sim.read_state()?;
+    // Where a failure replays from to its last good step: the state of the last output (or of the resumed
+    // checkpoint).
+    let mut replay = ReplayPoint {
+        sim: sim.bookkeeping(),
+        buffers: match resumed_buffers {
+            Some(b) => b,
+            None => sim.engine.dump_buffers()?,
+        },
+        batches: Vec::new(),
+    };
     let wall0 = Instant::now();
     // The step and time this segment started from (the progress line's rate and ETA).
     let steps0 = summary.steps;
@@ -1409,27 +1616,36 @@ fn run_segment(
         p.stop_reason = summary.stop_reason.clone();
         p.tracker = tracker.as_ref().map(|tr| tr.state());
         p.pvd = outs.pvd.entries().to_vec();
+        p.surface_pvd = outs
+            .surface_pvd
+            .as_ref()
+            .map_or_else(Vec::new, |w| w.entries().to_vec());
+        p.surface = summary.surface.clone();
         p.csv_rows = outs.csv.lines().to_vec();
     };
     let cp_path = out.join(crate::checkpoint::FILE);
-    let write_checkpoint =
-        |sim: &Simulation, p: &crate::checkpoint::RunProgress| -> Result<(), SimError> {
-            let mut p = p.clone();
-            p.wall_s += t0.elapsed().as_secs_f64();
-            p.sim_wall_s += wall0.elapsed().as_secs_f64();
-            let cp = crate::checkpoint::Checkpoint {
-                scene_toml: scene.to_toml_string(),
-                particles: n,
-                sim: sim.bookkeeping(),
-                progress: p,
-                buffers: sim.engine.dump_buffers()?,
-            };
-            crate::checkpoint::write(&cp_path, &cp).map_err(SimError::Checkpoint)
+    // Writes a checkpoint of `buffers` (the GPU state now) and gives them back.
+    let write_checkpoint = |sim: &Simulation,
+                            p: &crate::checkpoint::RunProgress,
+                            buffers: Vec<(String, Vec<u8>)>|
+     -> Result<Vec<(String, Vec<u8>)>, SimError> {
+        let mut p = p.clone();
+        p.wall_s += t0.elapsed().as_secs_f64();
+        p.sim_wall_s += wall0.elapsed().as_secs_f64();
+        let cp = crate::checkpoint::Checkpoint {
+            scene_toml: scene.to_toml_string(),
+            particles: n,
+            sim: sim.bookkeeping(),
+            progress: p,
+            buffers,
         };
+        crate::checkpoint::write(&cp_path, &cp).map_err(SimError::Checkpoint)?;
+        Ok(cp.buffers)
+    };
     if fresh && checkpoint_every.is_none() {
         // Output 0 is an output: a run killed before its next one resumes from t = 0.
         fold(&mut p, &summary, &tracker, &outs);
-        write_checkpoint(&sim, &p)?;
+        replay.buffers = write_checkpoint(&sim, &p, std::mem::take(&mut replay.buffers))?;
     }
     let result: Result<(), SimError> = loop {
         // The GPU keeps time in f32 (Kahan pair): "reached" means within TIME_MATCH_REL of the stop.
@@ -1460,7 +1676,8 @@ fn run_segment(
         // for a diagnostics row and the conservation checks after every batch, the splat geometry at the analysis
         // readbacks, and the full state for the snapshot and frame at the output time.
         let batch_result: Result<(), SimError> = loop {
-            let (step, reached) = match sim.step_batch(t_stop.min(p.t_end)) {
+            let batch_stop = t_stop.min(p.t_end);
+            let (step, reached) = match sim.step_batch(batch_stop) {
                 Ok(x) => x,
                 Err(e) => break Err(e),
             };
@@ -1644,6 +1861,8 @@ fn run_segment(
             if let Err(e) = outs.csv.push(&csv_row(&sim, &t, summary.splat.as_ref())) {
                 break Err(SimError::Output(e.to_string()));
             }
+            // A good batch: a failure replays it.
+            replay.batches.push(batch_stop);
             // `full` holds the state whenever `reached` (read above).
             if let (true, Some(s)) = (reached, full) {
                 let th = ThermalFields::of(&sim, &s);
@@ -1651,7 +1870,15 @@ fn run_segment(
                 if let Err(e) = emit(&sim, &mut outs, &s, &th, &t, &mut summary) {
                     break Err(e);
                 }
-                last_good = s;
+                let buffers = match sim.engine.dump_buffers() {
+                    Ok(b) => b,
+                    Err(e) => break Err(e.into()),
+                };
+                replay = ReplayPoint {
+                    sim: sim.bookkeeping(),
+                    buffers,
+                    batches: Vec::new(),
+                };
                 let due = match checkpoint_every {
                     None => true,
                     Some(c) if c > 0.0 => t.time >= p.next_checkpoint * (1.0 - TIME_MATCH_REL),
@@ -1665,8 +1892,9 @@ fn run_segment(
                         }
                     }
                     fold(&mut p, &summary, &tracker, &outs);
-                    if let Err(e) = write_checkpoint(&sim, &p) {
-                        break Err(e);
+                    match write_checkpoint(&sim, &p, std::mem::take(&mut replay.buffers)) {
+                        Ok(b) => replay.buffers = b,
+                        Err(e) => break Err(e),
                     }
                 }
                 if interrupted() {
@@ -1723,7 +1951,7 @@ fn run_segment(
                 let path = out.join("particles").join(&name);
                 write_snapshot(&path, &s, &th).map_err(|e| SimError::Output(e.to_string()))?;
                 fold(&mut p, &summary, &tracker, &outs);
-                write_checkpoint(&sim, &p)?;
+                write_checkpoint(&sim, &p, sim.engine.dump_buffers()?)?;
             }
             summary.status = "interrupted".into();
             summary.stop_reason = format!("{e}");
@@ -1736,16 +1964,46 @@ fn run_segment(
                 summary.steps = st.steps as u64;
                 summary.t_end_s = st.time();
             }
-            // The last good state is written as its own snapshot, then the run stops with the reason.
+            // The state after the last good batch, replayed from the last output, is written as its own
+            // snapshot, then the run stops with the reason.
             let name = format!("last_good_{}", snapshot_name(outs.index));
-            let th = ThermalFields::of(&sim, &last_good);
-            write_snapshot(&out.join("particles").join(&name), &last_good, &th)
-                .map_err(|e| SimError::Output(e.to_string()))?;
+            match replay.run(&mut sim) {
+                Ok(good) => {
+                    let th = ThermalFields::of(&sim, &good);
+                    write_snapshot(&out.join("particles").join(&name), &good, &th)
+                        .map_err(|e| SimError::Output(e.to_string()))?;
+                }
+                Err(why) => summary.warnings.push(format!(
+                    "particles/{name}: not written: the replay to the last good step failed: {why}"
+                )),
+            }
             summary.status = format!("stopped: {e}");
             summary.stop_reason = "error (see status)".into();
             crate::output::write_json(&run_json, &summary).map_err(io_at(&run_json))?;
             Err(e)
         }
+    }
+}
+
+/// Where a failed run replays from to the step of its last good batch: the GPU state and the simulation's
+/// bookkeeping at the last output (or at the resumed checkpoint), and the stop times of the good batches since.
+/// Stepping is deterministic, so the same batches from the same state give the last good state bit for bit
+/// (the full state is read back only at outputs). It costs one checkpoint's worth of host memory.
+struct ReplayPoint {
+    sim: crate::sim::SimBookkeeping,
+    buffers: Vec<(String, Vec<u8>)>,
+    batches: Vec<f64>,
+}
+
+impl ReplayPoint {
+    /// Restores the state and reruns the good batches; the state after them.
+    fn run(&self, sim: &mut Simulation) -> Result<HostState, SimError> {
+        sim.restore(self.sim.clone(), &self.buffers)
+            .map_err(SimError::Checkpoint)?;
+        for &t_stop in &self.batches {
+            sim.step_batch(t_stop)?;
+        }
+        Ok(sim.read_state()?)
     }
 }
 
@@ -1775,6 +2033,7 @@ pub fn render_dir(
     dir: &Path,
     field: Option<&str>,
     camera_name: Option<&str>,
+    style: Option<&str>,
     force: bool,
 ) -> Result<usize, String> {
     if !dir.join("scene.toml").is_file() {
@@ -1815,6 +2074,15 @@ pub fn render_dir(
         }
         scene.output.frame_field = f.to_string();
     }
+    if let Some(st) = style {
+        if !crate::scene::FRAME_STYLES.contains(&st) {
+            return Err(format!(
+                "unknown frame style `{st}`; one of {}",
+                crate::scene::FRAME_STYLES.join(", ")
+            ));
+        }
+        scene.output.frame_style = st.to_string();
+    }
     if let Some(c) = camera_name {
         if !crate::scene::CAMERAS.contains(&c) {
             return Err(format!(
@@ -1824,6 +2092,7 @@ pub fn render_dir(
         }
         scene.output.camera = c.to_string();
     }
+
     let entries =
         crate::snapshot::read_pvd(&dir.join("particles.pvd")).map_err(|e| e.to_string())?;
     if entries.is_empty() {
@@ -1860,15 +2129,21 @@ pub fn render_dir(
                 .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
                 .fold(0.0, f32::max);
         }
+        let box0 = box0.unwrap_or_default();
+        let surfaces = (scene.output.frame_style == "surface")
+            .then(|| surfaces_of(&scene, box0, &s, scene.output.camera == "cross_section"))
+            .transpose()
+            .map_err(|e| format!("{file}: {e}"))?;
         let frame = FrameInput {
             scene: &scene,
-            box0: box0.unwrap_or_default(),
+            box0,
             state: &s,
             thermal: &th,
             field: &scene.output.frame_field,
             speed_max,
             time: *time,
             contact,
+            surfaces: surfaces.as_ref(),
         };
         render_frame(&renderer, ctx, &frame, &frames_dir.join(frame_name(k)))?;
     }

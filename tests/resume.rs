@@ -392,6 +392,76 @@ fn stopped_runs_record_where_they_stopped() {
     assert!(!stderr.contains("tiny_box.toml"), "{stderr}");
 }
 
+/// Column `name` of diagnostics.csv in `dir`, one value per row.
+fn csv_column(dir: &Path, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(dir.join("diagnostics.csv")).unwrap();
+    let mut lines = text.lines();
+    let col = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    lines
+        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_stopped_run_writes_the_state_of_its_last_good_step() {
+    // The energy error of the uninterrupted run, row by row (one row per batch of 5 steps).
+    let reference = fresh_dir("lastgood_ref");
+    ok(run_paper(&reference).output().unwrap(), "the reference run");
+    let err = csv_column(&reference, "energy_error_rel_kinetic");
+    let time = csv_column(&reference, "time_s");
+    let step = csv_column(&reference, "step");
+    // A tolerance the run first exceeds after its second output (30 ns) and some batches past it: the largest
+    // error up to 40 ns.
+    let before = time.iter().take_while(|t| **t < 4e-8).count();
+    let tol = err[..before].iter().copied().fold(0.0, f64::max);
+    let fail = (before..err.len())
+        .find(|&r| err[r] > tol)
+        .expect("the error grows past its early maximum");
+    let good = fail - 1;
+    assert!(time[good] > 3e-8, "the last good batch is past output 1");
+
+    let dir = fresh_dir("lastgood");
+    let mut c = run_paper(&dir);
+    c.args([
+        "--set",
+        "conservation.stop_on_violation=true",
+        "--set",
+        &format!("conservation.energy_tolerance={tol:e}"),
+    ]);
+    let out = c.output().unwrap();
+    assert!(!out.status.success());
+    let j = run_json(&dir);
+    assert!(j["status"]
+        .as_str()
+        .unwrap()
+        .contains("exceeded its tolerance"));
+    // The stopped run logged the same batches up to the last good one.
+    let rows = csv_column(&dir, "step");
+    assert_eq!(rows.last().copied(), Some(step[good]));
+    // Its last good snapshot holds that batch's step and time, not the last output's (30 ns).
+    let name = format!(
+        "last_good_particles_{:06}.vtp",
+        j["outputs"].as_u64().unwrap()
+    );
+    let snap = splat::snapshot::read_vtp(&dir.join("particles").join(&name)).unwrap();
+    assert_eq!(snap.cycle, Some(step[good] as i64), "{name}");
+    let t = snap.time.unwrap();
+    assert!(
+        (t - time[good]).abs() <= 1e-12 * time[good],
+        "{name}: t = {t:e}, want {:e}",
+        time[good]
+    );
+    assert!(snap.points.iter().flatten().all(|x| x.is_finite()));
+    for d in [&reference, &dir] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 #[test]
 fn study_tabulate_without_runs_fails_and_keeps_the_tables() {
     let dir = fresh_dir("tabulate");

@@ -16,6 +16,10 @@ use crate::scene::{
     ConductionForm, Heat, KernelKind, Mechanics, NeighbourMode, Scene, TimeStepping,
 };
 
+/// A stop closer than this fraction of the time step is f32 rounding of the stop time, not a step to take: the
+/// same snap as WGSL `STOP_SNAP` in integrate.wgsl. Output intervals shorter than it cannot be reached.
+pub const STOP_SNAP: f64 = 1e-3;
+
 /// Parameters of the operators, resolved from a scene (`[discretisation]`, `[correction]`, `[neighbours]`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OperatorConfig {
@@ -544,6 +548,11 @@ pub fn totals_groups(n: usize) -> u32 {
     (n.min(u32::MAX as usize) as u32)
         .div_ceil(TOTALS_WG)
         .clamp(1, TOTALS_MAX_GROUPS)
+}
+
+/// Whether `name` is a buffer of the operator scratch.
+fn is_scratch(name: &str) -> bool {
+    OPERATOR_SCRATCH.iter().any(|(s, _)| *s == name)
 }
 
 /// Operator scratch of the tests, the bench and `splat check` (allocated on first use, not part of a run).
@@ -1523,7 +1532,7 @@ impl Engine {
     pub fn memory_bytes(&self) -> u64 {
         self.bufs
             .iter()
-            .filter(|(name, _)| !OPERATOR_SCRATCH.iter().any(|(s, _)| s == *name))
+            .filter(|(name, _)| !is_scratch(name))
             .map(|(_, b)| b.size())
             .sum()
     }
@@ -1622,6 +1631,26 @@ impl Engine {
             self.bufs.insert(name, b);
         }
         self.build_groups(SCRATCH_GROUPS);
+    }
+
+    /// The buffers that hold the run's state (all but the operator scratch), in no order.
+    fn state_buffer_names(&self) -> impl Iterator<Item = &&'static str> {
+        self.bufs.keys().filter(|n| !is_scratch(n))
+    }
+
+    /// Frees the operator scratch (and its bind groups) once a run's diagnostics are done with it: it is not run
+    /// state, and would hold GPU memory for the whole run. It is allocated again on next use.
+    pub fn release_scratch(&mut self) {
+        for (name, _) in OPERATOR_SCRATCH {
+            self.bufs.remove(name);
+        }
+        let scratch_group = |k: &String| {
+            SCRATCH_GROUPS
+                .iter()
+                .any(|(g, _, _)| k.starts_with(&format!("{g}/")))
+        };
+        self.groups.retain(|k, _| !scratch_group(k));
+        self.group_bytes.retain(|k, _| !scratch_group(k));
     }
 
     fn dispatch(
@@ -1841,8 +1870,7 @@ impl Engine {
         let mut st = self.read_step()?;
         st.t_stop = t_stop as f32;
         let remaining = (st.t_stop as f64 - st.time()).max(0.0);
-        // Same snap as WGSL `STOP_SNAP` in integrate.wgsl.
-        st.dt = if remaining < 1e-3 * st.dt_cfl as f64 {
+        st.dt = if remaining < STOP_SNAP * st.dt_cfl as f64 {
             0.0
         } else {
             (st.dt_cfl as f64).min(remaining) as f32
@@ -2028,7 +2056,7 @@ impl Engine {
     /// Every storage buffer of the engine, raw, sorted by name: with the uniforms (fixed by the scene) this is the
     /// whole GPU state, so that [`Self::restore_buffers`] continues a run bit for bit (checkpoints).
     pub fn dump_buffers(&self) -> Result<Vec<(String, Vec<u8>)>, GpuError> {
-        let mut names: Vec<&&'static str> = self.bufs.keys().collect();
+        let mut names: Vec<&&'static str> = self.state_buffer_names().collect();
         names.sort();
         names
             .into_iter()
@@ -2045,15 +2073,15 @@ impl Engine {
     /// Writes back buffers that [`Self::dump_buffers`] read from an engine of the same scene; every buffer must be
     /// there, each with its size (else the error names the first mismatch and nothing is written).
     pub fn restore_buffers(&mut self, data: &[(String, Vec<u8>)]) -> Result<(), String> {
-        if data.len() != self.bufs.len() {
+        let held = self.state_buffer_names().count();
+        if data.len() != held {
             return Err(format!(
-                "{} GPU buffers saved, this scene has {}",
-                data.len(),
-                self.bufs.len()
+                "{} GPU buffers saved, this scene has {held}",
+                data.len()
             ));
         }
         for (name, bytes) in data {
-            match self.bufs.get(name.as_str()) {
+            match self.bufs.get(name.as_str()).filter(|_| !is_scratch(name)) {
                 None => return Err(format!("buffer `{name}` is not in this scene")),
                 Some(b) if b.size() != bytes.len() as u64 => {
                     return Err(format!(

@@ -1,13 +1,15 @@
-//! Offscreen renderer for particle snapshots.
+//! Offscreen renderer for particle snapshots and reconstructed surfaces.
 //!
 //! Particles are drawn as shaded sphere impostors (one instanced quad each;
 //! the fragment shader discards outside the disc, reconstructs the sphere
 //! normal, applies Lambert + ambient shading and writes the sphere-surface
-//! depth so that overlapping spheres intersect correctly). The camera is
-//! orthographic. Colours come from a scalar field through a colour map, or
-//! from explicit per-particle RGB (categorical colouring). A colour bar with
-//! tick labels and title, and a time stamp, are drawn on the CPU into the
-//! read-back image with a built-in 5x7 bitmap font.
+//! depth so that overlapping spheres intersect correctly). Surfaces are
+//! triangle meshes with per-vertex normals and colours, lit the same way
+//! (two-sided), in the same depth buffer. The camera is orthographic.
+//! Colours come from a scalar field through a colour map, or from explicit
+//! per-particle RGB (categorical colouring). A colour bar with tick labels
+//! and title, and a time stamp, are drawn on the CPU into the read-back image
+//! with the bundled TrueType font (see `font`).
 //!
 //! All view-space maths is done on the CPU in `f64`, relative to the frame
 //! centre and in units of the frame extent, so micrometre-scale scenes keep
@@ -153,6 +155,28 @@ struct Instance {
     colour: [u8; 4],
 }
 
+/// A triangle mesh to draw (world space), e.g. a reconstructed surface.
+#[derive(Clone, Copy, Debug)]
+pub struct MeshInput<'a> {
+    pub vertices: &'a [[f32; 3]],
+    /// Unit normal per vertex (any orientation: the shading is two-sided).
+    pub normals: &'a [[f32; 3]],
+    /// Colour per vertex.
+    pub colours: &'a [[u8; 3]],
+    /// Vertex indices, three per triangle.
+    pub triangles: &'a [[u32; 3]],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+struct MeshVertex {
+    /// View-space position in extent units.
+    position: [f32; 3],
+    /// View-space unit normal.
+    normal: [f32; 3],
+    colour: [u8; 4],
+}
+
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 struct Uniforms {
@@ -178,6 +202,14 @@ fn camera_basis(preset: CameraPreset) -> [[f64; 3]; 3] {
     }
 }
 
+/// Half the size on screen, along the larger of the camera's right and up axes, of a box with half-sizes
+/// `half` (world units): the extent that shows the whole box.
+pub fn projected_half_extent(preset: CameraPreset, half: [f64; 3]) -> f64 {
+    let [right, up, _] = camera_basis(preset);
+    let span = |axis: [f64; 3]| (0..3).map(|k| axis[k].abs() * half[k]).sum::<f64>();
+    span(right).max(span(up))
+}
+
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -198,6 +230,7 @@ fn normalize(a: [f64; 3]) -> [f64; 3] {
 /// Renders particle frames offscreen. Pipelines are created once and reused.
 pub struct Renderer {
     pipeline: wgpu::RenderPipeline,
+    mesh_pipeline: wgpu::RenderPipeline,
     bind_group_layout: wgpu::BindGroupLayout,
 }
 
@@ -288,20 +321,82 @@ impl Renderer {
                 multiview_mask: None,
                 cache: None,
             });
+            let mesh_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("render::mesh"),
+                source: wgpu::ShaderSource::Wgsl(
+                    include_str!("../../shaders/render/mesh.wgsl").into(),
+                ),
+            });
+            let mesh_attributes =
+                wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Unorm8x4];
+            let mesh_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("render::mesh"),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &mesh_shader,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<MeshVertex>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &mesh_attributes,
+                    })],
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    cull_mode: None,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &mesh_shader,
+                    entry_point: Some("fs_main"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: COLOUR_FORMAT,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            });
             Ok(Renderer {
                 pipeline,
+                mesh_pipeline,
                 bind_group_layout,
             })
         })
     }
 
-    /// Renders one frame and reads it back as an RGBA image (row 0 = top).
+    /// Renders one frame of particles and reads it back as an RGBA image (row 0 = top).
     pub fn render(
         &self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         positions: &[[f32; 3]],
         colours: &ParticleColours,
+        spec: &FrameSpec,
+    ) -> Result<image::RgbaImage, RenderError> {
+        self.render_with_meshes(device, queue, positions, colours, &[], spec)
+    }
+
+    /// Renders particles and triangle meshes together (one depth buffer) and reads the frame back as an RGBA
+    /// image (row 0 = top). The cross-section camera cuts particles only: meshes are drawn whole.
+    pub fn render_with_meshes(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        positions: &[[f32; 3]],
+        colours: &ParticleColours,
+        meshes: &[MeshInput],
         spec: &FrameSpec,
     ) -> Result<image::RgbaImage, RenderError> {
         let (width, height) = (spec.width, spec.height);
@@ -327,6 +422,29 @@ impl Renderer {
             }
             _ => {}
         }
+        for m in meshes {
+            for (argument, actual) in [
+                ("mesh normals", m.normals.len()),
+                ("mesh colours", m.colours.len()),
+            ] {
+                if actual != m.vertices.len() {
+                    return Err(RenderError::LengthMismatch {
+                        argument,
+                        expected: m.vertices.len(),
+                        actual,
+                    });
+                }
+            }
+            if m.triangles
+                .iter()
+                .flatten()
+                .any(|&i| i as usize >= m.vertices.len())
+            {
+                return Err(RenderError::InvalidSpec(
+                    "a mesh triangle refers to a missing vertex".into(),
+                ));
+            }
+        }
         validate_spec(spec)?;
         let limits = device.limits();
         let max_dimension = limits.max_texture_dimension_2d;
@@ -349,13 +467,29 @@ impl Renderer {
         }
 
         let (instances, depth_max) = build_instances(positions, colours, spec);
-        let instance_bytes = std::mem::size_of_val(instances.as_slice()) as u64;
-        if instance_bytes > limits.max_buffer_size {
-            return Err(RenderError::BufferTooLarge {
-                what: "particle instances",
-                bytes: instance_bytes,
-                max_bytes: limits.max_buffer_size,
-            });
+        let (mesh_vertices, mesh_indices, mesh_depth_max) = build_mesh_vertices(meshes, spec);
+        let depth_max = depth_max.max(mesh_depth_max);
+        for (what, bytes) in [
+            (
+                "particle instances",
+                std::mem::size_of_val(instances.as_slice()),
+            ),
+            (
+                "mesh vertices",
+                std::mem::size_of_val(mesh_vertices.as_slice()),
+            ),
+            (
+                "mesh indices",
+                std::mem::size_of_val(mesh_indices.as_slice()),
+            ),
+        ] {
+            if bytes as u64 > limits.max_buffer_size {
+                return Err(RenderError::BufferTooLarge {
+                    what,
+                    bytes: bytes as u64,
+                    max_bytes: limits.max_buffer_size,
+                });
+            }
         }
 
         let plot_w = overlay::plot_width(width);
@@ -377,6 +511,7 @@ impl Renderer {
                 device,
                 queue,
                 &instances,
+                (&mesh_vertices, &mesh_indices),
                 &uniforms,
                 (width, height, plot_w),
                 spec.background,
@@ -417,6 +552,7 @@ impl Renderer {
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         instances: &[Instance],
+        (mesh_vertices, mesh_indices): (&[MeshVertex], &[u32]),
         uniforms: &Uniforms,
         (width, height, plot_w): (u32, u32, u32),
         background: [u8; 3],
@@ -469,6 +605,19 @@ impl Renderer {
                 usage: wgpu::BufferUsages::VERTEX,
             })
         });
+        let mesh_buffers = (!mesh_indices.is_empty()).then(|| {
+            let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("render::mesh_vertices"),
+                contents: bytemuck::cast_slice(mesh_vertices),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
+            let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("render::mesh_indices"),
+                contents: bytemuck::cast_slice(mesh_indices),
+                usage: wgpu::BufferUsages::INDEX,
+            });
+            (vertices, indices)
+        });
         let readback = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("render::readback"),
             size: padded_row * u64::from(height),
@@ -504,13 +653,19 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
+            pass.set_viewport(0.0, 0.0, plot_w as f32, height as f32, 0.0, 1.0);
+            pass.set_scissor_rect(0, 0, plot_w, height);
+            pass.set_bind_group(0, &bind_group, &[]);
             if let Some(buffer) = &instance_buffer {
-                pass.set_viewport(0.0, 0.0, plot_w as f32, height as f32, 0.0, 1.0);
-                pass.set_scissor_rect(0, 0, plot_w, height);
                 pass.set_pipeline(&self.pipeline);
-                pass.set_bind_group(0, &bind_group, &[]);
                 pass.set_vertex_buffer(0, buffer.slice(..));
                 pass.draw(0..4, 0..instances.len() as u32);
+            }
+            if let Some((vertices, indices)) = &mesh_buffers {
+                pass.set_pipeline(&self.mesh_pipeline);
+                pass.set_vertex_buffer(0, vertices.slice(..));
+                pass.set_index_buffer(indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..mesh_indices.len() as u32, 0, 0..1);
             }
         }
         encoder.copy_texture_to_buffer(
@@ -610,6 +765,48 @@ fn build_instances(
         });
     }
     (out, depth_max)
+}
+
+/// View-space vertices (extent units) and indices of `meshes`, merged, and the largest |depth| among them.
+/// Triangles with a non-finite vertex are dropped; a zero normal is replaced by one facing the camera.
+fn build_mesh_vertices(meshes: &[MeshInput], spec: &FrameSpec) -> (Vec<MeshVertex>, Vec<u32>, f64) {
+    let [right, up, fwd] = camera_basis(spec.camera);
+    let c = spec.center.map(f64::from);
+    let inv_extent = 1.0 / f64::from(spec.extent);
+    let mut depth_max = 0.0f64;
+    let mut vertices = Vec::with_capacity(meshes.iter().map(|m| m.vertices.len()).sum());
+    let mut indices = Vec::with_capacity(meshes.iter().map(|m| 3 * m.triangles.len()).sum());
+    for m in meshes {
+        let base = vertices.len() as u32;
+        let mut finite = Vec::with_capacity(m.vertices.len());
+        for ((p, n), rgb) in m.vertices.iter().zip(m.normals).zip(m.colours) {
+            let d = [0, 1, 2].map(|k| f64::from(p[k]) - c[k]);
+            let v = [dot(d, right), dot(d, up), dot(d, fwd)].map(|x| x * inv_extent);
+            let ok = v.iter().all(|x| x.is_finite() && x.abs() < 1e30);
+            finite.push(ok);
+            if ok {
+                depth_max = depth_max.max(v[2].abs());
+            }
+            let nw = n.map(f64::from);
+            let nv = [dot(nw, right), dot(nw, up), dot(nw, fwd)];
+            let normal = if dot(nv, nv) > 0.0 && nv.iter().all(|x| x.is_finite()) {
+                normalize(nv)
+            } else {
+                [0.0, 0.0, -1.0]
+            };
+            vertices.push(MeshVertex {
+                position: v.map(|x| if ok { x as f32 } else { 0.0 }),
+                normal: normal.map(|x| x as f32),
+                colour: [rgb[0], rgb[1], rgb[2], 255],
+            });
+        }
+        for t in m.triangles {
+            if t.iter().all(|&i| finite[i as usize]) {
+                indices.extend(t.iter().map(|&i| base + i));
+            }
+        }
+    }
+    (vertices, indices, depth_max)
 }
 
 /// Saves `img` as PNG atomically: written to a temporary file in the same

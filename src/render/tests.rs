@@ -611,3 +611,182 @@ fn example_frame() {
         save_png(&img, std::path::Path::new(&path)).unwrap();
     }
 }
+
+/// Vertices, normals and triangles of a mesh.
+type Mesh = (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<[u32; 3]>);
+
+/// A square in the plane z = `z` (world), x and y in [-a, a] around the spec's centre, as two triangles, one
+/// colour, normals along +z.
+fn square(spec: &FrameSpec, a: f32, z: f32) -> Mesh {
+    let c = spec.center;
+    let v = [(-a, -a), (a, -a), (a, a), (-a, a)]
+        .map(|(x, y)| [c[0] + x, c[1] + y, z])
+        .to_vec();
+    (v, vec![[0.0, 0.0, 1.0]; 4], vec![[0, 1, 2], [0, 2, 3]])
+}
+
+#[test]
+fn a_mesh_is_drawn_in_its_colour_where_it_projects_and_nowhere_else() {
+    let (device, queue, r) = setup();
+    let spec = FrameSpec {
+        camera: CameraPreset::Top,
+        ..base_spec(CameraPreset::Top)
+    };
+    let (v, n, t) = square(&spec, 2.0 * H, 4.0 * H);
+    let colours = vec![[200, 40, 40]; 4];
+    let mesh = MeshInput {
+        vertices: &v,
+        normals: &n,
+        colours: &colours,
+        triangles: &t,
+    };
+    let none = ParticleColours {
+        values: &[],
+        explicit: None,
+    };
+    let img = r
+        .render_with_meshes(&device, &queue, &[], &none, &[mesh], &spec)
+        .unwrap();
+    // Inside the square: its colour, shaded (red dominates, never brighter than the colour itself).
+    let (px, py) = to_pixel(&spec, 0.0, 0.0);
+    let p = img.get_pixel(px, py);
+    assert!(
+        p[0] > 2 * p[1].max(p[2]) && p[0] <= 200,
+        "centre pixel {p:?}"
+    );
+    // The square's top-down footprint: 4H x 4H of the 14H x 14H view, within one pixel at its edges.
+    let (x0, y0) = to_pixel(&spec, -2.0 * H, 2.0 * H);
+    let (x1, y1) = to_pixel(&spec, 2.0 * H, -2.0 * H);
+    let bg = spec.background;
+    let inside = |x: u32, y: u32| differs(img.get_pixel(x, y), bg);
+    assert!(inside(x0 + 2, y0 + 2) && inside(x1 - 2, y1 - 2));
+    assert!(
+        !inside(x0 - 3, py) && !inside(x1 + 3, py) && !inside(px, y0 - 3) && !inside(px, y1 + 3)
+    );
+}
+
+#[test]
+fn meshes_and_particles_share_one_depth_buffer() {
+    let (device, queue, r) = setup();
+    let spec = base_spec(CameraPreset::Top);
+    // A particle at the centre below the square (top view looks down -z: lower z is farther) and one above it.
+    let c = spec.center;
+    let (v, n, t) = square(&spec, 2.0 * H, 4.0 * H);
+    let colours = vec![[200, 40, 40]; 4];
+    let mesh = MeshInput {
+        vertices: &v,
+        normals: &n,
+        colours: &colours,
+        triangles: &t,
+    };
+    let green = [[30, 200, 30]];
+    for (z, particle_seen) in [(2.0 * H, false), (6.0 * H, true)] {
+        let p = [[c[0], c[1], z]];
+        let pc = ParticleColours {
+            values: &[],
+            explicit: Some(&green),
+        };
+        let img = r
+            .render_with_meshes(&device, &queue, &p, &pc, &[mesh], &spec)
+            .unwrap();
+        let (px, py) = to_pixel(&spec, 0.0, 0.0);
+        let q = img.get_pixel(px, py);
+        assert_eq!(q[1] > q[0], particle_seen, "z = {z:e}: centre pixel {q:?}");
+    }
+    // A triangle naming a missing vertex is refused, not drawn.
+    let bad = [[0u32, 1, 9]];
+    let broken = MeshInput {
+        triangles: &bad,
+        ..mesh
+    };
+    let none = ParticleColours {
+        values: &[],
+        explicit: None,
+    };
+    assert!(matches!(
+        r.render_with_meshes(&device, &queue, &[], &none, &[broken], &spec),
+        Err(RenderError::InvalidSpec(_))
+    ));
+}
+
+/// Every shipped scene's bodies fit their frames with every camera: no particle touches the plot area's border at
+/// t = 0 (large scenes drawn with every k-th particle and the extreme ones of each axis, at most about
+/// `MAX_DRAWN` in all).
+#[test]
+fn shipped_scenes_are_not_clipped_by_any_camera() {
+    const MAX_DRAWN: usize = 50_000;
+    /// Pixels along the plot area's edges that must stay background.
+    const BORDER_PX: u32 = 2;
+    let (device, queue, r) = setup();
+    let configs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&configs).unwrap() {
+        let path = entry.unwrap().path();
+        let Ok(mut scene) = crate::scene::Scene::from_file(&path) else {
+            continue; // a sweep file, not a scene
+        };
+        let parts = crate::scene::generate_particles(&scene).unwrap();
+        let every = parts.pos.len().div_ceil(MAX_DRAWN);
+        let mut drawn: Vec<usize> = (0..parts.pos.len()).step_by(every).collect();
+        for k in 0..3 {
+            let by = |i: &usize, j: &usize| parts.pos[*i][k].total_cmp(&parts.pos[*j][k]);
+            let all = 0..parts.pos.len();
+            drawn.extend(all.clone().min_by(by).into_iter().chain(all.max_by(by)));
+        }
+        let pos: Vec<[f32; 3]> = drawn
+            .iter()
+            .map(|&i| parts.pos[i].map(|x| x as f32))
+            .collect();
+        let grey = vec![[90, 90, 90]; pos.len()];
+        let colours = ParticleColours {
+            values: &[],
+            explicit: Some(&grey),
+        };
+        for cam in crate::scene::CAMERAS {
+            scene.output.camera = cam.to_string();
+            let mut spec = crate::run::frame_spec(
+                &scene,
+                crate::run::bbox(parts.pos.iter().copied()),
+                String::new(),
+                (0.0, 1.0),
+                0.0,
+            );
+            spec.time_label = String::new();
+            let img = r.render(&device, &queue, &pos, &colours, &spec).unwrap();
+            let plot_w = overlay::plot_width(spec.width);
+            let bg = spec.background;
+            let on_border = (0..plot_w)
+                .flat_map(|x| (0..spec.height).map(move |y| (x, y)))
+                .filter(|&(x, y)| {
+                    x < BORDER_PX
+                        || x >= plot_w - BORDER_PX
+                        || y < BORDER_PX
+                        || y >= spec.height - BORDER_PX
+                })
+                .filter(|&(x, y)| differs(img.get_pixel(x, y), bg))
+                .count();
+            assert_eq!(
+                on_border,
+                0,
+                "{}: camera {cam} draws {on_border} pixels on the plot's border",
+                path.display()
+            );
+            // Nor is it a speck: the drawn region spans at least half the plot's short side along one axis.
+            let drawn: Vec<(u32, u32)> = (0..plot_w)
+                .flat_map(|x| (0..spec.height).map(move |y| (x, y)))
+                .filter(|&(x, y)| differs(img.get_pixel(x, y), bg))
+                .collect();
+            let span = |f: fn(&(u32, u32)) -> u32| {
+                drawn.iter().map(f).max().unwrap_or(0) - drawn.iter().map(f).min().unwrap_or(0)
+            };
+            let short = plot_w.min(spec.height);
+            assert!(
+                2 * span(|p| p.0).max(span(|p| p.1)) >= short,
+                "{}: camera {cam}: the scene is a speck",
+                path.display()
+            );
+        }
+        checked += 1;
+    }
+    assert!(checked >= 8, "only {checked} scenes found");
+}

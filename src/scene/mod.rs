@@ -30,7 +30,8 @@ pub use fill::{generate_particles, material_index, ParticleSet, MAX_PARTICLES};
 pub use schema::{
     Body, BodyRole, ConductionForm, Conservation, Correction, Discretisation, EosKind, Heat,
     KernelKind, Material, MaterialPhase, Mechanics, NeighbourMode, Neighbours, Output, Run, Scene,
-    Shape, TimeStepping, ALWAYS_LIQUID_C, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS, NEVER_MELTS_C,
+    Shape, SurfaceOutput, TimeStepping, ALWAYS_LIQUID_C, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS,
+    FRAME_STYLES, NEVER_MELTS_C,
 };
 pub use validate::g;
 

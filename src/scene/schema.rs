@@ -466,7 +466,50 @@ pub struct Output {
     /// `run.output_interval` ask for more is refused before it starts (a typo such as t_end = 1e300 would fill the
     /// disk); raise it if you mean it.
     pub max_outputs: u64,
+    /// How frames draw the bodies: "particles" (default; shaded spheres of radius dx/2) or "surface" (each
+    /// body's surface reconstructed with splashsurf at every output, see `[output.surface]`, shaded and coloured
+    /// by the frame field interpolated to its vertices). With the cross-section camera the surface is that of
+    /// the particles behind the impact axis' plane (y >= the frame centre's), so its cut face shows the field on
+    /// the plane.
+    pub frame_style: String,
+    /// Surface reconstruction (`[output.surface]`): the meshes' files and the reconstruction's parameters.
+    pub surface: SurfaceOutput,
 }
+
+/// Surface reconstruction of the bodies with splashsurf (`[output.surface]`, optional): meshes written at
+/// every output when `meshes`, and the surfaces of `frame_style = "surface"` frames.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SurfaceOutput {
+    /// Write each output's surfaces to `surface/surface_NNNNNN.vtp` (all bodies in one file, point field
+    /// `body`) listed in `surface.pvd`; default false. The reconstruction costs CPU time at each output, reported
+    /// in run.json as `surface_seconds`.
+    pub meshes: bool,
+    /// Compact support radius of the reconstruction's SPH kernel, in units of dx, > 0; default 2.0 (splashsurf's
+    /// recommended smoothing length of 2 particle radii, the support being twice that, with a particle radius of
+    /// dx/2). Larger smooths the surface and rounds its edges.
+    pub support_dx: f64,
+    /// Edge of the marching-cubes cells, in units of dx, > 0; default 0.5. Halving it gives about four times the
+    /// triangles and a smoother surface, at several times the time.
+    pub cube_dx: f64,
+    /// The surface is where the SPH density of the body's particles falls to this fraction of the rest density,
+    /// in (0, 1); default 0.6 (splashsurf's default).
+    pub iso_threshold: f64,
+}
+
+impl Default for SurfaceOutput {
+    fn default() -> Self {
+        SurfaceOutput {
+            meshes: false,
+            support_dx: 2.0,
+            cube_dx: 0.5,
+            iso_threshold: 0.6,
+        }
+    }
+}
+
+/// Frame styles accepted by `output.frame_style`.
+pub const FRAME_STYLES: &[&str] = &["particles", "surface"];
 
 impl Default for Output {
     fn default() -> Self {
@@ -480,6 +523,8 @@ impl Default for Output {
             extra_frame_fields: Vec::new(),
             after_contact: Vec::new(),
             max_outputs: 10_000,
+            frame_style: "particles".into(),
+            surface: SurfaceOutput::default(),
         }
     }
 }

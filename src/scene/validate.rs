@@ -276,6 +276,24 @@ fn validate_mechanics(scene: &Scene) -> Check {
             ),
         ));
     }
+    if !crate::scene::schema::FRAME_STYLES.contains(&o.frame_style.as_str()) {
+        return Err(SceneError::invalid(
+            "output.frame_style",
+            format!(
+                "unknown frame style {:?}; one of {}",
+                o.frame_style,
+                crate::scene::schema::FRAME_STYLES.join(", ")
+            ),
+        ));
+    }
+    positive("output.surface.support_dx", o.surface.support_dx)?;
+    positive("output.surface.cube_dx", o.surface.cube_dx)?;
+    if !(o.surface.iso_threshold > 0.0 && o.surface.iso_threshold < 1.0) {
+        return Err(SceneError::invalid(
+            "output.surface.iso_threshold",
+            format!("must be in (0, 1) (got {})", g(o.surface.iso_threshold)),
+        ));
+    }
     if o.max_outputs == 0 {
         return Err(SceneError::invalid(
             "output.max_outputs",

@@ -91,6 +91,9 @@ pub struct Snapshot<'a> {
     pub positions: &'a [[f32; 3]],
     /// Per-particle fields; each must have `positions.len()` tuples.
     pub fields: Vec<Field<'a>>,
+    /// Triangles (indices into `positions`): a surface mesh, written as Polys instead of one vertex cell per
+    /// point; None for particles.
+    pub triangles: Option<&'a [[u32; 3]]>,
 }
 
 impl<'a> Snapshot<'a> {
@@ -101,7 +104,14 @@ impl<'a> Snapshot<'a> {
             step,
             positions,
             fields: Vec::new(),
+            triangles: None,
         }
+    }
+
+    /// Makes the snapshot a triangle mesh over its positions (builder style).
+    pub fn with_triangles(mut self, triangles: &'a [[u32; 3]]) -> Self {
+        self.triangles = Some(triangles);
+        self
     }
 
     /// Adds a field (builder style).

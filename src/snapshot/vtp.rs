@@ -12,6 +12,8 @@
 //!       <PointData>  one DataArray per field  </PointData>
 //!       <Points>  Float32 x3  </Points>
 //!       <Verts>  connectivity 0..n, offsets 1..=n (Int64)  </Verts>
+//!       (a surface mesh instead: NumberOfVerts="0" NumberOfPolys="m" and
+//!       <Polys> connectivity 3 per triangle, offsets 3, 6, ..., 3m </Polys>)
 //!     </Piece>
 //!   </PolyData>
 //! </VTKFile>
@@ -81,6 +83,8 @@ pub struct VtpData {
     pub points: Vec<[f32; 3]>,
     /// Every PointData array, by name.
     pub arrays: BTreeMap<String, ArrayData>,
+    /// The Polys cells when every one is a triangle (a surface mesh); empty for particles.
+    pub triangles: Vec<[u32; 3]>,
 }
 
 /// A scalar type that can be stored in a DataArray.
@@ -127,6 +131,30 @@ fn push_block<T: Scalar>(out: &mut String, len: usize, values: impl Iterator<Ite
     STANDARD.encode_string(&raw, out);
 }
 
+/// Appends a cell array `<tag>` (Verts or Polys): its connectivity and offsets, each as (count, values).
+fn push_cells(
+    out: &mut String,
+    tag: &str,
+    connectivity: (usize, impl Iterator<Item = i64>),
+    offsets: (usize, impl Iterator<Item = i64>),
+) {
+    let ind = "        ";
+    let _ = writeln!(out, "      <{tag}>");
+    let _ = write!(
+        out,
+        "{ind}<DataArray type=\"Int64\" Name=\"connectivity\" format=\"binary\">"
+    );
+    push_block(out, connectivity.0, connectivity.1);
+    out.push_str("</DataArray>\n");
+    let _ = write!(
+        out,
+        "{ind}<DataArray type=\"Int64\" Name=\"offsets\" format=\"binary\">"
+    );
+    push_block(out, offsets.0, offsets.1);
+    out.push_str("</DataArray>\n");
+    let _ = writeln!(out, "      </{tag}>");
+}
+
 /// Appends one complete `<DataArray>` line.
 fn push_array<T: Scalar>(
     out: &mut String,
@@ -171,6 +199,13 @@ fn validate(snap: &Snapshot) -> Result<(), SnapshotError> {
             });
         }
     }
+    if let Some(t) = snap.triangles {
+        if t.iter().flatten().any(|&i| i as usize >= n) {
+            return Err(SnapshotError::Format(
+                "a triangle refers to a missing point".into(),
+            ));
+        }
+    }
     Ok(())
 }
 
@@ -197,9 +232,13 @@ pub fn encode_vtp(snap: &Snapshot) -> Result<String, SnapshotError> {
     let cycle = i64::try_from(snap.step).unwrap_or(i64::MAX);
     push_array(&mut out, "      ", "CYCLE", 1, tuples1, &[cycle]);
     out.push_str("    </FieldData>\n");
+    let (nverts, npolys) = match snap.triangles {
+        None => (n, 0),
+        Some(t) => (0, t.len()),
+    };
     let _ = writeln!(
         out,
-        "    <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{n}\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">"
+        "    <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{nverts}\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{npolys}\">"
     );
 
     out.push_str("      <PointData>\n");
@@ -225,20 +264,20 @@ pub fn encode_vtp(snap: &Snapshot) -> Result<String, SnapshotError> {
     );
     out.push_str("      </Points>\n");
 
-    out.push_str("      <Verts>\n");
-    let _ = write!(
-        out,
-        "{ind}<DataArray type=\"Int64\" Name=\"connectivity\" format=\"binary\">"
-    );
-    push_block(&mut out, n, (0..n).map(|i| i as i64));
-    out.push_str("</DataArray>\n");
-    let _ = write!(
-        out,
-        "{ind}<DataArray type=\"Int64\" Name=\"offsets\" format=\"binary\">"
-    );
-    push_block(&mut out, n, (1..=n).map(|i| i as i64));
-    out.push_str("</DataArray>\n");
-    out.push_str("      </Verts>\n");
+    match snap.triangles {
+        None => push_cells(
+            &mut out,
+            "Verts",
+            (n, (0..n).map(|i| i as i64)),
+            (n, (1..=n).map(|i| i as i64)),
+        ),
+        Some(t) => push_cells(
+            &mut out,
+            "Polys",
+            (3 * t.len(), t.as_flattened().iter().map(|&i| i64::from(i))),
+            (t.len(), (1..=t.len()).map(|k| 3 * k as i64)),
+        ),
+    }
 
     out.push_str("    </Piece>\n");
     out.push_str("  </PolyData>\n");
@@ -403,23 +442,29 @@ fn integers(d: Decoded) -> Result<Vec<i64>, SnapshotError> {
     }
 }
 
-/// Checks the Verts cell array: one offset per vertex cell, offsets rising to
-/// the connectivity length, every index a valid point.
-fn check_verts(piece: &Element, n: usize, header: HeaderType) -> Result<(), SnapshotError> {
-    let nverts = match piece.attr("NumberOfVerts") {
+/// Checks a cell array (`tag` = "Verts" or "Polys"): one offset per cell, offsets rising to the connectivity
+/// length, every index a valid point. Returns (connectivity, offsets).
+fn check_cells(
+    piece: &Element,
+    tag: &str,
+    n: usize,
+    header: HeaderType,
+) -> Result<(Vec<i64>, Vec<i64>), SnapshotError> {
+    let count_attr = format!("NumberOf{tag}");
+    let nverts = match piece.attr(&count_attr) {
         None => 0,
-        Some(_) => parse_count(piece, "NumberOfVerts")?,
+        Some(_) => parse_count(piece, &count_attr)?,
     };
-    let Some(verts) = piece.children_named("Verts").next() else {
+    let Some(verts) = piece.children_named(tag).next() else {
         if nverts != 0 {
             return Err(fmt_err(format!(
-                "NumberOfVerts is {nverts} but <Verts> is missing"
+                "{count_attr} is {nverts} but <{tag}> is missing"
             )));
         }
-        return Ok(());
+        return Ok((Vec::new(), Vec::new()));
     };
-    if piece.children_named("Verts").count() > 1 {
-        return Err(fmt_err("several <Verts>".into()));
+    if piece.children_named(tag).count() > 1 {
+        return Err(fmt_err(format!("several <{tag}>")));
     }
     let mut conn = None;
     let mut offs = None;
@@ -432,34 +477,34 @@ fn check_verts(piece: &Element, n: usize, header: HeaderType) -> Result<(), Snap
         }
     }
     let (Some(conn), Some(offs)) = (conn, offs) else {
-        return Err(fmt_err("<Verts> lacks connectivity or offsets".into()));
+        return Err(fmt_err(format!("<{tag}> lacks connectivity or offsets")));
     };
     if offs.len() != nverts {
         return Err(fmt_err(format!(
-            "NumberOfVerts is {nverts} but there are {} offsets",
+            "{count_attr} is {nverts} but there are {} offsets",
             offs.len()
         )));
     }
     let mut prev = 0i64;
     for &o in &offs {
         if o < prev {
-            return Err(fmt_err("Verts offsets decrease".into()));
+            return Err(fmt_err(format!("{tag} offsets decrease")));
         }
         prev = o;
     }
     if usize::try_from(prev).ok() != Some(conn.len()) {
         return Err(fmt_err(format!(
-            "last Verts offset is {prev} but connectivity has {} entries",
+            "last {tag} offset is {prev} but connectivity has {} entries",
             conn.len()
         )));
     }
     let limit = i64::try_from(n).unwrap_or(i64::MAX);
     if conn.iter().any(|&c| c < 0 || c >= limit) {
-        return Err(fmt_err(
-            "Verts connectivity refers to a missing point".into(),
-        ));
+        return Err(fmt_err(format!(
+            "{tag} connectivity refers to a missing point"
+        )));
     }
-    Ok(())
+    Ok((conn, offs))
 }
 
 /// Parses `.vtp` bytes in the layout [`write_vtp`] produces, with arrays in
@@ -573,13 +618,26 @@ pub fn parse_vtp(bytes: &[u8]) -> Result<VtpData, SnapshotError> {
         }
     }
 
-    check_verts(piece, n, header)?;
+    check_cells(piece, "Verts", n, header)?;
+    let (conn, offs) = check_cells(piece, "Polys", n, header)?;
+    let all_triangles = offs
+        .iter()
+        .enumerate()
+        .all(|(k, &o)| o == 3 * (k as i64 + 1));
+    let triangles = if all_triangles {
+        conn.chunks_exact(3)
+            .map(|c| [c[0] as u32, c[1] as u32, c[2] as u32])
+            .collect()
+    } else {
+        Vec::new()
+    };
 
     Ok(VtpData {
         time,
         cycle,
         points,
         arrays,
+        triangles,
     })
 }
 
@@ -649,6 +707,7 @@ mod tests {
             time: 1.234_567_890_123e-4,
             step: 987_654,
             positions: &pos,
+            triangles: None,
             fields: vec![
                 Field {
                     name: "temperature",
@@ -733,6 +792,40 @@ mod tests {
             expected.extend_from_slice(&v.to_le_bytes());
         }
         assert_eq!(raw, expected);
+    }
+
+    #[test]
+    fn a_triangle_mesh_round_trips_as_polys() {
+        let dir = scratch_dir("vtp-mesh");
+        let path = dir.join("mesh.vtp");
+        let pos = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ];
+        let tris = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+        let body = [0u32, 0, 1, 1];
+        let snap = Snapshot::new(2.5e-8, 40, &pos)
+            .with_triangles(&tris)
+            .with_field("body", FieldData::U32(&body));
+        write_vtp(&path, &snap).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains("NumberOfVerts=\"0\"") && text.contains("NumberOfPolys=\"4\""));
+        assert!(text.contains("<Polys>") && !text.contains("<Verts>"));
+        let back = read_vtp(&path).unwrap();
+        assert_eq!(back.points, pos);
+        assert_eq!(back.triangles, tris);
+        assert_eq!(back.arrays["body"], ArrayData::U32(body.to_vec()));
+        // Particles have no triangles.
+        write_vtp(&path, &Snapshot::new(0.0, 0, &pos)).unwrap();
+        assert!(read_vtp(&path).unwrap().triangles.is_empty());
+        // A triangle naming a missing point is refused and nothing is written.
+        let bad = [[0, 1, 4]];
+        std::fs::remove_file(&path).unwrap();
+        assert!(write_vtp(&path, &Snapshot::new(0.0, 0, &pos).with_triangles(&bad)).is_err());
+        assert!(!path.exists());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
