@@ -254,7 +254,9 @@ fn non_finite_position_is_reported() {
     e.run(&[splat::gpu::Stage::Search]).unwrap();
     let st = e.read_status().unwrap();
     assert_eq!(st.bad_positions, 1);
-    assert!(st.check(cfg.max_neighbours).is_err());
+    // The count is of particle-steps (a bad particle counts once per step it stays bad), and says so.
+    let err = st.check(cfg.max_neighbours).unwrap_err().to_string();
+    assert!(err.contains("1 particle-steps"), "{err}");
 }
 
 /// The skin: particles drift by less than half the skin and the masks are not rebuilt, yet the pairs the passes see

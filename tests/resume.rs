@@ -463,6 +463,20 @@ fn a_stopped_run_writes_the_state_of_its_last_good_step() {
 }
 
 #[test]
+fn output_errors_name_the_path() {
+    // An output folder below a regular file cannot be made: the error names the path.
+    let dir = fresh_dir("iopath");
+    std::fs::create_dir_all(&dir).unwrap();
+    let blocker = dir.join("a_file");
+    std::fs::write(&blocker, b"not a folder").unwrap();
+    let out = tiny(&blocker.join("run"), &[]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains(&*blocker.to_string_lossy()), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn study_tabulate_without_runs_fails_and_keeps_the_tables() {
     let dir = fresh_dir("tabulate");
     std::fs::create_dir_all(&dir).unwrap();
