@@ -561,6 +561,26 @@ fn runaway_and_degenerate_scenes_are_named_before_they_run() {
     );
     assert!(stdout.contains("initial dt"), "{stdout}");
 
+    // Every particle on the fallback path: a warning, and no linear-field error of 0 (nothing was measured).
+    let out = ok(
+        bin()
+            .arg("check")
+            .arg(config("tiny_box.toml"))
+            .args(["--set", "correction.condition_threshold=1.000001"])
+            .output()
+            .unwrap(),
+        "check with every particle on the fallback path",
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("warning: 100 % of the particles are on the plain-kernel fallback path"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("linear field         not measured"),
+        "{stdout}"
+    );
+
     // A box exactly 2 dx wide in decimal (2.2 um to 4.2 um at dx = 1 um: 1.9999999999999995e-6 m in f64) is
     // accepted.
     let out = ok(
