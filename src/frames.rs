@@ -467,32 +467,32 @@ pub fn render_dir(
         ));
     }
     let mut scene = Scene::from_file(&dir.join("scene.toml")).map_err(|e| e.to_string())?;
-    if let Some(f) = field {
-        if !crate::scene::FRAME_FIELDS.contains(&f) {
-            return Err(format!(
-                "unknown field `{f}`; one of {}",
-                crate::scene::FRAME_FIELDS.join(", ")
-            ));
+    // The overrides, each checked against what the scene accepts.
+    let o = &mut scene.output;
+    for (what, value, allowed, slot) in [
+        (
+            "field",
+            field,
+            crate::scene::FRAME_FIELDS,
+            &mut o.frame_field,
+        ),
+        (
+            "frame style",
+            style,
+            crate::scene::FRAME_STYLES,
+            &mut o.frame_style,
+        ),
+        ("camera", camera_name, crate::scene::CAMERAS, &mut o.camera),
+    ] {
+        if let Some(v) = value {
+            if !allowed.contains(&v) {
+                return Err(format!(
+                    "unknown {what} `{v}`; one of {}",
+                    allowed.join(", ")
+                ));
+            }
+            *slot = v.to_string();
         }
-        scene.output.frame_field = f.to_string();
-    }
-    if let Some(st) = style {
-        if !crate::scene::FRAME_STYLES.contains(&st) {
-            return Err(format!(
-                "unknown frame style `{st}`; one of {}",
-                crate::scene::FRAME_STYLES.join(", ")
-            ));
-        }
-        scene.output.frame_style = st.to_string();
-    }
-    if let Some(c) = camera_name {
-        if !crate::scene::CAMERAS.contains(&c) {
-            return Err(format!(
-                "unknown camera `{c}`; one of {}",
-                crate::scene::CAMERAS.join(", ")
-            ));
-        }
-        scene.output.camera = c.to_string();
     }
 
     let entries =

@@ -1,7 +1,10 @@
 //! The run as users drive it, through the `splat` binary: checkpoint and resume bit for bit after SIGKILL and
 //! after SIGINT, output folders that cannot mix, stopped runs that record where they stopped.
 
-use std::path::{Path, PathBuf};
+mod cli;
+use cli::{bin, config, fresh_dir, ok, run_json};
+
+use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -26,22 +29,6 @@ const PAPER_SMALL: &[&str] = &[
 /// The longest a test waits for a run to reach a point, s (lavapipe takes ~10 s for the whole run).
 const WAIT_S: u64 = 600;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_splat"))
-}
-
-fn config(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("configs")
-        .join(name)
-}
-
-fn fresh_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("splat_resume_{name}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
 fn run_paper(out: &Path) -> Command {
     let mut c = bin();
     c.arg("run")
@@ -50,21 +37,6 @@ fn run_paper(out: &Path) -> Command {
         .arg(out)
         .args(PAPER_SMALL);
     c
-}
-
-fn ok(out: Output, what: &str) -> Output {
-    assert!(
-        out.status.success(),
-        "{what} failed ({}):\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn run_json(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).expect("run.json"))
-        .expect("run.json parses")
 }
 
 /// Waits until `ready` holds for the run in `dir`, while the child still runs; panics when the child ends first.

@@ -2,35 +2,14 @@
 //! output are closed, enclose the droplet's volume at t = 0, are listed in surface.pvd, survive a resume, and go
 //! with `--force`; surface frames are drawn and `splat render --style` switches between the styles.
 
+mod cli;
+use cli::{bin, config, fresh_dir, ok, run_json};
+
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
 use splat::snapshot::{read_pvd, read_vtp, ArrayData};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_splat"))
-}
-
-fn fresh_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("splat_surface_{name}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn ok(out: Output, what: &str) -> Output {
-    assert!(
-        out.status.success(),
-        "{what} failed ({}):\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn run_json(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap()
-}
 
 /// Particle spacing of the test runs, m (the coarse paper case at 10 um: 208 droplet particles).
 const DX: f64 = 1e-5;
@@ -38,7 +17,7 @@ const DX: f64 = 1e-5;
 /// The shipped coarse paper case at dx = 10 um to 120 ns (past the first contact at ~57 ns), an output every
 /// 60 ns, surface frames (its cross-section camera) and meshes.
 fn run_paper(out: &Path, extra: &[&str]) -> Output {
-    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper_steel_coarse.toml");
+    let cfg = config("paper_steel_coarse.toml");
     let mut c = bin();
     c.arg("run").arg(cfg).arg("--out").arg(out).args([
         "--set",
@@ -221,7 +200,7 @@ fn the_paper_case_writes_closed_surfaces_and_surface_frames() {
 
 #[test]
 fn bad_surface_settings_are_refused_by_name() {
-    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper_steel_coarse.toml");
+    let cfg = config("paper_steel_coarse.toml");
     for (set, key) in [
         ("output.frame_style=\"mesh\"", "output.frame_style"),
         ("output.surface.cube_dx=0", "output.surface.cube_dx"),

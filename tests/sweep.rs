@@ -4,13 +4,12 @@
 //! The Slurm test needs root and Debian's slurm-wlm and munge; it runs when `SPLAT_SLURM_TEST=1` (`.ci/run` sets
 //! it), starting the daemons with `scripts/slurm_local.sh start` and stopping exactly those afterwards.
 
+mod cli;
+use cli::{bin, fresh_dir, ok};
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_splat"))
-}
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -18,23 +17,6 @@ fn root() -> PathBuf {
 
 fn example() -> PathBuf {
     root().join("configs").join("sweep_example.toml")
-}
-
-fn fresh_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("splat_sweep_{name}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn ok(out: Output, what: &str) -> Output {
-    assert!(
-        out.status.success(),
-        "{what} failed ({}):\nstdout:\n{}\nstderr:\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
 }
 
 /// The rows of sweep.csv: header and cells (the example's values hold commas, quoted).

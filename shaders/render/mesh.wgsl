@@ -3,22 +3,11 @@
 // Vertices arrive already transformed to view space on the CPU, in units of
 // the frame extent (x to the right, y up, z away from the camera), with a
 // view-space unit normal and an RGBA colour each. The uniforms are those of
-// particles.wgsl, so meshes and sphere impostors share one depth buffer.
+// uniforms.wgsl, as for particles.wgsl, so meshes and sphere impostors share one depth buffer.
 // Lighting is Lambert + ambient and two-sided: a normal facing away from the
 // camera is flipped, so a surface seen from inside is still lit.
 
-struct Uniforms {
-    // View-space units -> NDC scale, per axis.
-    scale: vec2<f32>,
-    // Sphere radius in view-space units (unused here).
-    radius: f32,
-    // Half of the depth range covered by the depth buffer, view-space units.
-    depth_half: f32,
-    // xyz: unit vector towards the light (view space); w: ambient term.
-    light: vec4<f32>,
-};
-
-@group(0) @binding(0) var<uniform> u: Uniforms;
+// `Uniforms` and `u`: uniforms.wgsl, prepended.
 
 struct VsOut {
     @builtin(position) clip: vec4<f32>,

@@ -7,18 +7,7 @@
 // normal and writes the depth of the sphere surface so that overlapping
 // spheres intersect correctly.
 
-struct Uniforms {
-    // View-space units -> NDC scale, per axis.
-    scale: vec2<f32>,
-    // Sphere radius in view-space units.
-    radius: f32,
-    // Half of the depth range covered by the depth buffer, view-space units.
-    depth_half: f32,
-    // xyz: unit vector towards the light (view space); w: ambient term.
-    light: vec4<f32>,
-};
-
-@group(0) @binding(0) var<uniform> u: Uniforms;
+// `Uniforms` and `u`: uniforms.wgsl, prepended.
 
 struct VsOut {
     @builtin(position) clip: vec4<f32>,
