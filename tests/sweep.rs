@@ -5,7 +5,7 @@
 //! it), starting the daemons with `scripts/slurm_local.sh start` and stopping exactly those afterwards.
 
 mod cli;
-use cli::{bin, fresh_dir, ok};
+use cli::{bin, config, fresh_dir, ok};
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -16,7 +16,7 @@ fn root() -> PathBuf {
 }
 
 fn example() -> PathBuf {
-    root().join("configs").join("sweep_example.toml")
+    config("sweep_example.toml")
 }
 
 /// The rows of sweep.csv: header and cells (the example's values hold commas, quoted).
