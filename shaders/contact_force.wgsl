@@ -72,11 +72,38 @@ fn across(it: ptr<function, Nbr>, c: u32, wi: u32) -> i32 {
     if (j == (*it).i || e < 0) {
         return ACROSS_NONE;
     }
-    let d = (*it).xi - pos[j].xyz;
+    let m = (*it).m;
+    if (m != 0u && !image_in_reach(m, pos[j].xyz, sqrt(P.search2))) {
+        return ACROSS_NONE;
+    }
+    (*it).xj = mirror_pos(m, pos[j].xyz);
+    let d = (*it).xi - (*it).xj;
     if (dot(d, d) >= P.support2) {
         return ACROSS_NONE;
     }
     return e;
+}
+
+// Symmetry planes (src/symmetry.rs): the partners of i are the particles of the rows around i (image mask m = 0)
+// and, with SYMMETRY, the images through each subset m of the planes that i is within the search radius of (the
+// rows around i's own image, as neighbours.wgsl searches them), each with both ends within reach. A partner's
+// position is its image's (it.xj), and its vectors (contact gradient, velocity) are read reflected.
+fn contact_images() -> u32 {
+    return select(1u, 8u, SYMMETRY);
+}
+
+// The rows of image m of particle i at xi (m = 0: its own rows), or none (count 0) when i is out of that image's
+// reach.
+fn contact_rows(i: u32, xi: vec3<f32>, m: u32) -> Nbr {
+    if (m == 0u) {
+        return nbr_begin_rows(i, xi);
+    }
+    var it = nbr_begin_cell(i, xi, grid_cell_of(mirror_pos(m, xi)));
+    it.m = m;
+    if (!image_in_reach(m, xi, sqrt(P.search2))) {
+        it.count = 0u;
+    }
+    return it;
 }
 
 fn ref_volume(k: u32) -> f32 {
@@ -99,35 +126,39 @@ fn contact_field(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wor
     var psi = ref_volume(i) * kernel_wf(0.0, P.h, P.kernel).x;
     if (is_finite_v3(xi) && contact_flag[i] != 0u) {
         let wi = pword[i];
-        var it = nbr_begin_rows(i, xi);
-        for (var c = 0u; c < it.count; c++) {
-            if (!nbr_slot(&it, c)) {
-                break;
-            }
-            let j = it.j;
-            if (j == i) {
-                continue;
-            }
-            if (separated_entry(wi, pword[j]) < 0) {
-                if (HAS_CONTACT_HEAT) {
-                    let dj = xi - pos[j].xyz;
-                    psi += ref_volume(j) * kernel_wf(sqrt(dot(dj, dj)), P.h, P.kernel).x;
+        for (var m = 0u; m < contact_images(); m++) {
+            var it = contact_rows(i, xi, m);
+            for (var c = 0u; c < it.count; c++) {
+                if (!nbr_slot(&it, c)) {
+                    break;
                 }
-                continue;
+                let j = it.j;
+                if (m == 0u && j == i) {
+                    continue;
+                }
+                if (m != 0u && !image_in_reach(m, pos[j].xyz, sqrt(P.search2))) {
+                    continue;
+                }
+                let d = xi - mirror_pos(m, pos[j].xyz);
+                if (separated_entry(wi, pword[j]) < 0) {
+                    if (HAS_CONTACT_HEAT) {
+                        psi += ref_volume(j) * kernel_wf(sqrt(dot(d, d)), P.h, P.kernel).x;
+                    }
+                    continue;
+                }
+                let r2 = dot(d, d);
+                if (r2 >= P.support2) {
+                    continue;
+                }
+                let r = sqrt(r2);
+                let wf = kernel_wf(r, P.h, P.kernel);
+                let v0 = ref_volume(j);
+                out += vec4<f32>(v0 * wf.x, (v0 * wf.y) * d);
+                wsum += abs(wf.y) * r;
+                let m1 = contact_mech[u32(separated_entry(wi, pword[j])) + 1u];
+                slope2 = m1.z;
+                full = m1.w;
             }
-            let d = xi - pos[j].xyz;
-            let r2 = dot(d, d);
-            if (r2 >= P.support2) {
-                continue;
-            }
-            let r = sqrt(r2);
-            let wf = kernel_wf(r, P.h, P.kernel);
-            let v0 = ref_volume(j);
-            out += vec4<f32>(v0 * wf.x, (v0 * wf.y) * d);
-            wsum += abs(wf.y) * r;
-            let m1 = contact_mech[u32(separated_entry(wi, pword[j])) + 1u];
-            slope2 = m1.z;
-            full = m1.w;
         }
     }
     contact_phi[i] = out;
@@ -156,64 +187,68 @@ fn contact_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wor
         let wi = pword[i];
         let v0i = ref_volume(i);
         let vi = vel[i].xyz;
-        var it = nbr_begin_rows(i, xi);
         var first = true;
-        for (var c = 0u; c < it.count; c++) {
-            let e = across(&it, c, wi);
-            if (e == ACROSS_END) {
-                break;
-            }
-            if (e < 0) {
-                continue;
-            }
-            let j = it.j;
-            let xj = pos[j].xyz;
-            let m0 = contact_mech[u32(e)];
-            let phi0 = contact_mech[u32(e) + 1u].x;
-            let cj = contact_phi[j];
-            let v0j = ref_volume(j);
-            if (first) {
-                let ex = max(ci.x - phi0, 0.0) / phi0;
-                stored = 0.5 * m0.z * v0i * ex * ex;
-                first = false;
-                let k = CONTACT_STIFFNESS_SIDES * m0.z * v0i * dot(ci.yzw, ci.yzw) / (phi0 * phi0);
-                if (k > 0.0) {
-                    let dt_i = P.cfl_acoustic * sqrt(mass[i] / k);
-                    if (dt_i > 0.0 && is_finite_f(dt_i)) {
-                        atomicMin(&status[ST_DT_CAND], bitcast<u32>(dt_i));
+        for (var m = 0u; m < contact_images(); m++) {
+            var it = contact_rows(i, xi, m);
+            for (var c = 0u; c < it.count; c++) {
+                let e = across(&it, c, wi);
+                if (e == ACROSS_END) {
+                    break;
+                }
+                if (e < 0) {
+                    continue;
+                }
+                let j = it.j;
+                let xj = it.xj;
+                let m0 = contact_mech[u32(e)];
+                let phi0 = contact_mech[u32(e) + 1u].x;
+                let cj_raw = contact_phi[j];
+                let cj = vec4<f32>(cj_raw.x, mirror_vec(m, cj_raw.yzw));
+                let v0j = ref_volume(j);
+                if (first) {
+                    let ex = max(ci.x - phi0, 0.0) / phi0;
+                    stored = 0.5 * m0.z * v0i * ex * ex;
+                    first = false;
+                    let k = CONTACT_STIFFNESS_SIDES * m0.z * v0i * dot(ci.yzw, ci.yzw) / (phi0 * phi0);
+                    if (k > 0.0) {
+                        let dt_i = P.cfl_acoustic * sqrt(mass[i] / k);
+                        if (dt_i > 0.0 && is_finite_f(dt_i)) {
+                            atomicMin(&status[ST_DT_CAND], bitcast<u32>(dt_i));
+                        }
                     }
                 }
-            }
-            // The pair term on lo in canonical order.
-            let lo = i < j;
-            let x_lo = select(xj, xi, lo);
-            let x_hi = select(xi, xj, lo);
-            let c_lo = select(cj, ci, lo);
-            let c_hi = select(ci, cj, lo);
-            let v0_lo = select(v0j, v0i, lo);
-            let v0_hi = select(v0i, v0j, lo);
-            let d = x_lo - x_hi;
-            let wf = kernel_wf(sqrt(dot(d, d)), P.h, P.kernel);
-            let inv = 1.0 / (phi0 * phi0);
-            let a_lo = m0.z * v0_lo * max(c_lo.x - phi0, 0.0) * inv;
-            let a_hi = m0.z * v0_hi * max(c_hi.x - phi0, 0.0) * inv;
-            var t = (-(a_lo * v0_hi + a_hi * v0_lo) * wf.y) * d;
-            if (m0.x == MECH_FRICTION && m0.y > 0.0) {
-                let gn = c_lo.yzw - c_hi.yzw;
-                let gl = length(gn);
-                if (gl > 0.0) {
-                    let n = gn / gl;
-                    let load = abs(dot(t, n));
-                    let v_lo = select(vel[j].xyz, vi, lo);
-                    let v_hi = select(vi, vel[j].xyz, lo);
-                    let vr = v_hi - v_lo;
-                    let vt = vr - dot(vr, n) * n;
-                    let tf = (m0.y * load / max(length(vt), m0.w)) * vt;
-                    t += tf;
-                    friction_power += 0.5 * dot(tf, vr);
+                // The pair term on lo in canonical order.
+                let lo = i < j;
+                let x_lo = select(xj, xi, lo);
+                let x_hi = select(xi, xj, lo);
+                let c_lo = select(cj, ci, lo);
+                let c_hi = select(ci, cj, lo);
+                let v0_lo = select(v0j, v0i, lo);
+                let v0_hi = select(v0i, v0j, lo);
+                let d = x_lo - x_hi;
+                let wf = kernel_wf(sqrt(dot(d, d)), P.h, P.kernel);
+                let inv = 1.0 / (phi0 * phi0);
+                let a_lo = m0.z * v0_lo * max(c_lo.x - phi0, 0.0) * inv;
+                let a_hi = m0.z * v0_hi * max(c_hi.x - phi0, 0.0) * inv;
+                var t = (-(a_lo * v0_hi + a_hi * v0_lo) * wf.y) * d;
+                if (m0.x == MECH_FRICTION && m0.y > 0.0) {
+                    let gn = c_lo.yzw - c_hi.yzw;
+                    let gl = length(gn);
+                    if (gl > 0.0) {
+                        let n = gn / gl;
+                        let load = abs(dot(t, n));
+                        let vj = mirror_vec(m, vel[j].xyz);
+                        let v_lo = select(vj, vi, lo);
+                        let v_hi = select(vi, vj, lo);
+                        let vr = v_hi - v_lo;
+                        let vt = vr - dot(vr, n) * n;
+                        let tf = (m0.y * load / max(length(vt), m0.w)) * vt;
+                        t += tf;
+                        friction_power += 0.5 * dot(tf, vr);
+                    }
                 }
+                f += select(-t, t, lo);
             }
-            f += select(-t, t, lo);
         }
     }
     let hdt = 0.5 * step.dt;
@@ -252,49 +287,52 @@ fn contact_heat(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_work
     let ti = temp[i];
     let li = materials[pw_material(wi)].conductivity;
     var q = 0.0;
-    var it = nbr_begin_rows(i, xi);
-    for (var c = 0u; c < it.count; c++) {
-        let e = across(&it, c, wi);
-        if (e == ACROSS_END) {
-            break;
+    for (var m = 0u; m < contact_images(); m++) {
+        var it = contact_rows(i, xi, m);
+        for (var c = 0u; c < it.count; c++) {
+            let e = across(&it, c, wi);
+            if (e == ACROSS_END) {
+                break;
+            }
+            if (e < 0) {
+                continue;
+            }
+            let j = it.j;
+            let xj = it.xj;
+            let hc = contact_mech[u32(e) + 1u].y;
+            let lj = materials[pw_material(pword[j])].conductivity;
+            // The pair in canonical order: Q_lo = C (T_hi - T_lo).
+            let lo = i < j;
+            let x_lo = select(xj, xi, lo);
+            let x_hi = select(xi, xj, lo);
+            let cj_raw = contact_phi[j];
+            let cj = vec4<f32>(cj_raw.x, mirror_vec(m, cj_raw.yzw));
+            let g_lo = select(cj.yzw, ci.yzw, lo);
+            let g_hi = select(ci.yzw, cj.yzw, lo);
+            let k_lo = select(contact_kappa[j], ki, lo);
+            let k_hi = select(ki, contact_kappa[j], lo);
+            let t_lo = select(temp[j], ti, lo);
+            let t_hi = select(ti, temp[j], lo);
+            let l_lo = select(lj, li, lo);
+            let l_hi = select(li, lj, lo);
+            let d = x_lo - x_hi;
+            let r = sqrt(dot(d, d));
+            let wabs = abs(kernel_wf(r, P.h, P.kernel).y) * r;
+            let gn = g_lo - g_hi;
+            let gl = length(gn);
+            var dz = r;
+            if (gl > 0.0) {
+                dz = abs(dot(d, gn / gl));
+            }
+            dz = max(dz, SEPARATED_MIN_PATH * P.h);
+            let lam = 2.0 * l_lo * l_hi / max(l_lo + l_hi, 1e-30);
+            var resist = dz / max(lam, 1e-30);
+            if (hc != MECH_IDEAL_CONDUCTANCE) {
+                resist += 1.0 / max(hc, 1e-30);
+            }
+            let q_lo = (k_lo + k_hi) * wabs / resist * (t_hi - t_lo);
+            q += select(-q_lo, q_lo, lo);
         }
-        if (e < 0) {
-            continue;
-        }
-        let j = it.j;
-        let xj = pos[j].xyz;
-        let hc = contact_mech[u32(e) + 1u].y;
-        let lj = materials[pw_material(pword[j])].conductivity;
-        // The pair in canonical order: Q_lo = C (T_hi - T_lo).
-        let lo = i < j;
-        let x_lo = select(xj, xi, lo);
-        let x_hi = select(xi, xj, lo);
-        let cj = contact_phi[j];
-        let g_lo = select(cj.yzw, ci.yzw, lo);
-        let g_hi = select(ci.yzw, cj.yzw, lo);
-        let k_lo = select(contact_kappa[j], ki, lo);
-        let k_hi = select(ki, contact_kappa[j], lo);
-        let t_lo = select(temp[j], ti, lo);
-        let t_hi = select(ti, temp[j], lo);
-        let l_lo = select(lj, li, lo);
-        let l_hi = select(li, lj, lo);
-        let d = x_lo - x_hi;
-        let r = sqrt(dot(d, d));
-        let wabs = abs(kernel_wf(r, P.h, P.kernel).y) * r;
-        let gn = g_lo - g_hi;
-        let gl = length(gn);
-        var dz = r;
-        if (gl > 0.0) {
-            dz = abs(dot(d, gn / gl));
-        }
-        dz = max(dz, SEPARATED_MIN_PATH * P.h);
-        let lam = 2.0 * l_lo * l_hi / max(l_lo + l_hi, 1e-30);
-        var resist = dz / max(lam, 1e-30);
-        if (hc != MECH_IDEAL_CONDUCTANCE) {
-            resist += 1.0 / max(hc, 1e-30);
-        }
-        let q_lo = (k_lo + k_hi) * wabs / resist * (t_hi - t_lo);
-        q += select(-q_lo, q_lo, lo);
     }
     heat_rate[i] += q;
 }

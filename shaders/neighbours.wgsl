@@ -35,21 +35,10 @@ fn coupled(wi: u32, j: u32) -> bool {
     return true;
 }
 
-// Whether i at xi is within reach r (m) of every plane of image mask m (a candidate's image is at least as far
-// from x_i along a normal as i is from the plane, when both are on the computed side). An image pair is taken only
-// when both of its particles are within reach, so that the lists are symmetric also for a particle that crossed
-// a plane.
-fn image_in_reach(m: u32, xi: vec3<f32>, r: f32) -> bool {
-    let at = vec3<f32>(P.sym_at_x, P.sym_at_y, P.sym_at_z);
-    let near = abs(xi - at) < vec3<f32>(r);
-    let f = mirror_flips(m);
-    return (m & ~P.sym_mask) == 0u && (near.x || !f.x) && (near.y || !f.y) && (near.z || !f.z);
-}
-
-// Appends i's image candidates within r2max (m^2) to its list (while it has room; `kept` counts all of them) and
-// counts those within 2h into `n`.
+// Appends i's image candidates within r2max (m^2) to its list (while it has room; `kept` counts all of them),
+// counts those within 2h into `n`, and sets `across` when an image across a separating contact is within r2max.
 fn image_candidates(i: u32, xi: vec3<f32>, wi: u32, r2max: f32, cap: u32, kept: ptr<function, u32>,
-                    n: ptr<function, u32>) {
+                    n: ptr<function, u32>, across: ptr<function, bool>) {
     let reach = sqrt(P.search2);
     for (var m = 1u; m < 8u; m++) {
         if (!image_in_reach(m, xi, reach)) {
@@ -67,7 +56,11 @@ fn image_candidates(i: u32, xi: vec3<f32>, wi: u32, r2max: f32, cap: u32, kept: 
             // Both ends of an image pair must be within reach of the planes of m: a particle that crossed a plane
             // can be within reach of a far particle's image while that particle never searches its own images, and
             // a pair seen from one end only would break the pair cancellation of the adjoint.
-            if (d2 >= r2max || !coupled(wi, j) || !image_in_reach(m, pos[j].xyz, reach)) {
+            if (d2 >= r2max || !image_in_reach(m, pos[j].xyz, reach)) {
+                continue;
+            }
+            if (!coupled(wi, j)) {
+                *across = true;
                 continue;
             }
             if (d2 < P.support2) {
@@ -140,7 +133,7 @@ fn neighbours(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
         k += 1u;
     }
     if (SYMMETRY && list) {
-        image_candidates(i, xi, wi, P.search2, cap, &kept, &n);
+        image_candidates(i, xi, wi, P.search2, cap, &kept, &n, &across);
     }
     if (list) {
         if (kept > cap) {
@@ -156,7 +149,8 @@ fn neighbours(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
             }
             if (SYMMETRY) {
                 var unused = 0u;
-                image_candidates(i, xi, wi, P.support2, cap, &kept, &unused);
+                var unused_across = false;
+                image_candidates(i, xi, wi, P.support2, cap, &kept, &unused, &unused_across);
                 kept = min(kept, cap);
             }
             atomicAdd(&status[ST_TAIL], 1u);

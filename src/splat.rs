@@ -30,7 +30,8 @@
 //!   between order statistics) of `z - z_top` over the splat particles, plus
 //!   `dx/2`; `z_top` is the caller's `substrate_top` (the substrate's top at
 //!   t = 0), else the highest substrate `z`, or, without substrate, the
-//!   lowest droplet `z` minus `dx/2`.
+//!   lowest droplet `z` minus `dx/2`. The **top** is the largest `z - z_top`, plus `dx/2` (a standing body's
+//!   length, such as a Taylor bar's).
 //! - **Thickness**: the disc-equivalent thickness, splat volume over
 //!   `pi (spread diameter / 2)^2`; in particles, the thickness over `dx`.
 //! - **Solidified fraction**: `sum m (1 - f) / sum m` over all droplet
@@ -116,6 +117,10 @@ pub struct SplatFigures {
     /// [`HEIGHT_PERCENTILE`] percentile of (z - substrate top) over the splat
     /// particles, + dx/2, m.
     pub height_m: f64,
+    /// Largest (z - substrate top) over the splat particles, + dx/2, m: a standing body's length above the
+    /// substrate (a Taylor bar's final length).
+    #[serde(default)]
+    pub top_m: f64,
     /// Disc-equivalent thickness, m: splat volume / (pi (spread_diameter/2)^2).
     pub thickness_m: f64,
     /// Droplet mass-weighted solid fraction, sum m (1-f) / sum m over all
@@ -595,6 +600,7 @@ pub fn splat_figures(input: &SplatInput) -> SplatFigures {
     let mut heights: Vec<f64> = splat.iter().map(|&i| d_pos[i][2] - z_top).collect();
     heights.sort_by(f64::total_cmp);
     figures.height_m = percentile(&heights, HEIGHT_PERCENTILE) + half_dx;
+    figures.top_m = heights.last().map_or(f64::NAN, |h| h + half_dx);
 
     let splat_volume = sum(splat.iter().map(|&i| f64::from(input.vol[d_idx[i]])));
     let area = std::f64::consts::PI * (0.5 * spread).powi(2);

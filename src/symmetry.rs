@@ -200,7 +200,7 @@ impl Planes {
 }
 
 /// The rules of `[[symmetry]]` that need only the scene's keys: at most one plane per axis, finite positions, no
-/// gravity across a plane, no separating contact, and bodies that a reflection maps onto a valid whole: a body
+/// gravity across a plane, and bodies that a reflection maps onto a valid whole: a body
 /// that crosses a plane must not move or spin across it. Lattice points on a plane are refused by the fill
 /// ([`crate::scene::fill`]), which knows them.
 pub fn validate(scene: &crate::scene::Scene) -> Result<(), SceneError> {
@@ -239,13 +239,6 @@ pub fn validate(scene: &crate::scene::Scene) -> Result<(), SceneError> {
                 ),
             ));
         }
-    }
-    if crate::contact::mechanics_table(scene).is_some() {
-        return Err(SceneError::invalid(
-            "symmetry",
-            "symmetry planes with a separating contact (frictionless or friction) are not supported: the contact \
-             pass walks the cell rows and sees no mirror images",
-        ));
     }
     for (b, body) in scene.bodies.iter().enumerate() {
         let (lo, hi) = body_extent(&body.shape);

@@ -327,6 +327,7 @@ impl SplatTracker {
         f.spread_diameter_m = g.spread_diameter_m;
         f.spread_factor = g.spread_factor;
         f.height_m = g.height_m;
+        f.top_m = g.top_m;
         f.thickness_m = g.thickness_m;
         f.thickness_particles = g.thickness_particles;
         f.fragments = g.fragments;

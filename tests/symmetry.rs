@@ -265,6 +265,28 @@ fn stabilised_quarter_run_equals_the_full_run_in_its_quarter() {
     );
 }
 
+/// The droplet and the plate as separate continua: a Coulomb contact with a contact resistance, so that the
+/// contact pass's field, force (with friction) and heat all sum over the mirror images at the planes.
+#[test]
+fn quarter_run_with_a_friction_contact_equals_the_full_run_in_its_quarter() {
+    // The droplet's lowest layer starts 1.3 dx above the plate's top layer (the contact's rest spacing is dx) and
+    // closes 0.4 dx in the 4 ns at 1000 m/s, so the contact pushes well within them.
+    let contact = "[[contacts]]\nbodies = [\"droplet\", \"substrate\"]\nmechanics = \"friction\"\n\
+                   friction_coefficient = 0.3\nconductance = 1e7\n";
+    let closer = |s: String| {
+        s.replace("center = [0.0, 0.0, 4.4e-5]", "center = [0.0, 0.0, 4.3e-5]")
+            .replace(
+                "velocity = [0.0, 0.0, -200.0]",
+                "velocity = [0.0, 0.0, -1000.0]",
+            )
+    };
+    compare_part(
+        &(closer(impact_scene("")) + contact),
+        &(closer(impact_scene(QUARTER)) + contact),
+        4,
+    );
+}
+
 fn compare_quarter(extra: &str) {
     compare_part(
         &(impact_scene("") + extra),

@@ -87,6 +87,17 @@ fn mirror_mat4(m: u32, b: mat4x4<f32>) -> mat4x4<f32> {
     return mat4x4<f32>(s * b[0], s.y * s * b[1], s.z * s * b[2], s.w * s * b[3]);
 }
 
+// Whether i at xi is within reach r (m) of every plane of image mask m (a candidate's image is at least as far
+// from x_i along a normal as i is from the plane, when both are on the computed side). An image pair is taken only
+// when both of its particles are within reach, so that the lists are symmetric also for a particle that crossed
+// a plane.
+fn image_in_reach(m: u32, xi: vec3<f32>, r: f32) -> bool {
+    let at = vec3<f32>(P.sym_at_x, P.sym_at_y, P.sym_at_z);
+    let near = abs(xi - at) < vec3<f32>(r);
+    let f = mirror_flips(m);
+    return (m & ~P.sym_mask) == 0u && (near.x || !f.x) && (near.y || !f.y) && (near.z || !f.z);
+}
+
 struct Nbr {
     i: u32,
     xi: vec3<f32>,
