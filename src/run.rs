@@ -168,7 +168,9 @@ pub struct Dissipation {
     pub spread_factor: f64,
 }
 
-/// Relative tolerance within which the GPU's f32 time counts as having reached a stop time (f32 resolves ~6e-8).
+/// Relative tolerance within which the GPU's f32 time counts as having reached a stop time: the GPU lands on the
+/// f32 stop time (6e-8 of it from the f64 one) or within its own [`crate::gpu::engine::STOP_REACHED_REL`] of it,
+/// both inside this.
 pub const TIME_MATCH_REL: f64 = 1e-6;
 
 /// Header of `diagnostics.csv`.

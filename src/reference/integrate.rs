@@ -118,8 +118,8 @@ pub struct StepRecord {
     pub dt_last: f64,
 }
 
-/// Fraction of a step below which the remainder to the stop is rounding, not a step (WGSL `STOP_SNAP`).
-pub const STOP_SNAP: f64 = 1e-3;
+/// The stop rule's fraction of a step (WGSL `STOP_SNAP`, [`crate::gpu::engine::stop_step`]).
+pub use crate::gpu::engine::STOP_SNAP;
 
 /// step_advance: t += dt, next dt = min(candidate, growth limit), clamped to the host's stop.
 pub fn step_advance(st: &mut StepRecord, candidate: f64, dt_growth: f64, dt_fixed: f64) {
@@ -138,10 +138,5 @@ pub fn step_advance(st: &mut StepRecord, candidate: f64, dt_growth: f64, dt_fixe
     if st.dt_first == 0.0 {
         st.dt_first = dt;
     }
-    let remaining = st.t_stop - st.time;
-    st.dt = if remaining < STOP_SNAP * dt {
-        0.0
-    } else {
-        remaining.clamp(0.0, dt)
-    };
+    st.dt = crate::gpu::engine::stop_step(st.t_stop - st.time, dt, st.t_stop);
 }
