@@ -260,3 +260,41 @@ fn batches_encode_only_the_steps_their_stops_need() {
         "{no_ops} no-op steps in {batches} batches"
     );
 }
+
+#[test]
+fn non_finite_numbers_are_refused_by_key_and_value() {
+    // In the file and through an override alike, NaN and infinities are refused as themselves: not as a missing
+    // key, and not as a material that never melts.
+    for (key, value) in [
+        ("melting_temperature", "nan"),
+        ("viscosity", "nan"),
+        ("latent_heat", "nan"),
+        ("density", "inf"),
+        ("conductivity", "-inf"),
+    ] {
+        let line = GOOD
+            .lines()
+            .find(|l| l.starts_with(&format!("{key} = ")))
+            .unwrap_or_else(|| panic!("GOOD sets {key}"));
+        let e = err_of(&GOOD.replace(line, &format!("{key} = {value}")));
+        let full = format!("materials.steel.{key}");
+        assert!(
+            e.contains(&full) && e.to_lowercase().contains(&format!("got {value}")),
+            "{key} = {value}: {e}"
+        );
+        assert!(!e.contains("missing"), "{key} = {value}: {e}");
+        let e = Scene::from_toml_str_with_overrides(GOOD, &[format!("{full}={value}")])
+            .expect_err("must be rejected")
+            .to_string();
+        assert!(
+            e.contains(&format!("--set `{full}={value}`"))
+                && e.to_lowercase().contains(&format!("got {value}")),
+            "--set {full}={value}: {e}"
+        );
+    }
+    // Every float of the scene, also inside arrays and elsewhere than the materials.
+    let e = err_of(&format!("{GOOD}[mechanics]\ngravity = [0.0, 0.0, nan]\n"));
+    assert!(e.contains("mechanics.gravity[2]"), "{e}");
+    let e = err_of(&format!("{GOOD}[run]\nt_end = inf\n"));
+    assert!(e.contains("run.t_end"), "{e}");
+}

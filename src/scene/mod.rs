@@ -166,6 +166,27 @@ fn blame_override(e: SceneError, overrides: &[String]) -> SceneError {
     }
 }
 
+/// Refuses every NaN or infinite number of the scene document (the file with its overrides), naming its key and
+/// value. Inside the scene NaN marks a material key the file left out, so a NaN written in the file must not get
+/// that far (it would read as "missing", or as "never melts" for `melting_temperature`); no key takes an
+/// infinity.
+fn refuse_non_finite(v: &Value, key: &str) -> Result<(), SceneError> {
+    match v {
+        Value::Float(x) if !x.is_finite() => Err(SceneError::invalid(
+            key,
+            format!("must be a finite number (got {})", validate::g(*x)),
+        )),
+        Value::Table(t) => t
+            .iter()
+            .try_for_each(|(k, v)| refuse_non_finite(v, &de::join_key(key, k))),
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, v)| refuse_non_finite(v, &format!("{key}[{i}]"))),
+        _ => Ok(()),
+    }
+}
+
 fn apply_override(root: &mut Value, spec: &str) -> Result<(), SceneError> {
     let fail = |message: String| SceneError::Override {
         text: spec.to_owned(),
@@ -293,6 +314,7 @@ impl Scene {
         for spec in overrides {
             apply_override(&mut document, spec)?;
         }
+        refuse_non_finite(&document, "").map_err(|e| blame_override(e, overrides))?;
         let raw: RawScene = de::from_value(&document).map_err(|e| {
             // Without overrides the text is the document, so toml's own pass
             // can locate the error; use its position when it reports the same problem.
