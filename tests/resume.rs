@@ -364,6 +364,23 @@ fn stopped_runs_record_where_they_stopped() {
     assert!(!stderr.contains("tiny_box.toml"), "{stderr}");
 }
 
+#[test]
+fn errors_inside_a_structured_override_name_the_override() {
+    // The error is at `contacts[0].conductance`, inside the value of `--set contacts=[...]`: the override's.
+    let set = r#"contacts=[{bodies=["droplet","substrate"], mechanics="bonded", conductance=-1}]"#;
+    let out = bin()
+        .arg("check")
+        .arg(config("paper_steel_coarse.toml"))
+        .args(["--set", set, "--no-gpu"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains(&format!("--set `{set}`")), "{stderr}");
+    assert!(stderr.contains("contacts[0].conductance"), "{stderr}");
+    assert!(!stderr.contains("paper_steel_coarse.toml"), "{stderr}");
+}
+
 /// Column `name` of diagnostics.csv in `dir`, one value per row.
 fn csv_column(dir: &Path, name: &str) -> Vec<f64> {
     let text = std::fs::read_to_string(dir.join("diagnostics.csv")).unwrap();

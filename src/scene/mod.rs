@@ -153,10 +153,18 @@ fn blame_override(e: SceneError, overrides: &[String]) -> SceneError {
         _ => None,
     };
     let Some(key) = key else { return e };
+    // An override owns its key and everything inside it (a structured value such as `contacts=[{...}]` owns
+    // `contacts[0].conductance`): both compared as plain dotted paths.
+    let dotted = |k: &str| k.replace('[', ".").replace([']', '"'], "");
+    let key = dotted(key);
+    let owns = |k: &str| {
+        let k = dotted(k.trim());
+        key == k || key.starts_with(&format!("{k}."))
+    };
     match overrides
         .iter()
         .rev()
-        .find(|spec| spec.split_once('=').is_some_and(|(k, _)| k.trim() == key))
+        .find(|spec| spec.split_once('=').is_some_and(|(k, _)| owns(k)))
     {
         Some(spec) => SceneError::Override {
             text: spec.clone(),
