@@ -98,7 +98,9 @@ pub fn estimate(scene: &Scene, n: usize, gpu_bytes: u64, dt0: Option<f64>) -> Es
 }
 
 /// Why a run of `scene` would not end well, before it starts: more outputs than `output.max_outputs`, or more
-/// steps at the initial dt than `time.max_steps`. The message names the keys to change.
+/// steps at the initial dt than `time.max_steps`. The message names the keys to change. `splat check` fails on
+/// it as `splat run` does; a stop closer than a fraction of the first step is refused by the scene's own
+/// validation (`run.t_end`, `run.output_interval`), which every command shares.
 pub fn refusal(scene: &Scene, est: &Estimate) -> Option<String> {
     let g = crate::scene::g;
     let max = scene.output.max_outputs;
@@ -110,23 +112,6 @@ pub fn refusal(scene: &Scene, est: &Estimate) -> Option<String> {
             g(scene.run.t_end),
             g(scene.run.output_interval)
         ));
-    }
-    if let Some(dt0) = est.dt0_s {
-        let (what, gap) =
-            if scene.run.output_interval > 0.0 && scene.run.output_interval < scene.run.t_end {
-                ("run.output_interval", scene.run.output_interval)
-            } else {
-                ("run.t_end", scene.run.t_end)
-            };
-        if gap < crate::gpu::engine::STOP_SNAP * dt0 {
-            return Some(format!(
-                "{what} = {} s is less than {} of the initial time step {} s: the run cannot stop that soon after \
-                 a step; raise {what}",
-                g(gap),
-                g(crate::gpu::engine::STOP_SNAP),
-                g(dt0)
-            ));
-        }
     }
     if let Some(steps) = est.steps {
         if steps > scene.time.max_steps as f64 {

@@ -515,7 +515,8 @@ fn run_cli(cli: Cli) -> Result<()> {
             let report =
                 |dt0: Option<f64>,
                  diag: Option<&splat::diagnostics::OperatorDiagnostics>,
-                 rate: Option<&Result<splat::cost::Rate, splat::sim::SimError>>| {
+                 rate: Option<&Result<splat::cost::Rate, splat::sim::SimError>>|
+                 -> Result<()> {
                     let est = splat::cost::estimate(&scene, parts.len(), gpu_bytes, dt0);
                     print!("{}", splat::cost::format(&est));
                     print_final_splat(&scene, &final_splat, parts.len(), est.steps, rate);
@@ -529,13 +530,14 @@ fn run_cli(cli: Cli) -> Result<()> {
                     {
                         println!("warning: {w}");
                     }
-                    if let Some(why) = splat::cost::refusal(&scene, &est) {
-                        println!("warning: `splat run` will refuse this scene: {why}");
+                    // What `splat run` refuses, check refuses too.
+                    match splat::cost::refusal(&scene, &est) {
+                        Some(why) => Err(anyhow::anyhow!("refused: {why}")),
+                        None => Ok(()),
                     }
                 };
             if no_gpu {
-                report(None, None, None);
-                return Ok(());
+                return report(None, None, None);
             }
             let ctx = gpu(&cli.adapter)?;
             let diag = {
@@ -555,7 +557,7 @@ fn run_cli(cli: Cli) -> Result<()> {
             } else {
                 (None, None)
             };
-            report(dt0, Some(&diag), rate.as_ref());
+            report(dt0, Some(&diag), rate.as_ref())?;
         }
         Command::Study {
             scene,

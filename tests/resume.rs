@@ -719,3 +719,33 @@ fn runs_land_exactly_on_their_stop_times() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn check_refuses_what_run_refuses() {
+    // A stop sooner than a thousandth of the first step, and more outputs than output.max_outputs: `check`
+    // (with and without the GPU) fails as `run` does, with the same reason.
+    for (t_end, reason) in [("1e-20", "run.t_end"), ("1e300", "output.max_outputs")] {
+        let dir = fresh_dir(&format!("refused_{t_end}"));
+        let run = tiny_to(&dir, t_end, &[]);
+        assert!(!run.status.success(), "run to {t_end} s");
+        let run_err = String::from_utf8_lossy(&run.stderr);
+        assert!(run_err.contains(reason), "run to {t_end} s: {run_err}");
+        for gpu in [false, true] {
+            let out = bin()
+                .arg("check")
+                .arg(config("tiny_box.toml"))
+                .args(["--set", &format!("run.t_end={t_end}")])
+                .args(if gpu { &[][..] } else { &["--no-gpu"][..] })
+                .output()
+                .unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert!(
+                !out.status.success(),
+                "check to {t_end} s (gpu {gpu}) passed:\n{}",
+                String::from_utf8_lossy(&out.stdout)
+            );
+            assert!(stderr.contains(reason), "check to {t_end} s: {stderr}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -585,7 +585,60 @@ fn validate_run(scene: &Scene) -> Check {
             "must be >= 1 (got 0)",
         ));
     }
+    // The shortest time between stops: the output interval, or the end time when it comes first.
+    let (what, gap) = if run.output_interval > 0.0 && run.output_interval < run.t_end {
+        ("run.output_interval", run.output_interval)
+    } else {
+        ("run.t_end", run.t_end)
+    };
+    let dt = first_step_bound(scene);
+    let snap = crate::gpu::engine::STOP_SNAP;
+    if gap > 0.0 && dt.is_finite() && gap < snap * dt {
+        return Err(SceneError::invalid(
+            what,
+            format!(
+                "{} s is less than {} of the first time step (about {} s, its bound from the scene): no run \
+                 steps to a time that soon after a step; raise {what}",
+                g(gap),
+                g(snap),
+                g(dt)
+            ),
+        ));
+    }
     Ok(())
+}
+
+/// The first time step's bound from the scene alone, s (infinite when nothing bounds it): `time.dt_fixed`, else
+/// the least of the acoustic limit C_a h / (c + |v|) of every body, the viscous limit C_v rho0 h^2 / mu of a body
+/// that starts liquid, the conduction limit C_t rho0 c_p h^2 / lambda with heat, and the force limit
+/// C_f sqrt(h / |g|) of gravity (docs/method.md section 5). The GPU's first step also sees the first force
+/// evaluation, so it may be shorter, never longer.
+pub(crate) fn first_step_bound(scene: &Scene) -> f64 {
+    let t = &scene.time;
+    if let Some(dt) = t.dt_fixed {
+        return dt;
+    }
+    let h = scene.smoothing_length();
+    let heat = scene.heat_enabled();
+    let mut dt = f64::INFINITY;
+    for body in &scene.bodies {
+        let Some(m) = scene.materials.get(&body.material) else {
+            continue;
+        };
+        let v = body.velocity.iter().map(|c| c * c).sum::<f64>().sqrt();
+        dt = dt.min(t.cfl_acoustic * h / (m.sound_speed() + v));
+        if body.temperature >= m.melting_temperature && m.viscosity > 0.0 {
+            dt = dt.min(t.cfl_viscous * m.density * h * h / m.viscosity);
+        }
+        if heat && m.conductivity > 0.0 {
+            dt = dt.min(t.cfl_thermal * m.density * m.heat_capacity * h * h / m.conductivity);
+        }
+    }
+    let gravity = scene.mechanics.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
+    if gravity > 0.0 {
+        dt = dt.min(t.cfl_force * (h / gravity).sqrt());
+    }
+    dt
 }
 
 /// Distance from point `p` to the box [min, max] (0 inside), m.
