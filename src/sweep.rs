@@ -156,14 +156,25 @@ impl Sweep {
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "sweep".into())
         });
+        if let Some(why) = crate::output::folder_name_error(&name) {
+            bail!("sweep file {}: name: {why}", path.display());
+        }
         if raw.parameters.is_empty() {
             bail!(
                 "sweep file {}: no [[parameters]]: a sweep varies at least one scene key",
                 path.display()
             );
         }
-        let mut parameters = Vec::new();
+        let mut parameters: Vec<Parameter> = Vec::new();
         for p in &raw.parameters {
+            // The same key twice would repeat every case under another name.
+            if parameters.iter().any(|q| q.key.trim() == p.key.trim()) {
+                bail!(
+                    "sweep file {}: parameter `{}` is given twice: give all its values in one [[parameters]]",
+                    path.display(),
+                    p.key.trim()
+                );
+            }
             let values = match (&p.values, &p.range) {
                 (Some(v), None) => {
                     if v.is_empty() {

@@ -208,8 +208,8 @@ impl Trade {
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "trade".into())
         });
-        if name.trim().is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
-            bail!("trade file {file}: name `{name}` cannot name a folder (runs/<name>)");
+        if let Some(why) = crate::output::folder_name_error(&name) {
+            bail!("trade file {file}: name: {why}");
         }
         let reference = raw.reference.ok_or_else(|| {
             anyhow!(

@@ -218,3 +218,81 @@ fn example_sweep_runs_as_a_slurm_array_and_is_collected() {
     assert_eq!(logs, 2);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Writes a sweep file of tiny_box into `dir` (its `name` line and parameters given) and returns its path.
+fn tiny_sweep(dir: &Path, name: &str, parameters: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("tiny_sweep.toml");
+    let text = format!(
+        "{name}\nscene = {:?}\nset = [\"run.t_end=2e-9\", \"output.frames=false\"]\n{parameters}",
+        config("tiny_box.toml").display().to_string()
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// `splat sweep FILE --out OUT` and its extra arguments.
+fn sweep_of(file: &Path, out: &Path, extra: &[&str]) -> Output {
+    bin()
+        .arg("sweep")
+        .arg(file)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn sweep_files_refuse_repeated_keys_and_names_outside_runs() {
+    let dir = fresh_dir("refused_sweeps");
+    let out = dir.join("out");
+    let one = "[[parameters]]\nkey = \"time.cfl_acoustic\"\nvalues = [0.2, 0.3]\n";
+    // The same key twice: refused, naming it, before anything is written.
+    let file = tiny_sweep(&dir, "name = \"twice\"", &format!("{one}{one}"));
+    let o = sweep_of(&file, &out, &[]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "a repeated key was accepted");
+    assert!(
+        stderr.contains("`time.cfl_acoustic`") && stderr.contains("twice"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+    // Names that would put runs/<name> elsewhere: refused, whether or not --out is given.
+    let escape = dir.join("escaped");
+    for name in [
+        "../../x".to_string(),
+        escape.display().to_string(),
+        "..".to_string(),
+        "a/b".to_string(),
+    ] {
+        let file = tiny_sweep(&dir, &format!("name = {name:?}"), one);
+        for args in [&["--out", out.to_str().unwrap()][..], &[][..]] {
+            let o = bin()
+                .current_dir(&dir)
+                .arg("sweep")
+                .arg(&file)
+                .args(args)
+                .output()
+                .unwrap();
+            let stderr = String::from_utf8_lossy(&o.stderr);
+            assert!(!o.status.success(), "name {name:?} was accepted");
+            assert!(stderr.contains("name"), "{stderr}");
+        }
+        assert!(!escape.exists() && !dir.join("runs").exists() && !out.exists());
+    }
+    // `splat trade` names its folder the same way.
+    let trade = std::fs::read_to_string(config("trade_example.toml"))
+        .unwrap()
+        .replace("name = \"trade_example\"", "name = \"../../x\"")
+        .replace(
+            "scene = \"paper_steel_coarse.toml\"",
+            &format!("scene = {:?}", config("paper_steel_coarse.toml").display().to_string()),
+        );
+    let file = dir.join("trade.toml");
+    std::fs::write(&file, trade).unwrap();
+    let o = bin().current_dir(&dir).arg("trade").arg(&file).output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && stderr.contains("../../x"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

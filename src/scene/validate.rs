@@ -318,17 +318,10 @@ fn validate_mechanics(scene: &Scene) -> Check {
 }
 
 fn validate_name(name: &str) -> Check {
-    if name.trim().is_empty() {
-        return Err(SceneError::invalid("name", "must not be empty"));
+    match crate::output::folder_name_error(name) {
+        Some(why) => Err(SceneError::invalid("name", why)),
+        None => Ok(()),
     }
-    let bad = |c: char| c.is_control() || "/\\:*?\"<>|".contains(c);
-    if name.chars().any(bad) || name == "." || name == ".." {
-        return Err(SceneError::invalid(
-            "name",
-            format!("{name:?} cannot be used as a folder name"),
-        ));
-    }
-    Ok(())
 }
 
 /// Validates `[discretisation]`; returns dx.
