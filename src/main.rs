@@ -648,17 +648,13 @@ fn run_cli(cli: Cli) -> Result<()> {
             if local {
                 let ctx = gpu(&cli.adapter)?;
                 splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
-                let failed = splat::sweep::run_local(ctx, &plan, &out, &opts, &mut |c, o| {
+                splat::sweep::run_local(ctx, &plan, &out, &opts, &mut |c, o| {
                     println!("{}: {o:?}", c.name)
                 })?;
                 let col = splat::sweep::collect(&out)?;
                 println!("{}", splat::sweep::markdown(&col));
-                if failed > 0 {
-                    anyhow::bail!(
-                        "{failed} of {} cases failed (see the table)",
-                        plan.cases.len()
-                    );
-                }
+                // Every case as its folder says, not only those this call ran.
+                println!("{}", splat::sweep::check_states(&plan, &out, "cases")?);
             } else if slurm {
                 submit(&plan, &out, "sweep", &sbatch, no_submit)?;
             }
@@ -720,17 +716,12 @@ fn run_cli(cli: Cli) -> Result<()> {
                 let ctx = gpu(&cli.adapter)?;
                 splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
                 let labels: Vec<&str> = p.trade.settings.iter().map(|s| s.label.as_str()).collect();
-                let failed = splat::sweep::run_local(ctx, &p.sweep, &out, &opts, &mut |c, o| {
+                splat::sweep::run_local(ctx, &p.sweep, &out, &opts, &mut |c, o| {
                     println!("{} ({}): {o:?}", c.name, labels[c.index])
                 })?;
                 let col = splat::trade::collect(&out)?;
                 println!("{}", splat::trade::markdown(&col));
-                if failed > 0 {
-                    anyhow::bail!(
-                        "{failed} of {} runs failed (see the table)",
-                        p.sweep.cases.len()
-                    );
-                }
+                println!("{}", splat::sweep::check_states(&p.sweep, &out, "runs")?);
             } else if slurm {
                 submit(&p.sweep, &out, "trade", &sbatch, no_submit)?;
             }

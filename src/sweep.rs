@@ -396,6 +396,95 @@ pub fn run_local(
     Ok(failed)
 }
 
+/// Where a case stands, read from its folder's `run.json` (whatever ran it: this call, an earlier one, a Slurm
+/// task).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum CaseState {
+    Completed,
+    /// Stopped by an error (`stopped: <reason>`).
+    Stopped,
+    /// Interrupted (SIGINT/SIGTERM): resumable.
+    Interrupted,
+    /// `running`: running now, or killed (resumable from its checkpoint).
+    Running,
+    /// No `run.json`: the case has not started (or failed before its run could say so).
+    NotStarted,
+    /// A `run.json` that cannot be read, or a status no run writes.
+    Failed,
+}
+
+impl CaseState {
+    /// The word of the summary.
+    pub fn word(&self) -> &'static str {
+        match self {
+            CaseState::Completed => "completed",
+            CaseState::Stopped => "stopped",
+            CaseState::Interrupted => "interrupted",
+            CaseState::Running => "running",
+            CaseState::NotStarted => "not started",
+            CaseState::Failed => "failed",
+        }
+    }
+}
+
+/// The state of the case whose run folder is `dir`.
+pub fn case_state(dir: &Path) -> CaseState {
+    let path = dir.join("run.json");
+    if !path.exists() {
+        return CaseState::NotStarted;
+    }
+    match run_status(dir).as_deref() {
+        Some("completed") => CaseState::Completed,
+        Some("interrupted") => CaseState::Interrupted,
+        Some("running") => CaseState::Running,
+        Some(s) if s.starts_with("stopped") => CaseState::Stopped,
+        _ => CaseState::Failed,
+    }
+}
+
+/// Every case's state in the sweep folder `out`, and a summary of them (`4 cases: 1 completed, 3 stopped`);
+/// `Err` with the summary unless every case completed. `what` names the cases (`cases`, `runs`).
+pub fn check_states(plan: &Plan, out: &Path, what: &str) -> Result<String> {
+    let states: Vec<CaseState> = plan
+        .cases
+        .iter()
+        .map(|c| case_state(&out.join(&c.name)))
+        .collect();
+    let order = [
+        CaseState::Completed,
+        CaseState::Stopped,
+        CaseState::Failed,
+        CaseState::Interrupted,
+        CaseState::Running,
+        CaseState::NotStarted,
+    ];
+    let counts: Vec<String> = order
+        .iter()
+        .filter_map(|st| {
+            let n = states.iter().filter(|s| *s == st).count();
+            (n > 0).then(|| format!("{n} {}", st.word()))
+        })
+        .collect();
+    let summary = format!("{} {what}: {}", states.len(), counts.join(", "));
+    let done = states.iter().filter(|s| **s == CaseState::Completed).count();
+    if done < states.len() {
+        let open: Vec<String> = plan
+            .cases
+            .iter()
+            .zip(&states)
+            .filter(|(_, s)| **s != CaseState::Completed)
+            .map(|(c, s)| format!("{} {}", c.name, s.word()))
+            .collect();
+        bail!(
+            "{} of {} {what} did not complete ({summary}; {}); see the table",
+            states.len() - done,
+            states.len(),
+            open.join(", ")
+        );
+    }
+    Ok(summary)
+}
+
 /// What [`submit_slurm`] did.
 #[derive(Debug, Clone)]
 pub struct Submission {

@@ -296,3 +296,27 @@ fn sweep_files_refuse_repeated_keys_and_names_outside_runs() {
     assert!(!o.status.success() && stderr.contains("../../x"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_local_sweep_reports_every_cases_real_state() {
+    // Case 0 completes, cases 1 to 3 are refused at their start (more steps than time.max_steps): stopped.
+    let dir = fresh_dir("states");
+    let out = dir.join("out");
+    let file = tiny_sweep(
+        &dir,
+        "name = \"states\"",
+        "[[parameters]]\nkey = \"time.max_steps\"\nvalues = [1000, 30, 31, 32]\n",
+    );
+    for call in ["first", "second"] {
+        // The second call runs nothing (complete and stopped cases are skipped), and says the same.
+        let o = sweep_of(&file, &out, &["--local", "--quiet"]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{call} call passed");
+        assert!(
+            stderr.contains("3 of 4 cases did not complete")
+                && stderr.contains("1 completed, 3 stopped"),
+            "{call} call: {stderr}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
