@@ -127,5 +127,83 @@ pub fn claim_output_dir(dir: &Path, claim: Claim) -> Result<OutputLock, String> 
             }
         }
     }
+    remove_temporaries(dir)?;
     Ok(OutputLock { _file: file })
+}
+
+/// Whether `name` is a temporary file of an atomic write: [`write_atomic`]'s `.NAME.tmpPID` (or `.NAME.tmpPID.N`)
+/// or a frame's `.NAME.PID.N.tmp` (`crate::render`).
+pub fn is_temporary(name: &str) -> bool {
+    let Some(rest) = name.strip_prefix('.') else {
+        return false;
+    };
+    if rest.len() > ".tmp".len() && rest.ends_with(".tmp") {
+        return true;
+    }
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    match rest.rsplit_once(".tmp") {
+        Some((stem, tail)) if !stem.is_empty() => match tail.split_once('.') {
+            Some((pid, n)) => digits(pid) && digits(n),
+            None => digits(tail),
+        },
+        _ => false,
+    }
+}
+
+/// Removes the temporaries of atomic writes that a killed process left in the run folder `dir` (the folder and
+/// its snapshot, surface and frame folders). Called with the folder's lock held: no other process writes there,
+/// so every temporary is a dead writer's.
+fn remove_temporaries(dir: &Path) -> Result<(), String> {
+    let mut folders = vec![dir.to_path_buf()];
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.filter_map(|e| e.ok()) {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let ours = RUN_OUTPUTS.contains(&name.as_str()) || name.starts_with("frames_");
+            if ours && e.path().is_dir() {
+                folders.push(e.path());
+            }
+        }
+    }
+    for folder in folders {
+        let Ok(rd) = std::fs::read_dir(&folder) else {
+            continue;
+        };
+        for e in rd.filter_map(|e| e.ok()) {
+            let path = e.path();
+            if is_temporary(&e.file_name().to_string_lossy()) && path.is_file() {
+                std::fs::remove_file(&path).map_err(|err| {
+                    format!("removing the stale temporary {}: {err}", path.display())
+                })?;
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_temporary;
+
+    #[test]
+    fn temporaries_are_told_from_outputs() {
+        for t in [
+            ".run.json.tmp123",
+            ".particles_000001.vtp.tmp123.4",
+            ".frame_000001.png.123.4.tmp",
+        ] {
+            assert!(is_temporary(t), "{t}");
+        }
+        for f in [
+            "run.json",
+            "run.lock",
+            ".keep",
+            ".tmp",
+            ".tmp123",
+            ".a.tmpx",
+            "checkpoint.bin",
+            "a.tmp",
+        ] {
+            assert!(!is_temporary(f), "{f}");
+        }
+    }
 }

@@ -578,7 +578,7 @@ pub fn resume_run(
             dir.display()
         )));
     }
-    let lock = crate::output::claim_output_dir(dir, Claim::Resume).map_err(SimError::Folder)?;
+    // A folder that holds no run is refused before its lock is taken: nothing is left in it.
     let path = dir.join(crate::checkpoint::FILE);
     if !path.exists() {
         return Err(SimError::Checkpoint(format!(
@@ -588,6 +588,7 @@ pub fn resume_run(
             path.display()
         )));
     }
+    let lock = crate::output::claim_output_dir(dir, Claim::Resume).map_err(SimError::Folder)?;
     let mut cp = crate::checkpoint::read(&path).map_err(SimError::Checkpoint)?;
     let mut overrides = Vec::new();
     if let Some(t) = t_end {

@@ -749,3 +749,55 @@ fn check_refuses_what_run_refuses() {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+#[test]
+fn resume_leaves_no_lock_in_a_folder_without_a_run_and_clears_dead_temporaries() {
+    // A folder that is not a run: refused, and left as it was (no run.lock).
+    let dir = fresh_dir("not_a_run");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let out = bin().arg("resume").arg(&dir).output().unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("no checkpoint"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let left: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(left, ["notes.txt"]);
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // The temporaries a killed writer left (its atomic writes' `.NAME.tmpPID`, a frame's `.NAME.PID.N.tmp`)
+    // are removed when resume takes the folder; other files stay.
+    let dir = fresh_dir("dead_temporaries");
+    ok(tiny_to(&dir, "1e-9", &[]), "the tiny run");
+    let planted = [
+        dir.join(".run.json.tmp4194000"),
+        dir.join(".checkpoint.bin.tmp4194000.2"),
+        dir.join("particles").join(".particles_000002.vtp.tmp4194000"),
+        dir.join("frames").join(".frame_000002.png.4194000.0.tmp"),
+    ];
+    for p in &planted {
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, "half written").unwrap();
+    }
+    std::fs::write(dir.join(".keep"), "mine").unwrap();
+    ok(
+        bin()
+            .arg("resume")
+            .arg(&dir)
+            .args(["--t-end", "2e-9", "--quiet"])
+            .output()
+            .unwrap(),
+        "the resume",
+    );
+    for p in &planted {
+        assert!(!p.exists(), "{} is left", p.display());
+    }
+    assert!(dir.join(".keep").exists());
+    assert_eq!(run_json(&dir)["status"], "completed");
+    let _ = std::fs::remove_dir_all(&dir);
+}
