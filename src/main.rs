@@ -512,30 +512,29 @@ fn run_cli(cli: Cli) -> Result<()> {
             let final_splat = splat::resolution::scene_splat(&scene);
             // The rate is measured (below) only where a resolving case's wall time needs it.
             let needs_rate = matches!(&final_splat, Some(Ok(sp)) if !sp.resolved);
-            let report =
-                |dt0: Option<f64>,
-                 diag: Option<&splat::diagnostics::OperatorDiagnostics>,
-                 rate: Option<&Result<splat::cost::Rate, splat::sim::SimError>>|
-                 -> Result<()> {
-                    let est = splat::cost::estimate(&scene, parts.len(), gpu_bytes, dt0);
-                    print!("{}", splat::cost::format(&est));
-                    print_final_splat(&scene, &final_splat, parts.len(), est.steps, rate);
-                    for w in splat::cost::warnings(&scene, &parts, &est, diag) {
-                        println!("warning: {w}");
-                    }
-                    if let Some(w) = final_splat
-                        .as_ref()
-                        .and_then(|r| r.as_ref().ok())
-                        .and_then(splat::resolution::unresolved_warning)
-                    {
-                        println!("warning: {w}");
-                    }
-                    // What `splat run` refuses, check refuses too.
-                    match splat::cost::refusal(&scene, &est) {
-                        Some(why) => Err(anyhow::anyhow!("refused: {why}")),
-                        None => Ok(()),
-                    }
-                };
+            let report = |dt0: Option<f64>,
+                          diag: Option<&splat::diagnostics::OperatorDiagnostics>,
+                          rate: Option<&Result<splat::cost::Rate, splat::sim::SimError>>|
+             -> Result<()> {
+                let est = splat::cost::estimate(&scene, parts.len(), gpu_bytes, dt0);
+                print!("{}", splat::cost::format(&est));
+                print_final_splat(&scene, &final_splat, parts.len(), est.steps, rate);
+                for w in splat::cost::warnings(&scene, &parts, &est, diag) {
+                    println!("warning: {w}");
+                }
+                if let Some(w) = final_splat
+                    .as_ref()
+                    .and_then(|r| r.as_ref().ok())
+                    .and_then(splat::resolution::unresolved_warning)
+                {
+                    println!("warning: {w}");
+                }
+                // What `splat run` refuses, check refuses too.
+                match splat::cost::refusal(&scene, &est) {
+                    Some(why) => Err(anyhow::anyhow!("refused: {why}")),
+                    None => Ok(()),
+                }
+            };
             if no_gpu {
                 return report(None, None, None);
             }

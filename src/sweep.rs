@@ -466,7 +466,10 @@ pub fn check_states(plan: &Plan, out: &Path, what: &str) -> Result<String> {
         })
         .collect();
     let summary = format!("{} {what}: {}", states.len(), counts.join(", "));
-    let done = states.iter().filter(|s| **s == CaseState::Completed).count();
+    let done = states
+        .iter()
+        .filter(|s| **s == CaseState::Completed)
+        .count();
     if done < states.len() {
         let open: Vec<String> = plan
             .cases

@@ -777,7 +777,8 @@ fn resume_leaves_no_lock_in_a_folder_without_a_run_and_clears_dead_temporaries()
     let planted = [
         dir.join(".run.json.tmp4194000"),
         dir.join(".checkpoint.bin.tmp4194000.2"),
-        dir.join("particles").join(".particles_000002.vtp.tmp4194000"),
+        dir.join("particles")
+            .join(".particles_000002.vtp.tmp4194000"),
         dir.join("frames").join(".frame_000002.png.4194000.0.tmp"),
     ];
     for p in &planted {

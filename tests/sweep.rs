@@ -287,13 +287,24 @@ fn sweep_files_refuse_repeated_keys_and_names_outside_runs() {
         .replace("name = \"trade_example\"", "name = \"../../x\"")
         .replace(
             "scene = \"paper_steel_coarse.toml\"",
-            &format!("scene = {:?}", config("paper_steel_coarse.toml").display().to_string()),
+            &format!(
+                "scene = {:?}",
+                config("paper_steel_coarse.toml").display().to_string()
+            ),
         );
     let file = dir.join("trade.toml");
     std::fs::write(&file, trade).unwrap();
-    let o = bin().current_dir(&dir).arg("trade").arg(&file).output().unwrap();
+    let o = bin()
+        .current_dir(&dir)
+        .arg("trade")
+        .arg(&file)
+        .output()
+        .unwrap();
     let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && stderr.contains("../../x"), "{stderr}");
+    assert!(
+        !o.status.success() && stderr.contains("../../x"),
+        "{stderr}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

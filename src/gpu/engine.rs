@@ -2424,7 +2424,13 @@ mod stop_tests {
                 .lines()
                 .find(|l| l.starts_with(&format!("const {name}: f32 = ")))
                 .unwrap_or_else(|| panic!("integrate.wgsl defines {name}"));
-            line.split('=').nth(1).unwrap().trim().trim_end_matches(';').parse().unwrap()
+            line.split('=')
+                .nth(1)
+                .unwrap()
+                .trim()
+                .trim_end_matches(';')
+                .parse()
+                .unwrap()
         };
         assert_eq!(value("STOP_SNAP"), STOP_SNAP);
         assert_eq!(value("STOP_REACHED_REL"), STOP_REACHED_REL);

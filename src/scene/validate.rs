@@ -627,7 +627,13 @@ pub(crate) fn first_step_bound(scene: &Scene) -> f64 {
             dt = dt.min(t.cfl_thermal * m.density * m.heat_capacity * h * h / m.conductivity);
         }
     }
-    let gravity = scene.mechanics.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
+    let gravity = scene
+        .mechanics
+        .gravity
+        .iter()
+        .map(|c| c * c)
+        .sum::<f64>()
+        .sqrt();
     if gravity > 0.0 {
         dt = dt.min(t.cfl_force * (h / gravity).sqrt());
     }
