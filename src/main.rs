@@ -512,30 +512,31 @@ fn run_cli(cli: Cli) -> Result<()> {
             let final_splat = splat::resolution::scene_splat(&scene);
             // The rate is measured (below) only where a resolving case's wall time needs it.
             let needs_rate = matches!(&final_splat, Some(Ok(sp)) if !sp.resolved);
-            let report =
-                |dt0: Option<f64>,
-                 diag: Option<&splat::diagnostics::OperatorDiagnostics>,
-                 rate: Option<&Result<splat::cost::Rate, splat::sim::SimError>>| {
-                    let est = splat::cost::estimate(&scene, parts.len(), gpu_bytes, dt0);
-                    print!("{}", splat::cost::format(&est));
-                    print_final_splat(&scene, &final_splat, parts.len(), est.steps, rate);
-                    for w in splat::cost::warnings(&scene, &parts, &est, diag) {
-                        println!("warning: {w}");
-                    }
-                    if let Some(w) = final_splat
-                        .as_ref()
-                        .and_then(|r| r.as_ref().ok())
-                        .and_then(splat::resolution::unresolved_warning)
-                    {
-                        println!("warning: {w}");
-                    }
-                    if let Some(why) = splat::cost::refusal(&scene, &est) {
-                        println!("warning: `splat run` will refuse this scene: {why}");
-                    }
-                };
+            let report = |dt0: Option<f64>,
+                          diag: Option<&splat::diagnostics::OperatorDiagnostics>,
+                          rate: Option<&Result<splat::cost::Rate, splat::sim::SimError>>|
+             -> Result<()> {
+                let est = splat::cost::estimate(&scene, parts.len(), gpu_bytes, dt0);
+                print!("{}", splat::cost::format(&est));
+                print_final_splat(&scene, &final_splat, parts.len(), est.steps, rate);
+                for w in splat::cost::warnings(&scene, &parts, &est, diag) {
+                    println!("warning: {w}");
+                }
+                if let Some(w) = final_splat
+                    .as_ref()
+                    .and_then(|r| r.as_ref().ok())
+                    .and_then(splat::resolution::unresolved_warning)
+                {
+                    println!("warning: {w}");
+                }
+                // What `splat run` refuses, check refuses too.
+                match splat::cost::refusal(&scene, &est) {
+                    Some(why) => Err(anyhow::anyhow!("refused: {why}")),
+                    None => Ok(()),
+                }
+            };
             if no_gpu {
-                report(None, None, None);
-                return Ok(());
+                return report(None, None, None);
             }
             let ctx = gpu(&cli.adapter)?;
             let diag = {
@@ -555,7 +556,7 @@ fn run_cli(cli: Cli) -> Result<()> {
             } else {
                 (None, None)
             };
-            report(dt0, Some(&diag), rate.as_ref());
+            report(dt0, Some(&diag), rate.as_ref())?;
         }
         Command::Study {
             scene,
@@ -646,17 +647,13 @@ fn run_cli(cli: Cli) -> Result<()> {
             if local {
                 let ctx = gpu(&cli.adapter)?;
                 splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
-                let failed = splat::sweep::run_local(ctx, &plan, &out, &opts, &mut |c, o| {
+                splat::sweep::run_local(ctx, &plan, &out, &opts, &mut |c, o| {
                     println!("{}: {o:?}", c.name)
                 })?;
                 let col = splat::sweep::collect(&out)?;
                 println!("{}", splat::sweep::markdown(&col));
-                if failed > 0 {
-                    anyhow::bail!(
-                        "{failed} of {} cases failed (see the table)",
-                        plan.cases.len()
-                    );
-                }
+                // Every case as its folder says, not only those this call ran.
+                println!("{}", splat::sweep::check_states(&plan, &out, "cases")?);
             } else if slurm {
                 submit(&plan, &out, "sweep", &sbatch, no_submit)?;
             }
@@ -718,17 +715,12 @@ fn run_cli(cli: Cli) -> Result<()> {
                 let ctx = gpu(&cli.adapter)?;
                 splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
                 let labels: Vec<&str> = p.trade.settings.iter().map(|s| s.label.as_str()).collect();
-                let failed = splat::sweep::run_local(ctx, &p.sweep, &out, &opts, &mut |c, o| {
+                splat::sweep::run_local(ctx, &p.sweep, &out, &opts, &mut |c, o| {
                     println!("{} ({}): {o:?}", c.name, labels[c.index])
                 })?;
                 let col = splat::trade::collect(&out)?;
                 println!("{}", splat::trade::markdown(&col));
-                if failed > 0 {
-                    anyhow::bail!(
-                        "{failed} of {} runs failed (see the table)",
-                        p.sweep.cases.len()
-                    );
-                }
+                println!("{}", splat::sweep::check_states(&p.sweep, &out, "runs")?);
             } else if slurm {
                 submit(&p.sweep, &out, "trade", &sbatch, no_submit)?;
             }

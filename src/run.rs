@@ -168,7 +168,9 @@ pub struct Dissipation {
     pub spread_factor: f64,
 }
 
-/// Relative tolerance within which the GPU's f32 time counts as having reached a stop time (f32 resolves ~6e-8).
+/// Relative tolerance within which the GPU's f32 time counts as having reached a stop time: the GPU lands on the
+/// f32 stop time (6e-8 of it from the f64 one) or within its own [`crate::gpu::engine::STOP_REACHED_REL`] of it,
+/// both inside this.
 pub const TIME_MATCH_REL: f64 = 1e-6;
 
 /// Header of `diagnostics.csv`.
@@ -576,7 +578,7 @@ pub fn resume_run(
             dir.display()
         )));
     }
-    let lock = crate::output::claim_output_dir(dir, Claim::Resume).map_err(SimError::Folder)?;
+    // A folder that holds no run is refused before its lock is taken: nothing is left in it.
     let path = dir.join(crate::checkpoint::FILE);
     if !path.exists() {
         return Err(SimError::Checkpoint(format!(
@@ -586,6 +588,7 @@ pub fn resume_run(
             path.display()
         )));
     }
+    let lock = crate::output::claim_output_dir(dir, Claim::Resume).map_err(SimError::Folder)?;
     let mut cp = crate::checkpoint::read(&path).map_err(SimError::Checkpoint)?;
     let mut overrides = Vec::new();
     if let Some(t) = t_end {

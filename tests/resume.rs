@@ -364,6 +364,23 @@ fn stopped_runs_record_where_they_stopped() {
     assert!(!stderr.contains("tiny_box.toml"), "{stderr}");
 }
 
+#[test]
+fn errors_inside_a_structured_override_name_the_override() {
+    // The error is at `contacts[0].conductance`, inside the value of `--set contacts=[...]`: the override's.
+    let set = r#"contacts=[{bodies=["droplet","substrate"], mechanics="bonded", conductance=-1}]"#;
+    let out = bin()
+        .arg("check")
+        .arg(config("paper_steel_coarse.toml"))
+        .args(["--set", set, "--no-gpu"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains(&format!("--set `{set}`")), "{stderr}");
+    assert!(stderr.contains("contacts[0].conductance"), "{stderr}");
+    assert!(!stderr.contains("paper_steel_coarse.toml"), "{stderr}");
+}
+
 /// Column `name` of diagnostics.csv in `dir`, one value per row.
 fn csv_column(dir: &Path, name: &str) -> Vec<f64> {
     let text = std::fs::read_to_string(dir.join("diagnostics.csv")).unwrap();
@@ -606,5 +623,182 @@ fn render_replaces_frames_only_when_told() {
             "{verb}: no folder is made for a wrong path"
         );
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A 4 um steel cube at 1400 C falling onto a 6 x 6 x 2 um plate at 20 C, dx = 1 um (64 + 72 particles): at
+/// 200 m/s a full step of its stable dt ends 3.5e-14 s short of 3 ns, less than 1e-3 of a step.
+const TINY_IMPACT: &str = r#"
+name = "tiny_impact"
+[discretisation]
+dx = 1.0e-6
+h_over_dx = 1.2
+[materials.steel]
+density = 7870
+youngs_modulus = 200e9
+shear_modulus = 70e9
+yield_stress = 1.2e6
+viscosity = 5.4e-3
+conductivity = 28
+heat_capacity = 560
+melting_temperature = 1280
+latent_heat = 84e3
+[[bodies]]
+name = "cube"
+shape = "box"
+min = [1.0e-6, 1.0e-6, 3.0e-6]
+max = [5.0e-6, 5.0e-6, 7.0e-6]
+material = "steel"
+velocity = [0.0, 0.0, -300.0]
+temperature = 1400
+[[bodies]]
+name = "plate"
+shape = "box"
+min = [0.0, 0.0, 0.0]
+max = [6.0e-6, 6.0e-6, 2.0e-6]
+material = "steel"
+velocity = [0.0, 0.0, 0.0]
+temperature = 20
+[run]
+t_end = 10e-9
+output_interval = 1e-9
+readback_interval = 50
+"#;
+
+/// The times of the particles.pvd series in `dir`.
+fn pvd_times(dir: &Path) -> Vec<f64> {
+    let text = std::fs::read_to_string(dir.join("particles.pvd")).unwrap();
+    text.split("timestep=\"")
+        .skip(1)
+        .map(|s| s.split('"').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn runs_land_exactly_on_their_stop_times() {
+    // Whatever the last full step leaves before a stop (here less than 1e-3 of a step before 3 ns), the run ends
+    // at its end time: no "no progress" stop, no repeated row or snapshot, no last_good state.
+    let dir = fresh_dir("stop_times");
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("tiny.toml");
+    std::fs::write(&scene, TINY_IMPACT).unwrap();
+    for (t_end, outputs) in [("3e-9", 4), ("4e-9", 5)] {
+        let out_dir = dir.join(format!("run_{t_end}"));
+        let out = bin()
+            .arg("run")
+            .arg(&scene)
+            .arg("--out")
+            .arg(&out_dir)
+            .args(["--quiet", "--set", &format!("run.t_end={t_end}")])
+            .args(["--set", "run.output_interval=1e-9"])
+            .args(["--set", "bodies.0.velocity=[0.0,0.0,-200.0]"])
+            .output()
+            .unwrap();
+        ok(out, &format!("the tiny impact to {t_end} s"));
+        let t_end: f64 = t_end.parse().unwrap();
+        let v = run_json(&out_dir);
+        assert_eq!(v["status"], "completed");
+        let t = v["t_end_s"].as_f64().unwrap();
+        assert!((t - t_end).abs() <= 1e-6 * t_end, "ended at {t:e} s");
+        let steps = csv_column(&out_dir, "step");
+        assert!(
+            steps.windows(2).all(|w| w[1] > w[0]),
+            "every row a new step: {steps:?}"
+        );
+        let times = pvd_times(&out_dir);
+        assert_eq!(times.len(), outputs, "{times:?}");
+        for (k, t) in times.iter().enumerate() {
+            let want = k as f64 * 1e-9;
+            assert!((t - want).abs() <= 1e-6 * want, "output {k} at {t:e} s");
+        }
+        let last_good = std::fs::read_dir(out_dir.join("particles"))
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .any(|e| e.file_name().to_string_lossy().starts_with("last_good"));
+        assert!(!last_good, "a completed run writes no last_good state");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn check_refuses_what_run_refuses() {
+    // A stop sooner than a thousandth of the first step, and more outputs than output.max_outputs: `check`
+    // (with and without the GPU) fails as `run` does, with the same reason.
+    for (t_end, reason) in [("1e-20", "run.t_end"), ("1e300", "output.max_outputs")] {
+        let dir = fresh_dir(&format!("refused_{t_end}"));
+        let run = tiny_to(&dir, t_end, &[]);
+        assert!(!run.status.success(), "run to {t_end} s");
+        let run_err = String::from_utf8_lossy(&run.stderr);
+        assert!(run_err.contains(reason), "run to {t_end} s: {run_err}");
+        for gpu in [false, true] {
+            let out = bin()
+                .arg("check")
+                .arg(config("tiny_box.toml"))
+                .args(["--set", &format!("run.t_end={t_end}")])
+                .args(if gpu { &[][..] } else { &["--no-gpu"][..] })
+                .output()
+                .unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert!(
+                !out.status.success(),
+                "check to {t_end} s (gpu {gpu}) passed:\n{}",
+                String::from_utf8_lossy(&out.stdout)
+            );
+            assert!(stderr.contains(reason), "check to {t_end} s: {stderr}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[test]
+fn resume_leaves_no_lock_in_a_folder_without_a_run_and_clears_dead_temporaries() {
+    // A folder that is not a run: refused, and left as it was (no run.lock).
+    let dir = fresh_dir("not_a_run");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let out = bin().arg("resume").arg(&dir).output().unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("no checkpoint"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let left: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(left, ["notes.txt"]);
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // The temporaries a killed writer left (its atomic writes' `.NAME.tmpPID`, a frame's `.NAME.PID.N.tmp`)
+    // are removed when resume takes the folder; other files stay.
+    let dir = fresh_dir("dead_temporaries");
+    ok(tiny_to(&dir, "1e-9", &[]), "the tiny run");
+    let planted = [
+        dir.join(".run.json.tmp4194000"),
+        dir.join(".checkpoint.bin.tmp4194000.2"),
+        dir.join("particles")
+            .join(".particles_000002.vtp.tmp4194000"),
+        dir.join("frames").join(".frame_000002.png.4194000.0.tmp"),
+    ];
+    for p in &planted {
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, "half written").unwrap();
+    }
+    std::fs::write(dir.join(".keep"), "mine").unwrap();
+    ok(
+        bin()
+            .arg("resume")
+            .arg(&dir)
+            .args(["--t-end", "2e-9", "--quiet"])
+            .output()
+            .unwrap(),
+        "the resume",
+    );
+    for p in &planted {
+        assert!(!p.exists(), "{} is left", p.display());
+    }
+    assert!(dir.join(".keep").exists());
+    assert_eq!(run_json(&dir)["status"], "completed");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -153,16 +153,45 @@ fn blame_override(e: SceneError, overrides: &[String]) -> SceneError {
         _ => None,
     };
     let Some(key) = key else { return e };
+    // An override owns its key and everything inside it (a structured value such as `contacts=[{...}]` owns
+    // `contacts[0].conductance`): both compared as plain dotted paths.
+    let dotted = |k: &str| k.replace('[', ".").replace([']', '"'], "");
+    let key = dotted(key);
+    let owns = |k: &str| {
+        let k = dotted(k.trim());
+        key == k || key.starts_with(&format!("{k}."))
+    };
     match overrides
         .iter()
         .rev()
-        .find(|spec| spec.split_once('=').is_some_and(|(k, _)| k.trim() == key))
+        .find(|spec| spec.split_once('=').is_some_and(|(k, _)| owns(k)))
     {
         Some(spec) => SceneError::Override {
             text: spec.clone(),
             message: e.to_string(),
         },
         None => e,
+    }
+}
+
+/// Refuses every NaN or infinite number of the scene document (the file with its overrides), naming its key and
+/// value. Inside the scene NaN marks a material key the file left out, so a NaN written in the file must not get
+/// that far (it would read as "missing", or as "never melts" for `melting_temperature`); no key takes an
+/// infinity.
+fn refuse_non_finite(v: &Value, key: &str) -> Result<(), SceneError> {
+    match v {
+        Value::Float(x) if !x.is_finite() => Err(SceneError::invalid(
+            key,
+            format!("must be a finite number (got {})", validate::g(*x)),
+        )),
+        Value::Table(t) => t
+            .iter()
+            .try_for_each(|(k, v)| refuse_non_finite(v, &de::join_key(key, k))),
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, v)| refuse_non_finite(v, &format!("{key}[{i}]"))),
+        _ => Ok(()),
     }
 }
 
@@ -293,6 +322,7 @@ impl Scene {
         for spec in overrides {
             apply_override(&mut document, spec)?;
         }
+        refuse_non_finite(&document, "").map_err(|e| blame_override(e, overrides))?;
         let raw: RawScene = de::from_value(&document).map_err(|e| {
             // Without overrides the text is the document, so toml's own pass
             // can locate the error; use its position when it reports the same problem.
