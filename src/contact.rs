@@ -27,7 +27,7 @@
 //! n_ij = normalize(n_i - n_j)). The corrected gradient is first-order consistent, so sum_i A_i is half the
 //! interface area on either side and sum a_ij the whole area, also at free edges where the kernel support is cut
 //! (1.0003 on a 4 x 4 column). That needs each side at least two particles deep: a one-particle film's one-sided
-//! colour gradient gives it about the whole area (0.972), so the pair shares over-count it by 1.47 (README).
+//! colour gradient gives it about the whole area (0.972), so the pair shares over-count it by 1.47 (docs/contacts.md).
 //! Hence:
 //! - where the contact resistance dominates, the flux is h_c (T_i - T_j) per unit area;
 //! - for h_c -> infinity and a linear field, T_i - T_j = |grad T| dz_ij and the flux is lambda |grad T| per unit
@@ -426,7 +426,7 @@ pub fn interface_conductance(a: f64, dz: f64, lambda_ij: f64, h_c: f64) -> f64 {
 /// Exact heat crossed per unit area, J/m^2, between two semi-infinite bodies at `t1` and `t2` (deg C or K) joined
 /// at t = 0 through a contact conductance `h` (W/(m^2 K)), with effusivities e = sqrt(lambda rho c_p)
 /// (W s^0.5/(m^2 K)): Q(t) = (h dT / a^2) (exp(a^2 t) erfc(a sqrt t) - 1 + 2 a sqrt(t / pi)),
-/// a = h (1 / e1 + 1 / e2) (the solution of issue 10; Carslaw & Jaeger, Conduction of Heat in Solids, 2nd ed.,
+/// a = h (1 / e1 + 1 / e2) (the surface-resistance solution; Carslaw & Jaeger, Conduction of Heat in Solids, 2nd ed.,
 /// section 2.9, for the surface-resistance case). exp(x^2) erfc(x) is evaluated without overflow.
 pub fn heat_crossed_exact(t1: f64, t2: f64, h: f64, e1: f64, e2: f64, t: f64) -> f64 {
     let a = h * (1.0 / e1 + 1.0 / e2);

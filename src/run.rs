@@ -57,7 +57,7 @@ pub struct RunSummary {
     /// Fractions of the initial kinetic energy taken by each dissipation mechanism.
     pub dissipation: Dissipation,
     pub schedule: crate::gpu::engine::Features,
-    /// Splat analytics (scenes with a droplet and a substrate; definitions in `crate::splat` and README.md).
+    /// Splat analytics (scenes with a droplet and a substrate; definitions in `crate::splat` and docs/outputs.md).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub splat: Option<SplatSummary>,
     pub final_totals: Totals,

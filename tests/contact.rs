@@ -22,7 +22,7 @@ const LAMBDA: f64 = 28.0;
 /// The conduction twin's tolerance on the rate, relative to the largest rate (tests/thermal.rs uses the same).
 const RATE_TOL: f64 = 1e-4;
 /// The heat crossed through a contact conductance within 3.5 % of the exact solution at 16 particles per diffusion
-/// length 2 sqrt(alpha t) (issue 10 sets no figure). Measured: +0.8 % (resistance-dominated) to +2.9 % (near
+/// length 2 sqrt(alpha t) (no reference sets a figure). Measured: +0.8 % (resistance-dominated) to +2.9 % (near
 /// ideal), from +1.1 to +4.8 % at 8 particles, so the excess falls at order 0.5-0.75 in dx / sqrt(alpha t) (the
 /// same excess at dx = 1 um and four times the time as at dx = 0.5 um). The separate media's free-surface
 /// treatment at the interface is first order.

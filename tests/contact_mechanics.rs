@@ -49,12 +49,12 @@ fn min_gap(s: &HostState, a: u32, b: u32) -> f64 {
     best
 }
 
-/// Energy error of the bounce, of KE0 (the integrator's error on the contact potential; issue 10 goal 1e-3).
+/// Energy error of the bounce, of KE0 (the integrator's error on the contact potential; the energy goal is 1e-3).
 const BOUNCE_ENERGY_TOL: f64 = 1e-3;
 /// The stored-energy gap, of KE0: the booked stress power less the dissipation (stored_integrated) against the
 /// closed-form stored energy of the EOS and the elastic deviator. Both are computed independently, so a stress
-/// whose power is booked wrongly opens the gap even where the total closes by construction (issue 10 item 6: the
-/// gap asserted in every mechanics test; the bounce is the exception, see there). The same 1e-3 of KE0 as the energy
+/// whose power is booked wrongly opens the gap even where the total closes by construction (the
+/// gap is asserted in every mechanics test; the bounce is the exception, see there). The same 1e-3 of KE0 as the energy
 /// goal.
 const STORED_GAP_TOL: f64 = 1e-3;
 
@@ -124,7 +124,7 @@ fn elastic_sphere_bounces_off_a_hard_plate_and_leaves_it() {
         gap / dx
     );
     // The bounce's stored-energy gap reads -1.85e-3 KE0 here, past STORED_GAP_TOL: -1.77e-3 at half the step (not
-    // the integrator's), -6.8e-4 at R = 6 dx (order 2.4 in dx, a discretisation error; README). Printed, not
+    // the integrator's), -6.8e-4 at R = 6 dx (order 2.4 in dx, a discretisation error; docs/validation.md). Printed, not
     // asserted at this resolution.
     assert!(contact_seen, "the sphere never pressed on the plate");
     assert!(
@@ -370,8 +370,8 @@ fn contact_passes_match_twin_and_lists_leave_the_contact_out() {
     }
 }
 
-/// The stopping distance of a block sliding under Coulomb friction within 5 % of v0^2 / (2 mu g) (issue 10 sets no
-/// figure; the friction's regularisation below the slip speed and the load's settling are the expected errors).
+/// The stopping distance of a block sliding under Coulomb friction within 5 % of v0^2 / (2 mu g) (no reference sets
+/// a figure; the friction's regularisation below the slip speed and the load's settling are the expected errors).
 const STOPPING_TOL: f64 = 0.05;
 /// Coulomb friction dissipates mu m g s = m v0^2 / 2 = KE0 while the block stops: the friction heat within the
 /// stopping distance's tolerance of KE0.
@@ -468,9 +468,9 @@ fn block_slides_to_rest_at_the_coulomb_stopping_distance() {
     );
 }
 
-/// The Taylor bar's final length within 3 % of the reference (issue 10): Kamoulakos (1990), as used by the Ansys
+/// The Taylor bar's final length within 3 % of the reference: Kamoulakos (1990), as used by the Ansys
 /// Mechanical APDL Technology Showcase, example 17 (configs/taylor_bar_copper.toml). The mushroom radius meets
-/// 3 % only at dx = L0/60 (+1.0 %; +7.2 % at L0/40, +5.5 % at L0/50: README), which is too long a run for CI, so
+/// 3 % only at dx = L0/60 (+1.0 %; +7.2 % at L0/40, +5.5 % at L0/50: docs/validation.md), which is too long a run for CI, so
 /// here it is printed and held to the mushroom's existence: a bonded (no-slip) face stays near R0.
 const TAYLOR_TOL: f64 = 0.03;
 /// The mushroom must at least double the bar's radius (the reference: 7.13 / 3.2 = 2.23).

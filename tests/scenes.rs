@@ -135,11 +135,11 @@ fn malformed_scenes_name_the_key() {
 }
 
 /// GPU memory of the paper's coarse case (heat on): the plan that `splat check` prints equals what the engine
-/// allocates (summed over the wgpu buffers), and meets the budget of issue 8.
+/// allocates (summed over the wgpu buffers), and meets the memory budget for large cases.
 #[test]
 fn memory_plan_equals_allocation_and_meets_the_budget() {
     use splat::gpu::engine::{buffer_plan, plan_bytes};
-    /// Budget for the paper's case with heat, bytes per particle (issue 8).
+    /// Budget for the paper's case with heat, bytes per particle (the engine's target for large cases).
     const BUDGET_B_PER_PARTICLE: f64 = 400.0;
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper_steel_coarse.toml");

@@ -501,7 +501,7 @@ const CU_RHO: f64 = 8933.0;
 const CU_CP: f64 = 385.0;
 const CU_LAMBDA: f64 = 401.0;
 
-/// Tolerances of the dissimilar contact at the finest of the three resolutions (issue 10 item 2): the interface
+/// Tolerances of the dissimilar contact at the finest of the three resolutions: the interface
 /// temperature within 1 % of the jump (validation.md's contact tolerance), the heat crossed within 1 % of the exact
 /// Q(t), and the observed order of the profile's L2 error at least 1.5 over the last halving.
 const DISSIMILAR_CONTACT_TOL: f64 = 0.01;

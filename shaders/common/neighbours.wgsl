@@ -12,7 +12,7 @@
 //   mask: bit k of i's P.nbr_words words is set for candidate k; candidates past the mask's end are all visited.
 // So a full list or mask costs time, never neighbours. A pair is taken only while |x_j - x_i|^2 < (2h)^2 now: the same set as an exact
 // neighbour list, symmetric in i and j. Usage (a plain counted loop: on SIMD CPUs an iterator that returns from
-// inside a loop measured 1.75x slower, README "The engine for large cases"):
+// inside a loop measured 1.75x slower, docs/architecture.md "The engine for large cases"):
 //   var it = nbr_begin(i, xi);
 //   for (var cand = nbr_first(&it); cand < it.count; cand = nbr_after(&it, cand)) {
 //       if (!nbr_take(&it, cand)) { continue; }

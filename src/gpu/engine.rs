@@ -460,7 +460,7 @@ pub const LIST_MARGIN: f64 = 1.25;
 pub struct PlannedBuffer {
     pub name: &'static str,
     pub bytes: u64,
-    /// The group it belongs to in the memory table (`splat check`, README).
+    /// The group it belongs to in the memory table (`splat check`, docs/architecture.md).
     pub group: &'static str,
 }
 

@@ -134,7 +134,7 @@ pub struct Neighbours {
     /// Cells of the neighbour grid per particle (its capacity), dimensionless, in [0.5, 64]; default 2. The grid
     /// spans the occupied box; when the box needs more cells, they are coarsened (slower, still exact).
     pub hash_load: f64,
-    /// Skin of the neighbour search, in units of h, in [0, 2]; default 0.25 (measured in the README: re-sorts
+    /// Skin of the neighbour search, in units of h, in [0, 2]; default 0.25 (measured in docs/architecture.md: re-sorts
     /// every ~10 steps in the paper's case). Candidate masks reach 2h + skin h, and the particles are sorted again
     /// only when one of them has moved skin h / 2 since the last sort. 0 sorts every step.
     pub skin: f64,
@@ -143,7 +143,7 @@ pub struct Neighbours {
     /// `"mask"` (one bit per candidate cell slot, about 48 bytes per particle at the default skin; measured on the
     /// fallback adapter, 1.7x slower neighbour passes and a 1.3x slower full step), or
     /// `"auto"` (default): the list when it fits one storage binding of the adapter, else the mask. Both give the
-    /// same neighbours; this trades memory for speed only (README, "The engine for large cases").
+    /// same neighbours; this trades memory for speed only (docs/architecture.md, "The engine for large cases").
     pub mode: NeighbourMode,
 }
 
@@ -293,7 +293,7 @@ pub struct Mechanics {
     /// Coefficient c_hg of the elastic residual (hourglass) restraint of solids, dimensionless, >= 0 (0: off).
     /// Acts between solid particles of the same body on the pair separation error against the reference
     /// configuration mapped by the deformation gradient; zero for linear displacement fields. Default 0.2, chosen by
-    /// measurement (README.md): it stops two elastic cubes interpenetrating (closest approach 0.99 dx, rebound KE
+    /// measurement (docs/validation.md): it stops two elastic cubes interpenetrating (closest approach 0.99 dx, rebound KE
     /// 0.66 of KE0; 1.0 gives 0.75) while its net work in the paper's coarse impact, whose substrate flows
     /// plastically, is 1.6 % of KE0 (1.0 takes 24 %). Not energy-consistent under large plastic flow: at
     /// dx = 4 um the same case measured -15.6 % (the restraint released energy).
