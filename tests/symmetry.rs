@@ -513,7 +513,11 @@ fn bad_symmetry_planes_are_refused_with_their_reason() {
     let two_x = "[[symmetry]]\nnormal = \"x\"\nat = 0.0\n[[symmetry]]\nnormal = \"x\"\nat = 1e-5\n";
     assert!(with(two_x, &same).contains("at most one plane per axis"));
     let nan = "[[symmetry]]\nnormal = \"y\"\nat = nan\n";
-    assert!(with(nan, &same).contains("must be finite"));
+    let nan_error = with(nan, &same);
+    assert!(
+        nan_error.contains("symmetry") && nan_error.contains("finite"),
+        "{nan_error}"
+    );
     // A plane through a lattice plane: x = 5e-6 is a droplet lattice plane ((k + 1/2) dx about 0).
     let on = "[[symmetry]]\nnormal = \"x\"\nat = 5e-6\n";
     assert!(
