@@ -7,8 +7,13 @@
 //! `diagnostics.csv` and `particles.pvd`). It is written whole or not at all (temporary file + rename), so a kill
 //! at any moment leaves the previous checkpoint or the new one.
 //!
-//! The file is an 8-byte magic, a little-endian u32 format version, then the [`Checkpoint`] in postcard (serde's
-//! compact binary form; f64 and f32 values keep their bits, NaN and infinities included).
+//! The file is an 8-byte magic, a little-endian u32 format version, the [`Checkpoint`] in postcard (serde's
+//! compact binary form; f64 and f32 values keep their bits, NaN and infinities included), then a little-endian
+//! CRC-32 of everything before it. A file of another format version, cut short, or with any byte changed is
+//! refused with the reason; none is misread.
+//!
+//! The checkpoint carries its scene's identity ([`scene_identity`]); `splat resume` refuses a checkpoint whose
+//! identity differs from that of the run folder's `scene.toml`.
 
 use std::path::Path;
 
@@ -23,7 +28,19 @@ pub const FILE: &str = "checkpoint.bin";
 const MAGIC: &[u8; 8] = b"SPLATCKP";
 /// Format version: bumped whenever [`Checkpoint`] changes shape, so that an old file is refused by name, not
 /// misread.
-pub const VERSION: u32 = 3;
+pub const VERSION: u32 = 4;
+/// Bytes before the body: the magic and the format version.
+const HEADER_BYTES: usize = MAGIC.len() + 4;
+/// Bytes of the trailing CRC-32.
+const CHECKSUM_BYTES: usize = 4;
+
+/// The identity of a scene: the CRC-32 of its resolved TOML (as the run folder's `scene.toml` holds it) with
+/// `run.t_end` left out, since `splat resume --t-end` extends a run without making it another; 8 hex digits.
+pub fn scene_identity(scene: &crate::scene::Scene) -> String {
+    let mut s = scene.clone();
+    s.run.t_end = 0.0;
+    format!("{:08x}", crc32fast::hash(s.to_toml_string().as_bytes()))
+}
 
 /// The splat tracker's state that changes over a run (the rest follows from the scene).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -79,6 +96,8 @@ pub struct RunProgress {
 pub struct Checkpoint {
     /// The scene the run was started with (`scene.toml`), TOML.
     pub scene_toml: String,
+    /// [`scene_identity`] of that scene.
+    pub scene_id: String,
     pub particles: usize,
     pub sim: SimBookkeeping,
     pub progress: RunProgress,
@@ -95,28 +114,57 @@ impl Checkpoint {
 
 /// Writes `cp` to `path` whole or not at all.
 pub fn write(path: &Path, cp: &Checkpoint) -> Result<(), String> {
-    let body = postcard::to_stdvec(cp).map_err(|e| format!("encoding {}: {e}", path.display()))?;
-    let mut bytes = Vec::with_capacity(body.len() + 12);
+    let bytes = encode(cp).map_err(|e| format!("encoding {}: {e}", path.display()))?;
+    crate::output::write_atomic(path, &bytes)
+        .map_err(|e| format!("writing {}: {e}", path.display()))
+}
+
+/// The bytes of a checkpoint file holding `cp`.
+pub fn encode(cp: &Checkpoint) -> Result<Vec<u8>, String> {
+    let body = postcard::to_stdvec(cp).map_err(|e| e.to_string())?;
+    let mut bytes = Vec::with_capacity(HEADER_BYTES + body.len() + CHECKSUM_BYTES);
     bytes.extend_from_slice(MAGIC);
     bytes.extend_from_slice(&VERSION.to_le_bytes());
     bytes.extend_from_slice(&body);
-    crate::output::write_atomic(path, &bytes)
-        .map_err(|e| format!("writing {}: {e}", path.display()))
+    let crc = crc32fast::hash(&bytes);
+    bytes.extend_from_slice(&crc.to_le_bytes());
+    Ok(bytes)
 }
 
 /// Reads a checkpoint; the error names the file and what is wrong with it.
 pub fn read(path: &Path) -> Result<Checkpoint, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("reading {}: {e}", path.display()))?;
-    if bytes.len() < 12 || &bytes[..8] != MAGIC {
-        return Err(format!("{} is not a splat checkpoint", path.display()));
+    decode(&bytes).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The checkpoint in `bytes` (a checkpoint file's contents), or why they are not one.
+pub fn decode(bytes: &[u8]) -> Result<Checkpoint, String> {
+    if bytes.len() < HEADER_BYTES || &bytes[..MAGIC.len()] != MAGIC {
+        return Err("not a splat checkpoint (empty, or no checkpoint header)".into());
     }
-    let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
+    let v = &bytes[MAGIC.len()..HEADER_BYTES];
+    let version = u32::from_le_bytes([v[0], v[1], v[2], v[3]]);
     if version != VERSION {
         return Err(format!(
-            "{} is a checkpoint of format {version}; this splat reads format {VERSION}",
-            path.display()
+            "a checkpoint of format {version}; this splat reads format {VERSION} only (rerun the run, or resume \
+             it with the splat that wrote it)"
         ));
     }
-    postcard::from_bytes(&bytes[12..])
-        .map_err(|e| format!("{} is damaged or truncated: {e}", path.display()))
+    if bytes.len() < HEADER_BYTES + CHECKSUM_BYTES {
+        return Err("truncated: no checksum".into());
+    }
+    let (data, tail) = bytes.split_at(bytes.len() - CHECKSUM_BYTES);
+    let stored = u32::from_le_bytes([tail[0], tail[1], tail[2], tail[3]]);
+    let actual = crc32fast::hash(data);
+    if stored != actual {
+        return Err(format!(
+            "damaged or truncated: its checksum is {stored:08x}, its contents give {actual:08x}"
+        ));
+    }
+    let (cp, rest): (Checkpoint, _) = postcard::take_from_bytes(&data[HEADER_BYTES..])
+        .map_err(|e| format!("damaged: its contents do not decode ({e})"))?;
+    if !rest.is_empty() {
+        return Err(format!("damaged: {} bytes past its contents", rest.len()));
+    }
+    Ok(cp)
 }

@@ -590,6 +590,7 @@ pub fn resume_run(
     }
     let lock = crate::output::claim_output_dir(dir, Claim::Resume).map_err(SimError::Folder)?;
     let mut cp = crate::checkpoint::read(&path).map_err(SimError::Checkpoint)?;
+    check_identity(dir, &cp)?;
     let mut overrides = Vec::new();
     if let Some(t) = t_end {
         if !(t.is_finite() && t > cp.progress.t_end_s * (1.0 + TIME_MATCH_REL)) {
@@ -601,13 +602,17 @@ pub fn resume_run(
         }
         overrides.push(format!("run.t_end={t:e}"));
         cp.progress.t_end = t;
-    } else if cp.progress.t_end_s >= cp.progress.t_end * (1.0 - TIME_MATCH_REL) {
+    } else if cp.progress.t_end_s >= cp.progress.t_end * (1.0 - TIME_MATCH_REL)
+        && recorded_status(dir).as_deref() == Some("completed")
+    {
         return Err(SimError::Checkpoint(format!(
             "the run in {} is complete at t = {:.6e} s (its end time); give --t-end S beyond it to continue",
             dir.display(),
             cp.progress.t_end_s
         )));
     }
+    // A checkpoint at its end time whose run.json is not `completed` (killed between the two): the segment
+    // below takes no step and writes the run's final records from the checkpoint.
     let scene = Scene::from_toml_str_with_overrides(&cp.scene_toml, &overrides)
         .map_err(|e| SimError::Checkpoint(format!("the scene in {}: {e}", path.display())))?;
     // What the interrupted segment wrote for itself alone.
@@ -622,6 +627,45 @@ pub fn resume_run(
         }
     }
     run_segment(ctx, scene, dir, opts, Some(cp), lock)
+}
+
+/// The `status` of the run.json in `dir`, if it has a readable one.
+fn recorded_status(dir: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(dir.join("run.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    v["status"].as_str().map(str::to_string)
+}
+
+/// Refuses a checkpoint whose scene is not the run folder's (`scene.toml`): the error names both scenes and
+/// their identities ([`crate::checkpoint::scene_identity`]).
+fn check_identity(dir: &Path, cp: &crate::checkpoint::Checkpoint) -> Result<(), SimError> {
+    let cp_path = dir.join(crate::checkpoint::FILE);
+    let scene_path = dir.join("scene.toml");
+    let folder = std::fs::read_to_string(&scene_path)
+        .map_err(|e| e.to_string())
+        .and_then(|t| Scene::from_toml_str(&t).map_err(|e| e.to_string()))
+        .map_err(|e| {
+            SimError::Checkpoint(format!(
+                "{}: {e}: the checkpoint cannot be checked against the run's scene",
+                scene_path.display()
+            ))
+        })?;
+    let id = crate::checkpoint::scene_identity(&folder);
+    if id != cp.scene_id {
+        let cp_name = Scene::from_toml_str(&cp.scene_toml)
+            .map(|s| s.name)
+            .unwrap_or_else(|_| "?".into());
+        return Err(SimError::Checkpoint(format!(
+            "{} is a checkpoint of scene `{cp_name}` (identity {}), but {} is scene `{}` (identity {id}): \
+             the checkpoint belongs to another run; nothing in {} was changed",
+            cp_path.display(),
+            cp.scene_id,
+            scene_path.display(),
+            folder.name,
+            dir.display()
+        )));
+    }
+    Ok(())
 }
 
 /// Name prefix of the snapshot an interrupted run writes of its last state (outside the .pvd series).
@@ -641,19 +685,61 @@ fn write_failed_start(out: &Path, scene: &Scene, ctx: &GpuContext, e: &SimError)
     let _ = crate::output::write_json(&out.join("run.json"), &report);
 }
 
-/// One segment of a run: from t = 0 (`resume` None) or from a checkpoint, to the end time, an error or an
-/// interrupt.
+/// One segment of a run ([`segment`]), with the folder's lock held throughout. Whatever error ends it (an
+/// interrupt aside, which records itself as `interrupted`), run.json says why: an error that [`segment`] did not
+/// record itself is recorded here as `stopped: <the error>`, keeping the record's figures.
 fn run_segment(
     ctx: Arc<GpuContext>,
     scene: Scene,
     out: &Path,
     opts: &RunOptions,
     resume: Option<crate::checkpoint::Checkpoint>,
-    _lock: crate::output::OutputLock,
+    lock: crate::output::OutputLock,
+) -> Result<RunSummary, SimError> {
+    let result = segment(ctx.clone(), scene.clone(), out, opts, resume, &lock);
+    if let Err(e) = &result {
+        if !matches!(e, SimError::Interrupted { .. }) {
+            record_unrecorded_error(out, &scene, &ctx, e);
+        }
+    }
+    drop(lock);
+    result
+}
+
+/// Writes the error `e` into the run.json of `out` unless it says so already (see [`run_segment`]): a missing
+/// record becomes a failed start's, any other keeps its figures with `status = "stopped: <e>"`.
+fn record_unrecorded_error(out: &Path, scene: &Scene, ctx: &GpuContext, e: &SimError) {
+    let path = out.join("run.json");
+    let record: Option<serde_json::Value> = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    let status = format!("stopped: {e}");
+    match record {
+        None => write_failed_start(out, scene, ctx, e),
+        Some(mut v) if v["status"] != status.as_str() => {
+            v["status"] = status.into();
+            v["stop_reason"] = "error (see status)".into();
+            let _ = crate::output::write_json(&path, &v);
+        }
+        Some(_) => {}
+    }
+}
+
+/// One segment of a run: from t = 0 (`resume` None) or from a checkpoint, to the end time, an error or an
+/// interrupt.
+fn segment(
+    ctx: Arc<GpuContext>,
+    scene: Scene,
+    out: &Path,
+    opts: &RunOptions,
+    resume: Option<crate::checkpoint::Checkpoint>,
+    _lock: &crate::output::OutputLock,
 ) -> Result<RunSummary, SimError> {
     INTERRUPTED.store(false, Ordering::SeqCst);
     let t0 = Instant::now();
     let scene_path = out.join("scene.toml");
+    // The identity of the scene as scene.toml holds it, carried by every checkpoint.
+    let scene_id = crate::checkpoint::scene_identity(&scene);
     crate::output::write_atomic(&scene_path, scene.to_toml_string().as_bytes())
         .map_err(io_at(&scene_path))?;
     let mut sim = match Simulation::new(ctx.clone(), scene.clone()) {
@@ -1001,6 +1087,7 @@ fn run_segment(
         p.sim_wall_s += wall0.elapsed().as_secs_f64();
         let cp = crate::checkpoint::Checkpoint {
             scene_toml: scene.to_toml_string(),
+            scene_id: scene_id.clone(),
             particles: n,
             sim: sim.bookkeeping(),
             progress: p,
