@@ -425,9 +425,12 @@ fn run_cli(cli: Cli) -> Result<()> {
                 set.push(format!("run.t_end={t:e}"));
             }
             let scene = load_scene(scene.as_deref(), &set)?;
+            let ctx = gpu(&cli.adapter)?;
+            // Sizes are refused from the counts, before a particle exists or the folder is taken.
+            splat::sim::check_sizes(&scene, ctx.binding_limit())
+                .map_err(|e| anyhow::anyhow!("refused: {e}"))?;
             let parts = generate_particles(&scene)?;
             print_scene_summary(&scene, &parts);
-            let ctx = gpu(&cli.adapter)?;
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scene.name));
             if (!scene.mechanics.enabled && !scene.heat_enabled()) || scene.run.t_end <= 0.0 {
                 // Nothing to advance: evaluate the operators once and report them.
@@ -484,6 +487,18 @@ fn run_cli(cli: Cli) -> Result<()> {
         }
         Command::Check { scene, set, no_gpu } => {
             let scene = load_scene(Some(&scene), &set)?;
+            // Sizes are refused from the counts, before a particle exists (run refuses the same).
+            let ctx = if no_gpu {
+                None
+            } else {
+                Some(gpu(&cli.adapter)?)
+            };
+            let limit = ctx
+                .as_ref()
+                .map_or(splat::gpu::context::ANY_ADAPTER_BINDING_LIMIT, |c| {
+                    c.binding_limit()
+                });
+            splat::sim::check_sizes(&scene, limit).map_err(|e| anyhow::anyhow!("refused: {e}"))?;
             let parts = generate_particles(&scene)?;
             print_scene_summary(&scene, &parts);
             let cfg = OperatorConfig::from_scene(&scene);
@@ -535,10 +550,9 @@ fn run_cli(cli: Cli) -> Result<()> {
                     None => Ok(()),
                 }
             };
-            if no_gpu {
+            let Some(ctx) = ctx else {
                 return report(None, None, None);
-            }
-            let ctx = gpu(&cli.adapter)?;
+            };
             let diag = {
                 let mut eng = engine_for(&ctx, &scene, &parts)?;
                 eng.search_and_correct()?;

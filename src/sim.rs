@@ -571,8 +571,32 @@ pub fn batch_steps(interval: usize, remaining: f64, dt: f64) -> usize {
     }
 }
 
+/// Refuses a scene too large to run before any particle exists: more lattice points than
+/// [`crate::scene::MAX_PARTICLES`], or a GPU buffer of the engine's plan ([`crate::gpu::engine::buffer_plan`],
+/// from the counts alone) beyond one storage binding of `binding_limit` bytes, the limits the engine checks
+/// again on the real particles. Returns the lattice count.
+pub fn check_sizes(scene: &Scene, binding_limit: u64) -> Result<usize, SimError> {
+    let n = crate::scene::particle_count(scene)?;
+    let mut cfg = OperatorConfig::from_scene(scene);
+    cfg.binding_limit = binding_limit;
+    let dx = scene.discretisation.dx;
+    let plan = crate::gpu::engine::buffer_plan(
+        &cfg,
+        &features(scene),
+        n,
+        dx * dx * dx,
+        scene.materials.len(),
+        scene.bodies.len(),
+    );
+    for b in &plan {
+        crate::gpu::context::check_binding(b.name, b.bytes, binding_limit)?;
+    }
+    Ok(n)
+}
+
 impl Simulation {
     pub fn new(ctx: Arc<GpuContext>, scene: Scene) -> Result<Self, SimError> {
+        check_sizes(&scene, ctx.binding_limit())?;
         let particles = generate_particles(&scene)?;
         let materials: Vec<Material> = scene.materials.values().cloned().collect();
         let gm: Vec<GpuMaterial> = materials.iter().map(gpu_material).collect();

@@ -165,6 +165,28 @@ impl Sweep {
                 path.display()
             );
         }
+        // The case count from the parameters' counts, before any list of values is built (one parameter's
+        // count alone too: another's empty list, refused below, would make the product 0).
+        let counts: Vec<usize> = raw
+            .parameters
+            .iter()
+            .map(|p| match (&p.values, &p.range) {
+                (Some(v), None) => v.len(),
+                (None, Some(r)) => r.count,
+                _ => 1,
+            })
+            .collect();
+        let count = counts
+            .iter()
+            .map(|n| (*n).max(1))
+            .try_fold(1usize, |a, n| a.checked_mul(n));
+        if count.is_none_or(|c| c > MAX_CASES) {
+            bail!(
+                "sweep file {}: {} cases, more than sweep::MAX_CASES = {MAX_CASES}",
+                path.display(),
+                count.map_or_else(|| "over 2^64".to_string(), |c| c.to_string())
+            );
+        }
         let mut parameters: Vec<Parameter> = Vec::new();
         for p in &raw.parameters {
             // The same key twice would repeat every case under another name.

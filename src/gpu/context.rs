@@ -229,7 +229,6 @@ impl GpuContext {
         self.limits.max_compute_workgroups_per_dimension
     }
 
-    /// Checks that a storage buffer of `bytes` fits this adapter; the error names the buffer.
     /// The largest buffer one storage binding can hold here, bytes.
     pub fn binding_limit(&self) -> u64 {
         self.limits
@@ -237,15 +236,24 @@ impl GpuContext {
             .min(self.limits.max_buffer_size)
     }
 
+    /// Checks that a storage buffer of `bytes` fits this adapter; the error names the buffer.
     pub fn check_buffer(&self, name: &str, bytes: u64) -> Result<(), GpuError> {
-        let limit = self.binding_limit();
-        if bytes > limit {
-            return Err(GpuError::BufferTooLarge {
-                buffer: name.to_string(),
-                needed_mib: bytes as f64 / 1048576.0,
-                limit_mib: limit as f64 / 1048576.0,
-            });
-        }
-        Ok(())
+        check_binding(name, bytes, self.binding_limit())
     }
+}
+
+/// The largest storage binding any adapter offers, bytes: Vulkan's `maxStorageBufferRange` is a 32-bit count
+/// of bytes (and WGSL indexes arrays with u32). `splat check --no-gpu` refuses against it.
+pub const ANY_ADAPTER_BINDING_LIMIT: u64 = u32::MAX as u64;
+
+/// Checks that a storage buffer `name` of `bytes` fits one binding of `limit` bytes; the error names the buffer.
+pub fn check_binding(name: &str, bytes: u64, limit: u64) -> Result<(), GpuError> {
+    if bytes > limit {
+        return Err(GpuError::BufferTooLarge {
+            buffer: name.to_string(),
+            needed_mib: bytes as f64 / 1048576.0,
+            limit_mib: limit as f64 / 1048576.0,
+        });
+    }
+    Ok(())
 }

@@ -201,8 +201,10 @@ fn too_many(n: impl std::fmt::Display) -> SceneError {
     )
 }
 
-/// Validates the scene and fills its bodies with particles.
-pub fn generate_particles(scene: &Scene) -> Result<ParticleSet, SceneError> {
+/// Validates the scene and counts the lattice points of its bodies (before the symmetry planes' cut), without
+/// making a particle: refuses more than [`MAX_PARTICLES`]. Memory O(1), so that sizes are refused before
+/// anything of their size is allocated.
+pub fn particle_count(scene: &Scene) -> Result<usize, SceneError> {
     scene.validate()?;
     let dx = scene.discretisation.dx;
     let estimate: f64 = scene.bodies.iter().map(|b| estimated_count(b, dx)).sum();
@@ -213,6 +215,13 @@ pub fn generate_particles(scene: &Scene) -> Result<ParticleSet, SceneError> {
     if total > MAX_PARTICLES {
         return Err(too_many(total));
     }
+    Ok(total)
+}
+
+/// Validates the scene and fills its bodies with particles.
+pub fn generate_particles(scene: &Scene) -> Result<ParticleSet, SceneError> {
+    let total = particle_count(scene)?;
+    let dx = scene.discretisation.dx;
 
     let mut set = ParticleSet::with_capacity(total);
     let jitter = scene.discretisation.jitter * dx;
