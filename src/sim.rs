@@ -573,10 +573,10 @@ pub fn batch_steps(interval: usize, remaining: f64, dt: f64) -> usize {
 
 /// Refuses a scene too large to run before any particle exists: more lattice points than
 /// [`crate::scene::MAX_PARTICLES`], or a GPU buffer of the engine's plan ([`crate::gpu::engine::buffer_plan`],
-/// from the counts alone) beyond one storage binding of `binding_limit` bytes, the limits the engine checks
-/// again on the real particles. Returns the lattice count.
+/// for the particles the symmetry planes keep, from the counts alone) beyond one storage binding of
+/// `binding_limit` bytes, the limits the engine checks again on the real particles. Returns the particle count.
 pub fn check_sizes(scene: &Scene, binding_limit: u64) -> Result<usize, SimError> {
-    let n = crate::scene::particle_count(scene)?;
+    let n = crate::scene::kept_count(scene)?;
     let mut cfg = OperatorConfig::from_scene(scene);
     cfg.binding_limit = binding_limit;
     let dx = scene.discretisation.dx;

@@ -218,6 +218,25 @@ pub fn particle_count(scene: &Scene) -> Result<usize, SceneError> {
     Ok(total)
 }
 
+/// The particles the scene will have: [`particle_count`]'s lattice points, less those the symmetry planes cut
+/// away (counted point by point when there are planes, without storing one). Memory O(1).
+pub fn kept_count(scene: &Scene) -> Result<usize, SceneError> {
+    let total = particle_count(scene)?;
+    if scene.symmetry.is_empty() {
+        return Ok(total);
+    }
+    let planes = crate::symmetry::Planes::new(&scene.symmetry);
+    let mut kept = 0usize;
+    for body in &scene.bodies {
+        for_each_lattice_point(&body.shape, scene.discretisation.dx, |p| {
+            if planes.keeps(p) {
+                kept += 1;
+            }
+        });
+    }
+    Ok(kept)
+}
+
 /// Validates the scene and fills its bodies with particles.
 pub fn generate_particles(scene: &Scene) -> Result<ParticleSet, SceneError> {
     let total = particle_count(scene)?;

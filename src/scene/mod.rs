@@ -26,7 +26,9 @@ mod fill;
 mod schema;
 mod validate;
 
-pub use fill::{generate_particles, material_index, particle_count, ParticleSet, MAX_PARTICLES};
+pub use fill::{
+    generate_particles, kept_count, material_index, particle_count, ParticleSet, MAX_PARTICLES,
+};
 pub use schema::{
     Body, BodyRole, ConductionForm, Conservation, Correction, Discretisation, EosKind, Heat,
     KernelKind, Material, MaterialPhase, Mechanics, NeighbourMode, Neighbours, Output, Run, Scene,
