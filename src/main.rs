@@ -498,7 +498,14 @@ fn run_cli(cli: Cli) -> Result<()> {
                 .map_or(splat::gpu::context::ANY_ADAPTER_BINDING_LIMIT, |c| {
                     c.binding_limit()
                 });
-            splat::sim::check_sizes(&scene, limit).map_err(|e| anyhow::anyhow!("refused: {e}"))?;
+            splat::sim::check_sizes(&scene, limit).map_err(|e| {
+                let whose = if no_gpu {
+                    " (with --no-gpu the limit is the largest storage binding any adapter offers)"
+                } else {
+                    ""
+                };
+                anyhow::anyhow!("refused: {e}{whose}")
+            })?;
             let parts = generate_particles(&scene)?;
             print_scene_summary(&scene, &parts);
             let cfg = OperatorConfig::from_scene(&scene);
