@@ -331,3 +331,36 @@ fn a_local_sweep_reports_every_cases_real_state() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_case_killed_after_its_last_checkpoint_completes_on_the_rerun() {
+    // A kill between a case's final checkpoint and its final run.json leaves run.json `running`: the rerun
+    // finishes that case's records from its checkpoint, and the sweep completes.
+    let dir = fresh_dir("late_kill");
+    let out = dir.join("out");
+    let file = tiny_sweep(
+        &dir,
+        "name = \"late_kill\"",
+        "[[parameters]]\nkey = \"time.max_steps\"\nvalues = [1000, 2000]\n",
+    );
+    ok(
+        sweep_of(&file, &out, &["--local", "--quiet"]),
+        "the first call",
+    );
+    let run_json = out.join("case_001").join("run.json");
+    let done = std::fs::read_to_string(&run_json).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&done).unwrap();
+    v["status"] = "running".into();
+    std::fs::write(&run_json, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let o = ok(sweep_of(&file, &out, &["--local", "--quiet"]), "the rerun");
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("2 completed"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&run_json).unwrap()).unwrap();
+    assert_eq!(v["status"], "completed");
+    ok(collect(&out), "--collect");
+    let _ = std::fs::remove_dir_all(&dir);
+}
