@@ -11,44 +11,6 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::time::{Duration, Instant};
 
-/// A 4 um steel cube at 1400 C, 300 m/s, onto a 6 x 6 x 2 um plate at 20 C, dx = 1 um (64 + 72 particles).
-const TINY: &str = r#"
-name = "tiny_impact"
-[discretisation]
-dx = 1.0e-6
-h_over_dx = 1.2
-[materials.steel]
-density = 7870
-youngs_modulus = 200e9
-shear_modulus = 70e9
-yield_stress = 1.2e6
-viscosity = 5.4e-3
-conductivity = 28
-heat_capacity = 560
-melting_temperature = 1280
-latent_heat = 84e3
-[[bodies]]
-name = "cube"
-shape = "box"
-min = [1.0e-6, 1.0e-6, 3.0e-6]
-max = [5.0e-6, 5.0e-6, 7.0e-6]
-material = "steel"
-velocity = [0.0, 0.0, -300.0]
-temperature = 1400
-[[bodies]]
-name = "plate"
-shape = "box"
-min = [0.0, 0.0, 0.0]
-max = [6.0e-6, 6.0e-6, 2.0e-6]
-material = "steel"
-velocity = [0.0, 0.0, 0.0]
-temperature = 20
-[run]
-t_end = 2e-9
-output_interval = 1e-9
-readback_interval = 50
-"#;
-
 /// Virtual memory allowed to a command that must refuse a size before allocating it, KiB: the binary and its
 /// libraries mapped, and a margin; far below the gigabytes the refused sizes need.
 const REFUSAL_VM_KIB: u64 = 1_000_000;
@@ -60,7 +22,7 @@ const REFUSAL_WALL_S: u64 = 30;
 fn tiny_scene(dir: &Path) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
     let p = dir.join("tiny.toml");
-    std::fs::write(&p, TINY).unwrap();
+    std::fs::write(&p, cli::tiny_impact(2e-9)).unwrap();
     p
 }
 
@@ -345,7 +307,10 @@ fn counted_sizes_are_the_generated_sizes() {
     }
     assert!(seen > 3, "{seen} scenes");
     // The tiny scene cut by two planes through its centre keeps a quarter.
-    let quarter = format!("{TINY}\n[[symmetry]]\nnormal = \"x\"\nat = 3e-6\n[[symmetry]]\nnormal = \"y\"\nat = 3e-6\n");
+    let quarter = format!(
+        "{}\n[[symmetry]]\nnormal = \"x\"\nat = 3e-6\n[[symmetry]]\nnormal = \"y\"\nat = 3e-6\n",
+        cli::tiny_impact(2e-9)
+    );
     let scene = splat::scene::Scene::from_toml_str(&quarter).unwrap();
     let made = splat::scene::generate_particles(&scene).unwrap().len();
     assert_eq!(made, 136 / 4);

@@ -626,45 +626,6 @@ fn render_replaces_frames_only_when_told() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A 4 um steel cube at 1400 C falling onto a 6 x 6 x 2 um plate at 20 C, dx = 1 um (64 + 72 particles): at
-/// 200 m/s a full step of its stable dt ends 3.5e-14 s short of 3 ns, less than 1e-3 of a step.
-const TINY_IMPACT: &str = r#"
-name = "tiny_impact"
-[discretisation]
-dx = 1.0e-6
-h_over_dx = 1.2
-[materials.steel]
-density = 7870
-youngs_modulus = 200e9
-shear_modulus = 70e9
-yield_stress = 1.2e6
-viscosity = 5.4e-3
-conductivity = 28
-heat_capacity = 560
-melting_temperature = 1280
-latent_heat = 84e3
-[[bodies]]
-name = "cube"
-shape = "box"
-min = [1.0e-6, 1.0e-6, 3.0e-6]
-max = [5.0e-6, 5.0e-6, 7.0e-6]
-material = "steel"
-velocity = [0.0, 0.0, -300.0]
-temperature = 1400
-[[bodies]]
-name = "plate"
-shape = "box"
-min = [0.0, 0.0, 0.0]
-max = [6.0e-6, 6.0e-6, 2.0e-6]
-material = "steel"
-velocity = [0.0, 0.0, 0.0]
-temperature = 20
-[run]
-t_end = 10e-9
-output_interval = 1e-9
-readback_interval = 50
-"#;
-
 /// The times of the particles.pvd series in `dir`.
 fn pvd_times(dir: &Path) -> Vec<f64> {
     let text = std::fs::read_to_string(dir.join("particles.pvd")).unwrap();
@@ -676,12 +637,13 @@ fn pvd_times(dir: &Path) -> Vec<f64> {
 
 #[test]
 fn runs_land_exactly_on_their_stop_times() {
-    // Whatever the last full step leaves before a stop (here less than 1e-3 of a step before 3 ns), the run ends
-    // at its end time: no "no progress" stop, no repeated row or snapshot, no last_good state.
+    // Whatever the last full step leaves before a stop (the tiny impact at 200 m/s: a full step of its stable dt
+    // ends 3.5e-14 s short of 3 ns, less than 1e-3 of a step), the run ends at its end time: no "no progress"
+    // stop, no repeated row or snapshot, no last_good state.
     let dir = fresh_dir("stop_times");
     std::fs::create_dir_all(&dir).unwrap();
     let scene = dir.join("tiny.toml");
-    std::fs::write(&scene, TINY_IMPACT).unwrap();
+    std::fs::write(&scene, cli::tiny_impact(10e-9)).unwrap();
     for (t_end, outputs) in [("3e-9", 4), ("4e-9", 5)] {
         let out_dir = dir.join(format!("run_{t_end}"));
         let out = bin()
