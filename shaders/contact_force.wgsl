@@ -92,17 +92,18 @@ fn contact_images() -> u32 {
     return select(1u, 8u, SYMMETRY);
 }
 
-// The rows of image m of particle i at xi (m = 0: its own rows), or none (count 0) when i is out of that image's
-// reach.
+// Whether particle i at xi searches image m: its own rows always, an image when i is within reach of its planes.
+fn contact_searches(m: u32, xi: vec3<f32>) -> bool {
+    return m == 0u || image_in_reach(m, xi, sqrt(P.search2));
+}
+
+// The rows of image m of particle i at xi (m = 0: its own rows).
 fn contact_rows(i: u32, xi: vec3<f32>, m: u32) -> Nbr {
     if (m == 0u) {
         return nbr_begin_rows(i, xi);
     }
     var it = nbr_begin_cell(i, xi, grid_cell_of(mirror_pos(m, xi)));
     it.m = m;
-    if (!image_in_reach(m, xi, sqrt(P.search2))) {
-        it.count = 0u;
-    }
     return it;
 }
 
@@ -127,6 +128,9 @@ fn contact_field(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wor
     if (is_finite_v3(xi) && contact_flag[i] != 0u) {
         let wi = pword[i];
         for (var m = 0u; m < contact_images(); m++) {
+            if (!contact_searches(m, xi)) {
+                continue;
+            }
             var it = contact_rows(i, xi, m);
             for (var c = 0u; c < it.count; c++) {
                 if (!nbr_slot(&it, c)) {
@@ -189,6 +193,9 @@ fn contact_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wor
         let vi = vel[i].xyz;
         var first = true;
         for (var m = 0u; m < contact_images(); m++) {
+            if (!contact_searches(m, xi)) {
+                continue;
+            }
             var it = contact_rows(i, xi, m);
             for (var c = 0u; c < it.count; c++) {
                 let e = across(&it, c, wi);
@@ -288,6 +295,9 @@ fn contact_heat(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_work
     let li = materials[pw_material(wi)].conductivity;
     var q = 0.0;
     for (var m = 0u; m < contact_images(); m++) {
+        if (!contact_searches(m, xi)) {
+            continue;
+        }
         var it = contact_rows(i, xi, m);
         for (var c = 0u; c < it.count; c++) {
             let e = across(&it, c, wi);
