@@ -369,7 +369,7 @@ pub fn mechanics_table(scene: &crate::scene::Scene) -> Option<Vec<[f32; 4]>> {
     let p_wave = |b: usize| {
         let m = &scene.materials[&bodies[b].material];
         let g = if m.shear_modulus.is_finite() {
-            m.shear_modulus
+            m.shear()
         } else {
             0.0
         };

@@ -161,6 +161,25 @@ pub fn warnings(
             ));
         }
     }
+    for body in &scene.bodies {
+        let Some(m) = scene.materials.get(&body.material) else {
+            continue;
+        };
+        let speed = body.velocity.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let mach = speed / m.sound_speed();
+        if m.sound_speed_scale < 1.0 && mach > crate::scene::MACH_LIMIT {
+            w.push(format!(
+                "body `{}` moves at Mach {} in material `{}` at sound_speed_scale {}, past the weakly \
+                 compressible limit {}: raise materials.{}.sound_speed_scale",
+                body.name,
+                g(mach),
+                body.material,
+                g(m.sound_speed_scale),
+                crate::scene::MACH_LIMIT,
+                body.material
+            ));
+        }
+    }
     if let Some(d) = diag {
         if d.neighbours.mean < MIN_MEAN_NEIGHBOURS {
             w.push(format!(
@@ -270,4 +289,43 @@ pub fn measure_rate(sim: &mut Simulation) -> Result<Rate, SimError> {
         seconds,
         particle_steps_per_s: steps as f64 * sim.particles.len() as f64 / seconds.max(1e-9),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::generate_particles;
+
+    /// The Mach warnings of the coarse paper case (200 m/s; steel's longitudinal speed 8.4 km/s) with both
+    /// materials at sound-speed scale `s`.
+    fn mach_warnings(s: f64) -> Vec<String> {
+        let set = [
+            format!("materials.droplet_steel.sound_speed_scale={s}"),
+            format!("materials.substrate_steel.sound_speed_scale={s}"),
+        ];
+        let scene = Scene::from_toml_str_with_overrides(
+            include_str!("../configs/paper_steel_coarse.toml"),
+            &set,
+        )
+        .unwrap();
+        let parts = generate_particles(&scene).unwrap();
+        let est = estimate(&scene, parts.len(), 0, None);
+        warnings(&scene, &parts, &est, None)
+            .into_iter()
+            .filter(|w| w.contains("Mach"))
+            .collect()
+    }
+
+    #[test]
+    fn a_reduced_sound_speed_warns_past_mach_0_1_only() {
+        // Mach = 200 / (8.4e3 s): 0.095 at s = 1/4, 0.19 at s = 1/8.
+        assert!(mach_warnings(1.0).is_empty());
+        assert!(mach_warnings(0.25).is_empty());
+        let w = mach_warnings(0.125);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(
+            w[0].contains("`droplet`") && w[0].contains("sound_speed_scale"),
+            "{w:?}"
+        );
+    }
 }

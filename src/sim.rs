@@ -82,7 +82,7 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
     GpuMaterial {
         rho0: m.density as f32,
         bulk: k as f32,
-        shear: m.shear_modulus as f32,
+        shear: m.shear() as f32,
         yield_stress: m.yield_stress.map(|y| y as f32).unwrap_or(f32::MAX),
         hardening: m.hardening_modulus as f32,
         viscosity: m.viscosity as f32,
@@ -968,7 +968,7 @@ impl Simulation {
                     + d[1] * d[1]
                     + d[2] * d[2]
                     + 2.0 * (d[3] * d[3] + d[4] * d[4] + d[5] * d[5]);
-                t.stored_closed_form += s.vol[i] as f64 * ss / (4.0 * mat.shear_modulus);
+                t.stored_closed_form += s.vol[i] as f64 * ss / (4.0 * mat.shear());
             }
             let (lo, hi) = self.region;
             if (0..3).any(|k| x[k] < lo[k] || x[k] > hi[k]) || !x.is_finite() {

@@ -125,6 +125,17 @@ impl GpuContext {
         async fn enumerate(backends: wgpu::Backends) -> Vec<wgpu::Adapter> {
             let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
             desc.backends = backends;
+            if !(cfg!(windows) && backends.contains(wgpu::Backends::DX12)) {
+                // Indirect-call validation adds a compute dispatch in front of every indirect dispatch (about 2 ms
+                // a step on lavapipe, where the re-sort's ~30 indirect dispatches run every step, mostly empty).
+                // The search's indirect sizes are written by the host within `max_groups_per_dim` and only ever
+                // copied or zeroed on the GPU (`grid_plan`), so they are valid without it. D3D12 keeps it: there
+                // `num_workgroups`, which the passes read, is only right with it. `WGPU_VALIDATION_INDIRECT_CALL=1`
+                // turns it back on.
+                desc.flags
+                    .remove(wgpu::InstanceFlags::VALIDATION_INDIRECT_CALL);
+                desc.flags = desc.flags.with_env();
+            }
             wgpu::Instance::new(desc).enumerate_adapters(backends).await
         }
         let filter = req

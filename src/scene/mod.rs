@@ -33,7 +33,7 @@ pub use schema::{
     Body, BodyRole, ConductionForm, Conservation, Correction, Discretisation, EosKind, Heat,
     KernelKind, Material, MaterialPhase, Mechanics, NeighbourMode, Neighbours, Output, Run, Scene,
     Shape, SurfaceOutput, TimeStepping, ALWAYS_LIQUID_C, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS,
-    FRAME_STYLES, NEVER_MELTS_C,
+    FRAME_STYLES, MACH_LIMIT, NEVER_MELTS_C,
 };
 pub use validate::g;
 
@@ -765,6 +765,16 @@ material = "steel"
                 "shear_modulus = 70e9",
                 "shear_modulus = -1",
                 "materials.steel.shear_modulus",
+            ),
+            (
+                "shear_modulus = 70e9",
+                "shear_modulus = 70e9\nsound_speed_scale = 0",
+                "materials.steel.sound_speed_scale",
+            ),
+            (
+                "shear_modulus = 70e9",
+                "shear_modulus = 70e9\nsound_speed_scale = 1.5",
+                "materials.steel.sound_speed_scale",
             ),
             (
                 "heat_capacity = 560",

@@ -232,7 +232,28 @@ pub struct Material {
     /// as in the paper).
     #[serde(default)]
     pub hardening_modulus: f64,
+    /// Sound-speed scale c/c0, dimensionless, in (0, 1]; default 1. The elastic moduli the solver uses (K, and G
+    /// with it) are the given ones times its square, so every elastic wave of the material travels at this
+    /// fraction of its true speed and the acoustic step grows by its inverse where this material sets the step.
+    /// The yield stress, viscosity and heat are unchanged. A weakly compressible model stays valid while the
+    /// Mach number |v| / c stays below [`MACH_LIMIT`]; a solid's elastic strains grow by 1/scale^2. A knob that
+    /// trades accuracy for steps (docs/trade.md), not a material property.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub sound_speed_scale: f64,
 }
+
+fn one() -> f64 {
+    1.0
+}
+
+fn is_one(x: &f64) -> bool {
+    *x == 1.0
+}
+
+/// The largest Mach number |v| / c of a body whose material runs at a reduced sound speed
+/// (`sound_speed_scale` < 1) before `splat check` and `splat run` warn: density errors of a weakly compressible
+/// melt grow as Mach^2, so 0.1 keeps them near 1 % (Monaghan 1994, J. Comput. Phys. 110, 399).
+pub const MACH_LIMIT: f64 = 0.1;
 
 /// Equation of state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -581,20 +602,27 @@ impl Default for Conservation {
 impl Material {
     /// Bulk modulus K in Pa: `bulk_modulus` if given, else E G / (3 (3G - E)).
     /// NaN when neither modulus is given (rejected by validation).
+    /// Times `sound_speed_scale`^2: the modulus the solver uses.
     pub fn bulk_modulus(&self) -> f64 {
-        match (self.bulk_modulus, self.youngs_modulus) {
+        let k = match (self.bulk_modulus, self.youngs_modulus) {
             (Some(k), _) => k,
             (None, Some(e)) => {
                 let g = self.shear_modulus;
                 e * g / (3.0 * (3.0 * g - e))
             }
             (None, None) => f64::NAN,
-        }
+        };
+        k * self.sound_speed_scale.powi(2)
     }
 
-    /// Longitudinal elastic sound speed sqrt((K + 4G/3) / rho0), m/s.
+    /// Shear modulus G the solver uses, Pa: `shear_modulus` times `sound_speed_scale`^2.
+    pub fn shear(&self) -> f64 {
+        self.shear_modulus * self.sound_speed_scale.powi(2)
+    }
+
+    /// Longitudinal elastic sound speed sqrt((K + 4G/3) / rho0) of the moduli the solver uses, m/s.
     pub fn sound_speed(&self) -> f64 {
-        ((self.bulk_modulus() + 4.0 * self.shear_modulus / 3.0) / self.density).sqrt()
+        ((self.bulk_modulus() + 4.0 * self.shear() / 3.0) / self.density).sqrt()
     }
 }
 
@@ -947,6 +975,7 @@ mod tests {
             tension_cutoff: None,
             hardening_modulus: 0.0,
             phase: None,
+            sound_speed_scale: 1.0,
         }
     }
 
@@ -964,6 +993,23 @@ mod tests {
             ..m
         };
         assert_eq!(given.bulk_modulus(), 1e9);
+    }
+
+    #[test]
+    fn sound_speed_scale_slows_every_wave_and_keeps_poisson_ratio() {
+        let m = steel();
+        let half = Material {
+            sound_speed_scale: 0.5,
+            ..m.clone()
+        };
+        assert!((half.sound_speed() / m.sound_speed() - 0.5).abs() < 1e-12);
+        // Shear waves too: sqrt(G / rho) halves.
+        assert!(((half.shear() / m.shear()).sqrt() - 0.5).abs() < 1e-12);
+        // Poisson's ratio nu = (3K - 2G) / (2 (3K + G)) is that of the given E and G: E / (2G) - 1.
+        let nu = |k: f64, g: f64| (3.0 * k - 2.0 * g) / (2.0 * (3.0 * k + g));
+        let nu_given = 200e9 / (2.0 * 70e9) - 1.0;
+        assert!((nu(half.bulk_modulus(), half.shear()) - nu_given).abs() < 1e-12);
+        assert_eq!(half.yield_stress, m.yield_stress);
     }
 
     #[test]

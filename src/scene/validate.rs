@@ -365,6 +365,8 @@ fn validate_material(path: &str, m: &Material) -> Check {
     }
     non_negative(&key("hardening_modulus"), m.hardening_modulus)?;
     non_negative(&key("shear_modulus"), m.shear_modulus)?;
+    positive(&key("sound_speed_scale"), m.sound_speed_scale)?;
+    in_range(&key("sound_speed_scale"), m.sound_speed_scale, 0.0, 1.0)?;
     match (m.bulk_modulus, m.youngs_modulus) {
         (Some(_), Some(_)) => {
             return Err(SceneError::invalid(
