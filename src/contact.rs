@@ -443,7 +443,7 @@ const ERFC_CF_TERMS: usize = 100;
 /// which stays accurate where exp(x^2) overflows erfc's own range.
 fn erfcx(x: f64) -> f64 {
     if x < 1.0 {
-        (x * x).exp() * (1.0 - crate::analytic::erf(x))
+        (x * x).exp() * (1.0 - crate::analysis::analytic::erf(x))
     } else {
         let mut f = x;
         for k in (1..=ERFC_CF_TERMS).rev() {

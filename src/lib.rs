@@ -1,29 +1,30 @@
 //! splat: a GPU (wgpu/WGSL) SPH simulator of molten metal droplets hitting a substrate, after Cherepanov &
 //! Gerasimov, with the corrected (first-order consistent) operators of `docs/method.md`.
 //!
-//! Layout: [`scene`] (TOML schema, validation, lattice fill), [`gpu`] (context, pass table, engine),
-//! [`reference`] (f64 CPU twins of every pass, for the tests), [`diagnostics`] (operator diagnostics of a run).
-pub mod analytic;
-pub mod bench;
-pub mod checkpoint;
+//! Layout, lowest layer first:
+//! - [`scene`]: the TOML schema (contact laws included), validation and the lattice fill; [`symmetry`] (mirror
+//!   planes) beside it;
+//! - [`gpu`]: context, layout mirrors, pass table, schedule, engine; [`reference`]: f64 CPU twins of every pass,
+//!   for the tests; [`contact`]: the contact mechanics shared by the host and the twins;
+//! - [`sim`]: a simulation stepping a scene on the GPU;
+//! - [`analysis`]: splat figures and their tracker, operator diagnostics, the cost model, analytic references,
+//!   resolution advice;
+//! - [`io`]: snapshots, checkpoints, the output folder, frames, surfaces, plots; [`render`]: the offscreen renderer;
+//! - [`app`]: the commands (`run`, `resume`, `check`, `render`, `study`, `sweep`, `trade`, `bench`), which
+//!   `src/main.rs` dispatches to.
+pub mod analysis;
+pub mod app;
 pub mod contact;
-pub mod cost;
-pub mod diagnostics;
-pub mod frames;
 pub mod gpu;
-pub mod output;
-pub mod plot;
+pub mod io;
 pub mod reference;
 pub mod render;
-pub mod resolution;
-pub mod run;
 pub mod scene;
 pub mod sim;
-pub mod snapshot;
-pub mod splat;
-pub mod study;
-pub mod surface;
-pub mod sweep;
 pub mod symmetry;
-pub mod tracker;
-pub mod trade;
+
+/// The one item of the run loop that [`gpu`] names by this path: the relative tolerance of a time match.
+#[doc(hidden)]
+pub mod run {
+    pub use crate::app::run::TIME_MATCH_REL;
+}

@@ -5,10 +5,8 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use splat::gpu::engine::buffer_plan;
-use splat::gpu::schedule::Schedule;
-use splat::gpu::{AdapterRequest, Engine, GpuContext, OperatorConfig};
-use splat::scene::{generate_particles, ParticleSet, Scene};
+use splat::gpu::{AdapterRequest, GpuContext};
+use splat::scene::Scene;
 
 /// The built-in default scene: the paper's case at a coarse resolution (dx = 6 um).
 const DEFAULT_SCENE: &str = include_str!("../configs/paper_steel_coarse.toml");
@@ -232,90 +230,6 @@ fn gpu(adapter: &Option<String>) -> Result<Arc<GpuContext>> {
     Ok(Arc::new(ctx))
 }
 
-fn engine_for(ctx: &Arc<GpuContext>, scene: &Scene, parts: &ParticleSet) -> Result<Engine> {
-    let cfg = OperatorConfig::from_scene(scene);
-    let pos: Vec<[f32; 3]> = parts
-        .pos
-        .iter()
-        .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
-        .collect();
-    let vol: Vec<f32> = parts
-        .mass
-        .iter()
-        .zip(&parts.density)
-        .map(|(m, r)| (m / r) as f32)
-        .collect();
-    Ok(Engine::new(ctx.clone(), &cfg, &pos, &vol)?)
-}
-
-fn print_scene_summary(scene: &Scene, parts: &ParticleSet) {
-    println!("scene `{}`", scene.name);
-    println!(
-        "  dx {:.3e} m, h {:.3e} m (h/dx {:.3}), kernel {:?}",
-        scene.discretisation.dx,
-        scene.smoothing_length(),
-        scene.discretisation.resolved_h_over_dx(),
-        scene.discretisation.kernel
-    );
-    for (b, body) in scene.bodies.iter().enumerate() {
-        let n = parts.body.iter().filter(|x| **x as usize == b).count();
-        let fixed = parts
-            .body
-            .iter()
-            .zip(&parts.fixed)
-            .filter(|(x, f)| **x as usize == b && **f)
-            .count();
-        println!("  body {b} `{}`: {n} particles ({fixed} fixed)", body.name);
-    }
-    println!("  particles {}", parts.len());
-    if !scene.symmetry.is_empty() {
-        let planes = splat::symmetry::Planes::new(&scene.symmetry);
-        println!(
-            "  symmetry planes: the particles are 1/{} of the mirrored whole",
-            planes.multiplicity()
-        );
-        for note in splat::symmetry::cut_notes(scene) {
-            println!("  {note}");
-        }
-    }
-}
-
-/// What `splat check` prints of the final splat (`resolution::scene_splat`): the estimate, and where the scene does
-/// not resolve it the cost of the case that would, from the scene's `steps` at the initial dt and the `rate`
-/// measured on it.
-fn print_final_splat(
-    scene: &Scene,
-    final_splat: &Option<Result<splat::resolution::SceneSplat, String>>,
-    particles: usize,
-    steps: Option<f64>,
-    rate: Option<&Result<splat::cost::Rate, splat::sim::SimError>>,
-) {
-    let sp = match final_splat {
-        None => {
-            println!(
-                "final splat: no estimate (the scene has no droplet body on a substrate body)"
-            );
-            return;
-        }
-        Some(Err(why)) => {
-            println!("final splat: no estimate: {why}");
-            return;
-        }
-        Some(Ok(sp)) => sp,
-    };
-    let r = rate.and_then(|r| r.as_ref().ok());
-    let own = match (steps, r) {
-        (Some(n), Some(r)) => Some(n * particles as f64 / r.particle_steps_per_s),
-        _ => None,
-    };
-    let cost = (!sp.resolved)
-        .then(|| splat::resolution::scaled_cost(scene, sp.resolving_dx_m, particles, steps, r));
-    print!("{}", splat::resolution::format(sp, cost.as_ref(), own));
-    if let Some(Err(e)) = rate {
-        println!("  rate not measured: {e}");
-    }
-}
-
 /// Exit status of a run stopped by SIGINT or SIGTERM (the shells' 128 + SIGINT); other failures exit with 1.
 const EXIT_INTERRUPTED: i32 = 130;
 
@@ -350,12 +264,12 @@ fn run_one_case(
     adapter: &Option<String>,
     dir: &Path,
     k: usize,
-    opts: &splat::run::RunOptions,
+    opts: &splat::app::run::RunOptions,
 ) -> Result<()> {
     let ctx = gpu(adapter)?;
-    splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
-    match splat::sweep::run_case(ctx, dir, k, opts)? {
-        splat::sweep::CaseOutcome::Failed(why) => anyhow::bail!("case {k}: {why}"),
+    splat::app::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
+    match splat::app::sweep::run_case(ctx, dir, k, opts)? {
+        splat::app::sweep::CaseOutcome::Failed(why) => anyhow::bail!("case {k}: {why}"),
         o => {
             println!("case {k}: {o:?}");
             Ok(())
@@ -366,13 +280,13 @@ fn run_one_case(
 /// `--slurm` of `splat sweep` and `splat trade` (`command`): writes the batch script, submits it unless
 /// `no_submit`, and says what happened.
 fn submit(
-    plan: &splat::sweep::Plan,
+    plan: &splat::app::sweep::Plan,
     out: &Path,
     command: &str,
     sbatch: &[String],
     no_submit: bool,
 ) -> Result<()> {
-    let s = splat::sweep::submit_slurm(plan, out, command, sbatch, no_submit)?;
+    let s = splat::app::sweep::submit_slurm(plan, out, command, sbatch, no_submit)?;
     println!("wrote {}", s.script.display());
     if let Some(id) = s.job_id {
         println!(
@@ -382,33 +296,6 @@ fn submit(
         );
     }
     Ok(())
-}
-
-/// Prints what a finished run reports.
-fn print_run_summary(summary: &splat::run::RunSummary, out: &Path) {
-    println!(
-        "{}: {} steps to t = {:.3e} s in {:.1} s ({:.3e} particle-steps/s)",
-        summary.status,
-        summary.steps,
-        summary.t_end_s,
-        summary.wall_s,
-        summary.particle_steps_per_s
-    );
-    let c = &summary.conservation;
-    println!(
-        "  momentum drift {:.2e}, angular {:.2e}, energy error {:.2e} of KE0 ({:.2e} of E0)",
-        c.momentum_drift_rel,
-        c.angular_momentum_drift_rel,
-        c.energy_error_rel_kinetic,
-        c.energy_error_rel_total
-    );
-    let d = &summary.dissipation;
-    println!(
-        "  dissipated (fraction of KE0): viscosity {:.3}, plasticity {:.3}, artificial viscosity {:.3}; \
-         kinetic remaining {:.3}",
-        d.viscosity, d.plasticity, d.artificial_viscosity, d.kinetic_energy_fraction_remaining
-    );
-    println!("wrote {}", out.display());
 }
 
 fn run_cli(cli: Cli) -> Result<()> {
@@ -426,45 +313,19 @@ fn run_cli(cli: Cli) -> Result<()> {
             }
             let scene = load_scene(scene.as_deref(), &set)?;
             let ctx = gpu(&cli.adapter)?;
-            // Sizes are refused from the counts, before a particle exists or the folder is taken.
-            splat::sim::check_sizes(&scene, ctx.binding_limit())
-                .map_err(|e| anyhow::anyhow!("refused: {e}"))?;
-            let parts = generate_particles(&scene)?;
-            print_scene_summary(&scene, &parts);
-            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scene.name));
-            if (!scene.mechanics.enabled && !scene.heat_enabled()) || scene.run.t_end <= 0.0 {
-                // Nothing to advance: evaluate the operators once and report them.
-                let mut eng = engine_for(&ctx, &scene, &parts)?;
-                eng.search_and_correct()?;
-                let diag = splat::diagnostics::evaluate(&mut eng)?;
-                println!("operators at t = 0:\n{diag}");
-                diag.status.check(scene.neighbours.max_neighbours)?;
-                return Ok(());
-            }
-            println!(
-                "running to t = {:.3e} s, output every {:.3e} s, into {}",
-                scene.run.t_end,
-                scene.run.output_interval,
-                out.display()
-            );
-            let opts = splat::run::RunOptions {
+            let opts = splat::app::run::RunOptions {
                 progress: !quiet,
                 force,
             };
-            splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
-            let summary = splat::run::run_scene(ctx, scene, &out, &opts)?;
-            print_run_summary(&summary, &out);
+            splat::app::run::run_command(ctx, scene, out, &opts)?;
         }
         Command::Resume { dir, t_end, quiet } => {
             let ctx = gpu(&cli.adapter)?;
-            let opts = splat::run::RunOptions {
+            let opts = splat::app::run::RunOptions {
                 progress: !quiet,
                 force: false,
             };
-            splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
-            println!("resuming the run in {}", dir.display());
-            let summary = splat::run::resume_run(ctx, &dir, t_end, &opts)?;
-            print_run_summary(&summary, &dir);
+            splat::app::run::resume_command(ctx, &dir, t_end, &opts)?;
         }
         Command::Render {
             dir,
@@ -474,16 +335,14 @@ fn run_cli(cli: Cli) -> Result<()> {
             force,
         } => {
             let ctx = gpu(&cli.adapter)?;
-            let n = splat::run::render_dir(
+            splat::app::render::render_command(
                 &ctx,
                 &dir,
                 field.as_deref(),
                 camera.as_deref(),
                 style.as_deref(),
                 force,
-            )
-            .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
-            println!("rendered {n} frames into {}", dir.join("frames").display());
+            )?;
         }
         Command::Check { scene, set, no_gpu } => {
             let scene = load_scene(Some(&scene), &set)?;
@@ -493,91 +352,7 @@ fn run_cli(cli: Cli) -> Result<()> {
             } else {
                 Some(gpu(&cli.adapter)?)
             };
-            let limit = ctx
-                .as_ref()
-                .map_or(splat::gpu::context::ANY_ADAPTER_BINDING_LIMIT, |c| {
-                    c.binding_limit()
-                });
-            splat::sim::check_sizes(&scene, limit).map_err(|e| {
-                let whose = if no_gpu {
-                    " (with --no-gpu the limit is the largest storage binding any adapter offers)"
-                } else {
-                    ""
-                };
-                anyhow::anyhow!("refused: {e}{whose}")
-            })?;
-            let parts = generate_particles(&scene)?;
-            print_scene_summary(&scene, &parts);
-            let cfg = OperatorConfig::from_scene(&scene);
-            let dx = scene.discretisation.dx;
-            let plan = buffer_plan(
-                &cfg,
-                &splat::sim::features(&scene),
-                parts.len(),
-                dx * dx * dx,
-                scene.materials.len(),
-                scene.bodies.len(),
-            );
-            print!("{}", splat::gpu::engine::format_plan(&plan, parts.len()));
-            println!(
-                "neighbour candidates: {} (neighbours.mode = \"{}\"; auto assumes a {} MiB storage binding here, \
-                 the run uses the adapter's)",
-                match cfg.nbr_layout(parts.len(), dx * dx * dx) {
-                    splat::gpu::engine::NbrLayout::List { cap } => format!("lists of {cap}"),
-                    splat::gpu::engine::NbrLayout::Mask { words } => format!("masks of {words} words"),
-                },
-                format!("{:?}", scene.neighbours.mode).to_lowercase(),
-                cfg.binding_limit >> 20
-            );
-            println!("pass schedule:\n{}", Schedule::for_scene(&scene));
-            let gpu_bytes = splat::gpu::engine::plan_bytes(&plan);
-            let final_splat = splat::resolution::scene_splat(&scene);
-            // The rate is measured (below) only where a resolving case's wall time needs it.
-            let needs_rate = matches!(&final_splat, Some(Ok(sp)) if !sp.resolved);
-            let report = |dt0: Option<f64>,
-                          diag: Option<&splat::diagnostics::OperatorDiagnostics>,
-                          rate: Option<&Result<splat::cost::Rate, splat::sim::SimError>>|
-             -> Result<()> {
-                let est = splat::cost::estimate(&scene, parts.len(), gpu_bytes, dt0);
-                print!("{}", splat::cost::format(&est));
-                print_final_splat(&scene, &final_splat, parts.len(), est.steps, rate);
-                for w in splat::cost::warnings(&scene, &parts, &est, diag) {
-                    println!("warning: {w}");
-                }
-                if let Some(w) = final_splat
-                    .as_ref()
-                    .and_then(|r| r.as_ref().ok())
-                    .and_then(splat::resolution::unresolved_warning)
-                {
-                    println!("warning: {w}");
-                }
-                // What `splat run` refuses, check refuses too.
-                match splat::cost::refusal(&scene, &est) {
-                    Some(why) => Err(anyhow::anyhow!("refused: {why}")),
-                    None => Ok(()),
-                }
-            };
-            let Some(ctx) = ctx else {
-                return report(None, None, None);
-            };
-            let diag = {
-                let mut eng = engine_for(&ctx, &scene, &parts)?;
-                eng.search_and_correct()?;
-                splat::diagnostics::evaluate(&mut eng)?
-            };
-            println!("operators at t = 0:\n{diag}");
-            diag.status.check(scene.neighbours.max_neighbours)?;
-            // The initial step: the simulation's first stages (no output is written).
-            let (dt0, rate) = if scene.mechanics.enabled || scene.heat_enabled() {
-                let mut sim = splat::sim::Simulation::new(ctx.clone(), scene.clone())?;
-                let dt0 = sim.engine.read_step()?.dt_cfl as f64;
-                // The adapter's rate on this scene: a few timed steps.
-                let rate = needs_rate.then(|| splat::cost::measure_rate(&mut sim));
-                (Some(dt0), rate)
-            } else {
-                (None, None)
-            };
-            report(dt0, Some(&diag), rate.as_ref())?;
+            splat::app::check::check(ctx, &scene, no_gpu)?;
         }
         Command::Study {
             scene,
@@ -613,12 +388,12 @@ fn run_cli(cli: Cli) -> Result<()> {
             } else {
                 Some(gpu(&cli.adapter)?)
             };
-            let opts = splat::run::RunOptions {
+            let opts = splat::app::run::RunOptions {
                 progress: !quiet,
                 force,
             };
-            let study = splat::study::run_study(ctx, &load, &set, &dx, &out, &opts)?;
-            println!("{}", splat::study::markdown(&study));
+            let study = splat::app::study::run_study(ctx, &load, &set, &dx, &out, &opts)?;
+            println!("{}", splat::app::study::markdown(&study));
             println!("study written to {}", out.display());
         }
         Command::Sweep {
@@ -632,13 +407,13 @@ fn run_cli(cli: Cli) -> Result<()> {
             run_case,
             quiet,
         } => {
-            let opts = splat::run::RunOptions {
+            let opts = splat::app::run::RunOptions {
                 progress: !quiet,
                 force: false,
             };
             if let Some(dir) = collect {
-                let c = splat::sweep::collect(&dir)?;
-                println!("{}", splat::sweep::markdown(&c));
+                let c = splat::app::sweep::collect(&dir)?;
+                println!("{}", splat::app::sweep::markdown(&c));
                 println!("wrote {}/sweep.{{csv,md,json,png}}", dir.display());
                 return Ok(());
             }
@@ -651,9 +426,9 @@ fn run_cli(cli: Cli) -> Result<()> {
             let file = sweep.ok_or_else(|| {
                 anyhow::anyhow!("give the sweep file (SWEEP.toml), or --collect DIR")
             })?;
-            let sw = splat::sweep::Sweep::from_file(&file)?;
+            let sw = splat::app::sweep::Sweep::from_file(&file)?;
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&sw.name));
-            let plan = splat::sweep::prepare(&sw, &out)?;
+            let plan = splat::app::sweep::prepare(&sw, &out)?;
             println!(
                 "sweep `{}`: {} cases of {} into {}",
                 plan.name,
@@ -667,14 +442,14 @@ fn run_cli(cli: Cli) -> Result<()> {
             }
             if local {
                 let ctx = gpu(&cli.adapter)?;
-                splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
-                splat::sweep::run_local(ctx, &plan, &out, &opts, &mut |c, o| {
+                splat::app::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
+                splat::app::sweep::run_local(ctx, &plan, &out, &opts, &mut |c, o| {
                     println!("{}: {o:?}", c.name)
                 })?;
-                let col = splat::sweep::collect(&out)?;
-                println!("{}", splat::sweep::markdown(&col));
+                let col = splat::app::sweep::collect(&out)?;
+                println!("{}", splat::app::sweep::markdown(&col));
                 // Every case as its folder says, not only those this call ran.
-                println!("{}", splat::sweep::check_states(&plan, &out, "cases")?);
+                println!("{}", splat::app::sweep::check_states(&plan, &out, "cases")?);
             } else if slurm {
                 submit(&plan, &out, "sweep", &sbatch, no_submit)?;
             }
@@ -690,13 +465,13 @@ fn run_cli(cli: Cli) -> Result<()> {
             run_case,
             quiet,
         } => {
-            let opts = splat::run::RunOptions {
+            let opts = splat::app::run::RunOptions {
                 progress: !quiet,
                 force: false,
             };
             if let Some(dir) = collect {
-                let c = splat::trade::collect(&dir)?;
-                println!("{}", splat::trade::markdown(&c));
+                let c = splat::app::trade::collect(&dir)?;
+                println!("{}", splat::app::trade::markdown(&c));
                 println!("wrote {}/trade.{{csv,md,json,png}}", dir.display());
                 return Ok(());
             }
@@ -709,9 +484,9 @@ fn run_cli(cli: Cli) -> Result<()> {
             let file = trade.ok_or_else(|| {
                 anyhow::anyhow!("give the trade file (TRADE.toml), or --collect DIR")
             })?;
-            let tr = splat::trade::Trade::from_file(&file)?;
+            let tr = splat::app::trade::Trade::from_file(&file)?;
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&tr.name));
-            let p = splat::trade::prepare(&tr, &out)?;
+            let p = splat::app::trade::prepare(&tr, &out)?;
             println!(
                 "trade `{}`: the reference and {} settings of {} into {}",
                 p.trade.name,
@@ -734,14 +509,17 @@ fn run_cli(cli: Cli) -> Result<()> {
             }
             if local {
                 let ctx = gpu(&cli.adapter)?;
-                splat::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
+                splat::app::run::install_interrupt_handler().map_err(anyhow::Error::msg)?;
                 let labels: Vec<&str> = p.trade.settings.iter().map(|s| s.label.as_str()).collect();
-                splat::sweep::run_local(ctx, &p.sweep, &out, &opts, &mut |c, o| {
+                splat::app::sweep::run_local(ctx, &p.sweep, &out, &opts, &mut |c, o| {
                     println!("{} ({}): {o:?}", c.name, labels[c.index])
                 })?;
-                let col = splat::trade::collect(&out)?;
-                println!("{}", splat::trade::markdown(&col));
-                println!("{}", splat::sweep::check_states(&p.sweep, &out, "runs")?);
+                let col = splat::app::trade::collect(&out)?;
+                println!("{}", splat::app::trade::markdown(&col));
+                println!(
+                    "{}",
+                    splat::app::sweep::check_states(&p.sweep, &out, "runs")?
+                );
             } else if slurm {
                 submit(&p.sweep, &out, "trade", &sbatch, no_submit)?;
             }
@@ -764,14 +542,14 @@ fn run_cli(cli: Cli) -> Result<()> {
                 })
                 .collect::<Result<Vec<_>>>()?;
             let ctx = gpu(&cli.adapter)?;
-            let rows = splat::bench::run(&ctx, &sizes, repeats.max(1), &modes)?;
-            println!("{}", splat::bench::format_table(&rows));
+            let rows = splat::app::bench::run(&ctx, &sizes, repeats.max(1), &modes)?;
+            println!("{}", splat::app::bench::format_table(&rows));
             let report = serde_json::json!({
                 "adapter": ctx.summary,
                 "timing": "wall time of each stage, submit + wait (no timestamp queries)",
                 "rows": rows,
             });
-            splat::output::write_json(&json, &report)
+            splat::io::output::write_json(&json, &report)
                 .map_err(|e| anyhow::anyhow!("writing {}: {e}", json.display()))?;
             println!("wrote {}", json.display());
         }

@@ -53,7 +53,7 @@ pub enum SimError {
     Output(String),
     #[error("checkpoint: {0}")]
     Checkpoint(String),
-    /// The scene would not end well (see [`crate::cost::refusal`]); refused before the first step.
+    /// The scene would not end well (see [`crate::analysis::cost::refusal`]); refused before the first step.
     #[error("refused: {0}")]
     Refused(String),
     /// The output folder cannot be taken (locked by another process, or holding another run's outputs).

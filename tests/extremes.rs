@@ -4,7 +4,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 mod common;
 use common::*;
-use splat::run::{run_scene, RunOptions};
+use splat::app::run::{run_scene, RunOptions};
 use splat::scene::Scene;
 
 /// validation.md / docs/method.md section 4: the energy error of a run that completes stays within 0.1 % of KE0.
@@ -38,14 +38,14 @@ fn run_measured(name: &str, scene: Scene) -> (String, Option<f64>) {
     let status = json["status"].as_str().unwrap().to_string();
     for entry in std::fs::read_dir(dir.join("particles")).unwrap() {
         let path = entry.unwrap().path();
-        let d = splat::snapshot::read_vtp(&path).unwrap();
+        let d = splat::io::snapshot::read_vtp(&path).unwrap();
         assert!(
             d.points.iter().flatten().all(|v| v.is_finite()),
             "{name}: non-finite position in {}",
             path.display()
         );
         for (k, a) in &d.arrays {
-            if let splat::snapshot::ArrayData::F32 { values, .. } = a {
+            if let splat::io::snapshot::ArrayData::F32 { values, .. } = a {
                 assert!(
                     values.iter().all(|v| v.is_finite()),
                     "{name}: non-finite `{k}` in {}",
@@ -214,10 +214,10 @@ fn outputs_are_whole_and_the_frame_is_not_trivial() {
     }
     assert!(json["adapter"]["name"].is_string() && json["adapter"]["backend"].is_string());
     // The time series and each snapshot round-trip with the documented fields.
-    let pvd = splat::snapshot::read_pvd(&dir.join("particles.pvd")).unwrap();
+    let pvd = splat::io::snapshot::read_pvd(&dir.join("particles.pvd")).unwrap();
     assert_eq!(pvd.len(), 3);
     for (_, file) in &pvd {
-        let d = splat::snapshot::read_vtp(&dir.join(file)).unwrap();
+        let d = splat::io::snapshot::read_vtp(&dir.join(file)).unwrap();
         assert_eq!(d.points.len(), summary.particles);
         for f in [
             "velocity",
@@ -230,7 +230,7 @@ fn outputs_are_whole_and_the_frame_is_not_trivial() {
             assert!(d.arrays.contains_key(f), "{file} lacks `{f}`");
         }
     }
-    let (header, rows) = splat::snapshot::read_csv(&dir.join("diagnostics.csv")).unwrap();
+    let (header, rows) = splat::io::snapshot::read_csv(&dir.join("diagnostics.csv")).unwrap();
     // One row per readback (every run.readback_interval steps), from t = 0 to the end.
     assert_eq!(header[0], "step");
     assert!(rows.len() >= pvd.len(), "{} rows", rows.len());
@@ -417,7 +417,7 @@ fn fragments_are_tracked_with_size_and_velocity() {
         let speed = h["speeds_m_s"][0].as_f64().unwrap();
         assert!((speed - 3.0).abs() < 1e-3, "speed {speed} m/s");
     }
-    let (header, rows) = splat::snapshot::read_csv(&dir.join("diagnostics.csv")).unwrap();
+    let (header, rows) = splat::io::snapshot::read_csv(&dir.join("diagnostics.csv")).unwrap();
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     let last = rows.last().unwrap();
     assert!((last[col("splat_fragment_max_speed_m_s")] - 3.0).abs() < 1e-3);

@@ -151,7 +151,7 @@ fn damaged_cut_emptied_and_old_checkpoints_are_refused() {
     let out = resume(&run, &["--t-end", "3e-9"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains(&format!("format {}", splat::checkpoint::VERSION)),
+        stderr.contains(&format!("format {}", splat::io::checkpoint::VERSION)),
         "{stderr}"
     );
     // The good one resumes.
@@ -265,9 +265,9 @@ fn a_run_stopped_by_an_error_says_why_in_run_json() {
     let run = dir.join("run");
     run_tiny(&scene, &run);
     let cp_path = run.join("checkpoint.bin");
-    let mut cp = splat::checkpoint::read(&cp_path).unwrap();
+    let mut cp = splat::io::checkpoint::read(&cp_path).unwrap();
     cp.particles += 1;
-    std::fs::write(&cp_path, splat::checkpoint::encode(&cp).unwrap()).unwrap();
+    std::fs::write(&cp_path, splat::io::checkpoint::encode(&cp).unwrap()).unwrap();
     let out = resume(&run, &["--t-end", "3e-9"]);
     assert_refused(&out, &["particles"], "a checkpoint that does not fit");
     let status = run_json(&run)["status"].as_str().unwrap().to_string();

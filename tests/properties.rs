@@ -99,8 +99,8 @@ fn accepted_whole(result: Result<Scene, splat::scene::SceneError>) -> Result<(),
         let back = back.unwrap();
         prop_assert_eq!(back.to_toml_string(), text);
         prop_assert_eq!(
-            splat::checkpoint::scene_identity(&back),
-            splat::checkpoint::scene_identity(&scene)
+            splat::io::checkpoint::scene_identity(&back),
+            splat::io::checkpoint::scene_identity(&scene)
         );
     }
     Ok(())
@@ -158,9 +158,9 @@ fn checkpoint_bytes() -> &'static Vec<u8> {
                 .unwrap(),
             "the tiny_box run",
         );
-        let bytes = std::fs::read(dir.join(splat::checkpoint::FILE)).unwrap();
+        let bytes = std::fs::read(dir.join(splat::io::checkpoint::FILE)).unwrap();
         let _ = std::fs::remove_dir_all(&dir);
-        assert!(splat::checkpoint::decode(&bytes).is_ok());
+        assert!(splat::io::checkpoint::decode(&bytes).is_ok());
         bytes
     })
 }
@@ -172,7 +172,7 @@ proptest! {
     fn cut_checkpoints_are_refused(cut in any::<prop::sample::Index>()) {
         let bytes = checkpoint_bytes();
         let at = cut.index(bytes.len());
-        prop_assert!(splat::checkpoint::decode(&bytes[..at]).is_err(), "cut at {} of {}", at, bytes.len());
+        prop_assert!(splat::io::checkpoint::decode(&bytes[..at]).is_err(), "cut at {} of {}", at, bytes.len());
     }
 
     #[test]
@@ -185,13 +185,13 @@ proptest! {
             bytes[at] ^= x;
         }
         if bytes != *checkpoint_bytes() {
-            prop_assert!(splat::checkpoint::decode(&bytes).is_err());
+            prop_assert!(splat::io::checkpoint::decode(&bytes).is_err());
         }
     }
 
     #[test]
     fn random_bytes_are_refused(junk in proptest::collection::vec(any::<u8>(), 0..512)) {
-        prop_assert!(splat::checkpoint::decode(&junk).is_err());
+        prop_assert!(splat::io::checkpoint::decode(&junk).is_err());
     }
 }
 
@@ -260,9 +260,9 @@ proptest! {
         let path = dir.join(format!("sweep_{}.toml", std::process::id()));
         let text = format!("scene = \"tiny_box.toml\"\n{}", params.concat());
         std::fs::write(&path, &text).unwrap();
-        if let Ok(sweep) = splat::sweep::Sweep::from_file(&path) {
+        if let Ok(sweep) = splat::app::sweep::Sweep::from_file(&path) {
             let product: usize = sweep.parameters.iter().map(|p| p.values.len()).product();
-            prop_assert!((1..=splat::sweep::MAX_CASES).contains(&product), "{}", text);
+            prop_assert!((1..=splat::app::sweep::MAX_CASES).contains(&product), "{}", text);
             let cases = sweep.cases();
             prop_assert_eq!(cases.len(), product);
             let mut names: Vec<&str> = cases.iter().map(|c| c.name.as_str()).collect();

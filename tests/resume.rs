@@ -437,7 +437,7 @@ fn a_stopped_run_writes_the_state_of_its_last_good_step() {
         "last_good_particles_{:06}.vtp",
         j["outputs"].as_u64().unwrap()
     );
-    let snap = splat::snapshot::read_vtp(&dir.join("particles").join(&name)).unwrap();
+    let snap = splat::io::snapshot::read_vtp(&dir.join("particles").join(&name)).unwrap();
     assert_eq!(snap.cycle, Some(step[good] as i64), "{name}");
     let t = snap.time.unwrap();
     assert!(

@@ -27,7 +27,7 @@ fn every_config_parses_validates_and_evaluates() {
             .is_some_and(|n| n.to_string_lossy().starts_with("sweep_"))
         {
             // A sweep file: every case's scene validates.
-            let sweep = splat::sweep::Sweep::from_file(&path)
+            let sweep = splat::app::sweep::Sweep::from_file(&path)
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             for case in sweep.cases() {
                 Scene::from_file_with_overrides(&sweep.scene, &case.overrides)
@@ -40,7 +40,7 @@ fn every_config_parses_validates_and_evaluates() {
             .is_some_and(|n| n.to_string_lossy().starts_with("trade_"))
         {
             // A trade file: every setting's scene validates.
-            let trade = splat::trade::Trade::from_file(&path)
+            let trade = splat::app::trade::Trade::from_file(&path)
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             for case in trade.cases() {
                 Scene::from_file_with_overrides(&trade.scene, &case.overrides)
@@ -69,7 +69,7 @@ fn every_config_parses_validates_and_evaluates() {
             .collect();
         let mut e = Engine::new(ctx.clone(), &cfg, &pos, &vol).unwrap();
         e.search_and_correct().unwrap();
-        let d = splat::diagnostics::evaluate(&mut e).unwrap();
+        let d = splat::analysis::diagnostics::evaluate(&mut e).unwrap();
         d.status.check(cfg.max_neighbours).unwrap();
         println!("{}:\n{d}", path.display());
         assert!(

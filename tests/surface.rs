@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::process::Output;
 
-use splat::snapshot::{read_pvd, read_vtp, ArrayData};
+use splat::io::snapshot::{read_pvd, read_vtp, ArrayData};
 
 /// Particle spacing of the test runs, m (the coarse paper case at 10 um: 208 droplet particles).
 const DX: f64 = 1e-5;

@@ -29,10 +29,10 @@ const ENERGY_TOL: f64 = 1e-3;
 // ---------------------------------------------------------------------------------------------------------------
 // Reference functions (validation.md), computed here from their formulas.
 
-use splat::analytic::erf;
+use splat::analysis::analytic::erf;
 
 fn bisect(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
-    splat::analytic::bisect(f, lo, hi).expect("bisection bracket")
+    splat::analysis::analytic::bisect(f, lo, hi).expect("bisection bracket")
 }
 
 /// One-phase Stefan: lambda e^(lambda^2) erf(lambda) = Ste / sqrt(pi).

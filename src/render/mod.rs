@@ -879,7 +879,7 @@ pub fn assemble_gif(frames_dir: &Path, path: &Path) -> Result<usize, RenderError
             enc.encode_frame(frame)?;
         }
     }
-    crate::snapshot::write_atomic(path, &bytes)?;
+    crate::io::snapshot::write_atomic(path, &bytes)?;
     Ok(files.len())
 }
 

@@ -746,9 +746,9 @@ fn shipped_scenes_are_not_clipped_by_any_camera() {
         };
         for cam in crate::scene::CAMERAS {
             scene.output.camera = cam.to_string();
-            let mut spec = crate::run::frame_spec(
+            let mut spec = crate::app::run::frame_spec(
                 &scene,
-                crate::frames::frame_box(&scene, &parts.pos),
+                crate::io::frames::frame_box(&scene, &parts.pos),
                 String::new(),
                 (0.0, 1.0),
                 0.0,

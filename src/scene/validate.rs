@@ -318,7 +318,7 @@ fn validate_mechanics(scene: &Scene) -> Check {
 }
 
 fn validate_name(name: &str) -> Check {
-    match crate::output::folder_name_error(name) {
+    match crate::io::output::folder_name_error(name) {
         Some(why) => Err(SceneError::invalid("name", why)),
         None => Ok(()),
     }

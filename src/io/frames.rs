@@ -4,15 +4,15 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::app::run::ThermalFields;
 use crate::gpu::layout::pword;
 use crate::gpu::GpuContext;
-use crate::output::Claim;
+use crate::io::output::Claim;
+use crate::io::snapshot::frame_name;
+use crate::io::surface::Surfaces;
 use crate::render::{CameraPreset, ColourMap, FrameSpec, MeshInput, ParticleColours, Renderer};
-use crate::run::ThermalFields;
 use crate::scene::Scene;
 use crate::sim::HostState;
-use crate::snapshot::frame_name;
-use crate::surface::Surfaces;
 
 /// The bodies' surfaces in state `s`: whole, or for a cross-section frame (`cut`) those of the particles behind
 /// the frame's plane (y at least the centre of the frame box `box0`), whose cut face shows the plane.
@@ -25,9 +25,9 @@ pub(crate) fn surfaces_of(
     let (dx, p) = (scene.discretisation.dx, &scene.output.surface);
     if cut {
         let y0 = (0.5 * (box0.0[1] + box0.1[1])) as f32;
-        crate::surface::reconstruct_where(s, dx, p, |x| x[1] >= y0)
+        crate::io::surface::reconstruct_where(s, dx, p, |x| x[1] >= y0)
     } else {
-        crate::surface::reconstruct(s, dx, p)
+        crate::io::surface::reconstruct(s, dx, p)
     }
 }
 
@@ -467,7 +467,7 @@ pub fn render_dir(
         ));
     }
     // The folder's lock: no run may be writing its frames meanwhile.
-    let _lock = crate::output::claim_output_dir(dir, Claim::Resume)?;
+    let _lock = crate::io::output::claim_output_dir(dir, Claim::Resume)?;
     let frames_dir = dir.join("frames");
     let old: Vec<PathBuf> = std::fs::read_dir(&frames_dir)
         .map(|rd| {
@@ -518,7 +518,7 @@ pub fn render_dir(
     }
 
     let entries =
-        crate::snapshot::read_pvd(&dir.join("particles.pvd")).map_err(|e| e.to_string())?;
+        crate::io::snapshot::read_pvd(&dir.join("particles.pvd")).map_err(|e| e.to_string())?;
     if entries.is_empty() {
         return Err(format!(
             "{} lists no snapshots",
@@ -539,7 +539,7 @@ pub fn render_dir(
     let mut speed_max = 0.0f32;
     for (k, (time, file)) in entries.iter().enumerate() {
         let data =
-            crate::snapshot::read_vtp(&dir.join(file)).map_err(|e| format!("{file}: {e}"))?;
+            crate::io::snapshot::read_vtp(&dir.join(file)).map_err(|e| format!("{file}: {e}"))?;
         let (s, th) = host_state_from_vtp(&data).map_err(|e| format!("{file}: {e}"))?;
         if box0.is_none() {
             let p: Vec<[f64; 3]> = s
@@ -577,8 +577,10 @@ pub fn render_dir(
     Ok(entries.len())
 }
 
-fn host_state_from_vtp(d: &crate::snapshot::VtpData) -> Result<(HostState, ThermalFields), String> {
-    use crate::snapshot::ArrayData;
+fn host_state_from_vtp(
+    d: &crate::io::snapshot::VtpData,
+) -> Result<(HostState, ThermalFields), String> {
+    use crate::io::snapshot::ArrayData;
     let n = d.points.len();
     let f32s = |name: &str, comps: usize| -> Result<Vec<f32>, String> {
         match d.arrays.get(name) {

@@ -159,7 +159,7 @@ pub struct SplatFigures {
     /// The fragments, heaviest first (at most [`FRAGMENT_LIST_MAX`]; `fragments` counts them all).
     pub fragment_list: Vec<Fragment>,
     /// `thickness_m / dx`: the particles through the splat's disc-equivalent thickness (0 without a splat, NaN
-    /// without a positive dx). Below [`crate::resolution::MIN_PARTICLES_ACROSS_FILM`] the film has no interior
+    /// without a positive dx). Below [`crate::analysis::resolution::MIN_PARTICLES_ACROSS_FILM`] the film has no interior
     /// and its figures depend on dx.
     #[serde(default)]
     pub thickness_particles: f64,

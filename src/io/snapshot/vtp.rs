@@ -29,8 +29,8 @@ use std::path::Path;
 use base64::engine::general_purpose::STANDARD;
 use base64::Engine as _;
 
-use crate::snapshot::xml::{escape, parse_document, Element};
-use crate::snapshot::{write_atomic, FieldData, Snapshot, SnapshotError};
+use crate::io::snapshot::xml::{escape, parse_document, Element};
+use crate::io::snapshot::{write_atomic, FieldData, Snapshot, SnapshotError};
 
 /// One PointData array as read back.
 #[derive(Debug, Clone, PartialEq)]
@@ -650,8 +650,8 @@ pub fn read_vtp(path: &Path) -> Result<VtpData, SnapshotError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::snapshot::test_util::{list_dir, scratch_dir};
-    use crate::snapshot::Field;
+    use crate::io::snapshot::test_util::{list_dir, scratch_dir};
+    use crate::io::snapshot::Field;
 
     struct Sample {
         pos: Vec<[f32; 3]>,

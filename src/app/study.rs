@@ -6,9 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use crate::app::run::{run_scene, RunOptions};
 use crate::gpu::GpuContext;
-use crate::plot::{Axis, Panel, Series, Style};
-use crate::run::{run_scene, RunOptions};
+use crate::io::plot::{Axis, Panel, Series, Style};
 use crate::scene::Scene;
 
 /// One resolution of a study.
@@ -128,7 +128,7 @@ impl StudyRow {
             after_contact: Vec::new(),
         };
         if let Ok((header, rows)) =
-            crate::snapshot::read_csv(&out.join(dir).join("diagnostics.csv"))
+            crate::io::snapshot::read_csv(&out.join(dir).join("diagnostics.csv"))
         {
             for d in delays {
                 let t = row.first_contact_s.map(|tc| tc + d);
@@ -206,7 +206,7 @@ pub fn neumann_of(scene: &Scene) -> Option<Neumann> {
     if !same {
         return None;
     }
-    let lambda = crate::analytic::three_region_lambda(
+    let lambda = crate::analysis::analytic::three_region_lambda(
         cold.temperature,
         hot.temperature,
         mh.melting_temperature,
@@ -217,7 +217,7 @@ pub fn neumann_of(scene: &Scene) -> Option<Neumann> {
     Some(Neumann {
         lambda,
         alpha_m2_s: alpha,
-        interface_c: crate::analytic::three_region_interface(
+        interface_c: crate::analysis::analytic::three_region_interface(
             cold.temperature,
             mh.melting_temperature,
             lambda,
@@ -301,7 +301,7 @@ fn orders(rows: &[StudyRow]) -> Vec<Order> {
                 figure,
                 dx_m: p.iter().map(|x| x.0).collect(),
                 values: p.iter().map(|x| x.1).collect(),
-                order: crate::analytic::observed_order(
+                order: crate::analysis::analytic::observed_order(
                     [p[0].0, p[1].0, p[2].0],
                     [p[0].1, p[1].1, p[2].1],
                 ),
@@ -730,8 +730,8 @@ fn spread_series(study: &Study) -> Vec<Series> {
 }
 
 fn write_outputs(out: &Path, study: &Study) -> anyhow::Result<()> {
-    crate::output::write_json(&out.join("study.json"), study)?;
-    crate::output::write_atomic(&out.join("study.md"), markdown(study).as_bytes())?;
+    crate::io::output::write_json(&out.join("study.json"), study)?;
+    crate::io::output::write_atomic(&out.join("study.md"), markdown(study).as_bytes())?;
     let header = [
         "dx_m",
         "particles",
@@ -805,9 +805,9 @@ fn write_outputs(out: &Path, study: &Study) -> anyhow::Result<()> {
         csv.push_str(&cells.join(","));
         csv.push('\n');
     }
-    crate::output::write_atomic(&out.join("study.csv"), csv.as_bytes())?;
-    let img = crate::plot::render_panels(&plot(study), 2, PANEL_W, PANEL_H);
-    crate::plot::save_plot(&img, &out.join("study.png"))?;
+    crate::io::output::write_atomic(&out.join("study.csv"), csv.as_bytes())?;
+    let img = crate::io::plot::render_panels(&plot(study), 2, PANEL_W, PANEL_H);
+    crate::io::plot::save_plot(&img, &out.join("study.png"))?;
     Ok(())
 }
 

@@ -19,7 +19,7 @@ pub struct SplatSummary {
     pub first_solidification_s: Option<f64>,
     /// first_solidification_s - first_contact_s, s.
     pub solidification_onset_after_contact_s: Option<f64>,
-    pub figures: crate::splat::SplatFigures,
+    pub figures: crate::analysis::splat::SplatFigures,
     pub max_spread_factor: f64,
     pub max_spread_factor_time_s: f64,
     pub max_fragments: usize,
@@ -30,26 +30,26 @@ pub struct SplatSummary {
     /// The fragments at every analysis of the run (`run.analysis_interval`), in time order.
     pub fragment_history: Vec<FragmentRecord>,
     /// The first analysis at which the splat, in contact, was thinner than
-    /// [`crate::resolution::MIN_PARTICLES_ACROSS_FILM`] particles (`figures.thickness_particles`), s: from then on
+    /// [`crate::analysis::resolution::MIN_PARTICLES_ACROSS_FILM`] particles (`figures.thickness_particles`), s: from then on
     /// its figures depend on dx. None while it never was.
     #[serde(default)]
     pub thin_film_since_s: Option<f64>,
 }
 
 /// The warning of a splat in contact that has become thinner than
-/// [`crate::resolution::MIN_PARTICLES_ACROSS_FILM`] particles, once per run: at the first analysis where it is
+/// [`crate::analysis::resolution::MIN_PARTICLES_ACROSS_FILM`] particles, once per run: at the first analysis where it is
 /// (`sm.thin_film_since_s` records when, and a later analysis, or a resumed run, finds it set). `dx` in m, `time`
 /// in s; the figures are the analysis's.
 pub fn thin_film_check(sm: &mut SplatSummary, time: f64, dx: f64) -> Option<String> {
     let f = &sm.figures;
     let thin = f.in_contact
         && f.splat_particles > 0
-        && f.thickness_particles < crate::resolution::MIN_PARTICLES_ACROSS_FILM;
+        && f.thickness_particles < crate::analysis::resolution::MIN_PARTICLES_ACROSS_FILM;
     if !thin || sm.thin_film_since_s.is_some() {
         return None;
     }
     sm.thin_film_since_s = Some(time);
-    Some(crate::resolution::thin_film_warning(
+    Some(crate::analysis::resolution::thin_film_warning(
         time,
         f.thickness_m,
         f.thickness_particles,
@@ -97,7 +97,7 @@ pub struct SplatTracker {
     substrate: Vec<bool>,
     /// Particle masses, kg (constant over a run).
     mass: Vec<f32>,
-    /// Stand-ins for the thermal slices of [`crate::splat::SplatInput`]: the tracker takes only the geometry
+    /// Stand-ins for the thermal slices of [`crate::analysis::splat::SplatInput`]: the tracker takes only the geometry
     /// from `splat_figures`, and the thermal figures (solidified fraction and volume, substrate temperature) from
     /// the GPU's totals.
     unused_thermal: Vec<f32>,
@@ -198,7 +198,7 @@ impl SplatTracker {
         Some(Self {
             summary: SplatSummary {
                 droplet_diameter_m: (6.0 * v / std::f64::consts::PI).cbrt(),
-                link_distance_m: crate::splat::DEFAULT_LINK_DISTANCE_DX * dx,
+                link_distance_m: crate::analysis::splat::DEFAULT_LINK_DISTANCE_DX * dx,
                 ..Default::default()
             },
             droplet,
@@ -216,8 +216,8 @@ impl SplatTracker {
     }
 
     /// What changes over a run (a checkpoint keeps it).
-    pub fn state(&self) -> crate::checkpoint::TrackerState {
-        crate::checkpoint::TrackerState {
+    pub fn state(&self) -> crate::io::checkpoint::TrackerState {
+        crate::io::checkpoint::TrackerState {
             summary: self.summary.clone(),
             last_gap: self.last_gap,
             solid_volume: self.solid_volume,
@@ -226,7 +226,7 @@ impl SplatTracker {
     }
 
     /// Continues from a checkpoint's [`Self::state`].
-    pub fn restore(&mut self, st: crate::checkpoint::TrackerState) {
+    pub fn restore(&mut self, st: crate::io::checkpoint::TrackerState) {
         self.summary = st.summary;
         self.last_gap = st.last_gap;
         self.solid_volume = st.solid_volume;
@@ -243,7 +243,7 @@ impl SplatTracker {
     }
 
     /// The figures that the GPU reduces with the totals: contact (gap), solidified fraction and particles, first
-    /// solidification, the substrate's temperature; as [`crate::splat::splat_figures`] defines them.
+    /// solidification, the substrate's temperature; as [`crate::analysis::splat::splat_figures`] defines them.
     pub fn update_probes(&mut self, t: &Totals) {
         let time = t.time;
         let sm = &mut self.summary;
@@ -263,7 +263,7 @@ impl SplatTracker {
         let copies = self.planes.multiplicity();
         self.solid_volume = copies as f64 * t.droplet_solid_volume;
         f.frozen_layer_thickness_m =
-            crate::splat::frozen_thickness(self.solid_volume, f.wetted_area_m2);
+            crate::analysis::splat::frozen_thickness(self.solid_volume, f.wetted_area_m2);
         if sm.first_contact_s.is_none() && f.in_contact {
             // Interpolate the gap linearly between the readbacks that bracket the contact.
             sm.first_contact_s = Some(match self.last_gap {
@@ -293,7 +293,7 @@ impl SplatTracker {
         let whole = (!self.planes.is_empty()).then(|| Unfolded::new(self, &g));
         let sm = &mut self.summary;
         let input = match &whole {
-            None => crate::splat::SplatInput {
+            None => crate::analysis::splat::SplatInput {
                 pos: g.pos,
                 mass: &self.mass,
                 vol: g.vol,
@@ -307,7 +307,7 @@ impl SplatTracker {
                 link_distance: sm.link_distance_m,
                 substrate_top: Some(self.substrate_top),
             },
-            Some(u) => crate::splat::SplatInput {
+            Some(u) => crate::analysis::splat::SplatInput {
                 pos: &u.pos,
                 mass: &u.mass,
                 vol: &u.vol,
@@ -322,7 +322,7 @@ impl SplatTracker {
                 substrate_top: Some(self.substrate_top),
             },
         };
-        let g = crate::splat::splat_figures(&input);
+        let g = crate::analysis::splat::splat_figures(&input);
         let f = &mut sm.figures;
         f.spread_diameter_m = g.spread_diameter_m;
         f.spread_factor = g.spread_factor;
@@ -338,7 +338,7 @@ impl SplatTracker {
         f.wetted_area_m2 = g.wetted_area_m2;
         f.wetted_area_fraction = g.wetted_area_fraction;
         f.frozen_layer_thickness_m =
-            crate::splat::frozen_thickness(self.solid_volume, f.wetted_area_m2);
+            crate::analysis::splat::frozen_thickness(self.solid_volume, f.wetted_area_m2);
         f.fragment_largest_diameter_m = g.fragment_largest_diameter_m;
         f.fragment_max_speed_m_s = g.fragment_max_speed_m_s;
         sm.fragment_history.push(FragmentRecord {

@@ -27,11 +27,11 @@ use std::sync::Arc;
 use anyhow::{anyhow, bail, Context, Result};
 use serde::{Deserialize, Serialize};
 
+use crate::app::run::RunOptions;
+use crate::app::study::StudyRow;
 use crate::gpu::GpuContext;
-use crate::plot::{Axis, Panel, Series, Style};
-use crate::run::RunOptions;
+use crate::io::plot::{Axis, Panel, Series, Style};
 use crate::scene::Scene;
-use crate::study::StudyRow;
 
 /// Most cases one sweep may expand to: a guard against a range typed with one zero too many (each case is a
 /// run with its own folder).
@@ -156,7 +156,7 @@ impl Sweep {
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "sweep".into())
         });
-        if let Some(why) = crate::output::folder_name_error(&name) {
+        if let Some(why) = crate::io::output::folder_name_error(&name) {
             bail!("sweep file {}: name: {why}", path.display());
         }
         if raw.parameters.is_empty() {
@@ -305,7 +305,7 @@ pub fn prepare_cases(
         .with_context(|| format!("creating {}", out.join("scenes").display()))?;
     for (c, s) in cases.iter().zip(&scenes) {
         let path = out.join("scenes").join(format!("{}.toml", c.name));
-        crate::output::write_atomic(&path, s.to_toml_string().as_bytes())
+        crate::io::output::write_atomic(&path, s.to_toml_string().as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
     }
     let plan = Plan {
@@ -315,7 +315,7 @@ pub fn prepare_cases(
         cases,
     };
     let path = out.join(PLAN_FILE);
-    crate::output::write_json(&path, &plan)
+    crate::io::output::write_json(&path, &plan)
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(plan)
 }
@@ -373,8 +373,8 @@ pub fn run_case(
             return Ok(CaseOutcome::Skipped(s.clone()));
         }
     }
-    let result = if dir.join(crate::checkpoint::FILE).exists() && status.is_some() {
-        crate::run::resume_run(ctx, &dir, None, opts)
+    let result = if dir.join(crate::io::checkpoint::FILE).exists() && status.is_some() {
+        crate::app::run::resume_run(ctx, &dir, None, opts)
     } else {
         let path = out.join("scenes").join(format!("{}.toml", case.name));
         let scene = Scene::from_file(&path)?;
@@ -383,7 +383,7 @@ pub fn run_case(
             force: true,
             ..opts.clone()
         };
-        crate::run::run_scene(ctx, scene, &dir, &opts)
+        crate::app::run::run_scene(ctx, scene, &dir, &opts)
     };
     Ok(match result {
         Ok(s) => {
@@ -535,7 +535,7 @@ pub fn submit_slurm(
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let script = slurm_script(plan, &out_abs, &exe, command, sbatch_options);
     let path = out_abs.join(format!("{command}.sbatch"));
-    crate::output::write_atomic(&path, script.as_bytes())
+    crate::io::output::write_atomic(&path, script.as_bytes())
         .with_context(|| format!("writing {}", path.display()))?;
     if no_submit {
         return Ok(Submission {
@@ -562,7 +562,7 @@ pub fn submit_slurm(
     }
     let id = String::from_utf8_lossy(&res.stdout).trim().to_string();
     let id_path = out_abs.join("slurm_job_id");
-    crate::output::write_atomic(&id_path, id.as_bytes())
+    crate::io::output::write_atomic(&id_path, id.as_bytes())
         .with_context(|| format!("writing {}", id_path.display()))?;
     Ok(Submission {
         script: path,
@@ -786,7 +786,7 @@ fn write_collected(out: &Path, c: &Collected) -> Result<()> {
     let mut csv = String::from("case");
     for p in &c.parameters {
         csv.push(',');
-        csv.push_str(&crate::snapshot::csv::quote(p));
+        csv.push_str(&crate::io::snapshot::csv::quote(p));
     }
     for f in FIGURES {
         csv.push(',');
@@ -799,22 +799,23 @@ fn write_collected(out: &Path, c: &Collected) -> Result<()> {
         cells.extend(figure_cells(&r.run));
         let cells: Vec<String> = cells
             .iter()
-            .map(|x| crate::snapshot::csv::quote(x))
+            .map(|x| crate::io::snapshot::csv::quote(x))
             .collect();
         csv.push_str(&cells.join(","));
         csv.push('\n');
     }
     let write = |name: &str, bytes: &[u8]| -> Result<()> {
         let p = out.join(name);
-        crate::output::write_atomic(&p, bytes).with_context(|| format!("writing {}", p.display()))
+        crate::io::output::write_atomic(&p, bytes)
+            .with_context(|| format!("writing {}", p.display()))
     };
     write("sweep.csv", csv.as_bytes())?;
     write("sweep.md", markdown(c).as_bytes())?;
     let json = serde_json::to_string_pretty(c)?;
     write("sweep.json", json.as_bytes())?;
-    let img = crate::plot::render_panels(&plot(c), 2, PANEL_W, PANEL_H);
+    let img = crate::io::plot::render_panels(&plot(c), 2, PANEL_W, PANEL_H);
     let p = out.join("sweep.png");
-    crate::plot::save_plot(&img, &p).with_context(|| format!("writing {}", p.display()))?;
+    crate::io::plot::save_plot(&img, &p).with_context(|| format!("writing {}", p.display()))?;
     Ok(())
 }
 

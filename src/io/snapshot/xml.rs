@@ -10,7 +10,7 @@
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
 
-use crate::snapshot::SnapshotError;
+use crate::io::snapshot::SnapshotError;
 
 /// Deepest element nesting accepted (the files here nest 6 deep).
 pub(crate) const MAX_DEPTH: usize = 64;

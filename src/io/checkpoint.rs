@@ -19,7 +19,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::run::{Conservation, Dissipation, SplatSummary};
+use crate::app::run::{Conservation, Dissipation, SplatSummary};
 use crate::sim::{SimBookkeeping, Totals};
 
 /// The checkpoint's file name in the output folder.
@@ -84,7 +84,7 @@ pub struct RunProgress {
     /// `surface.pvd`'s entries, when the surfaces are written.
     pub surface_pvd: Vec<(f64, String)>,
     /// The surface reconstructions so far.
-    pub surface: Option<crate::run::SurfaceStats>,
+    pub surface: Option<crate::app::run::SurfaceStats>,
     /// `diagnostics.csv`'s rows, formatted.
     pub csv_rows: Vec<String>,
     /// Wall time of the run's earlier segments (before the resumes), s: all of it, and the stepping's.
@@ -115,7 +115,7 @@ impl Checkpoint {
 /// Writes `cp` to `path` whole or not at all.
 pub fn write(path: &Path, cp: &Checkpoint) -> Result<(), String> {
     let bytes = encode(cp).map_err(|e| format!("encoding {}: {e}", path.display()))?;
-    crate::output::write_atomic(path, &bytes)
+    crate::io::output::write_atomic(path, &bytes)
         .map_err(|e| format!("writing {}: {e}", path.display()))
 }
 

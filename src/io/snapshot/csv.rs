@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::snapshot::{fmt_f64, write_atomic, SnapshotError};
+use crate::io::snapshot::{fmt_f64, write_atomic, SnapshotError};
 
 /// An append-only CSV table kept in memory and written whole on each push.
 #[derive(Debug, Clone, PartialEq)]
@@ -243,7 +243,7 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), SnapshotErr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::snapshot::test_util::{list_dir, scratch_dir};
+    use crate::io::snapshot::test_util::{list_dir, scratch_dir};
 
     fn header(names: &[&str]) -> Vec<String> {
         names.iter().map(|s| s.to_string()).collect()

@@ -6,22 +6,24 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::frames::surfaces_of;
 use crate::gpu::layout::pword;
 use crate::gpu::GpuContext;
-use crate::output::Claim;
+use crate::io::frames::surfaces_of;
+use crate::io::output::Claim;
+use crate::io::snapshot::{
+    frame_name, snapshot_name, CsvLog, Field, FieldData, PvdWriter, Snapshot,
+};
+use crate::io::surface::Surfaces;
 use crate::render::Renderer;
 use crate::scene::Scene;
 use crate::sim::{HostState, SimError, Simulation, Totals};
-use crate::snapshot::{frame_name, snapshot_name, CsvLog, Field, FieldData, PvdWriter, Snapshot};
-use crate::surface::Surfaces;
 
-pub use crate::frames::{
+pub use crate::analysis::tracker::{
+    FragmentRecord, Geometry, SplatSummary, SplatTracker, SPREAD_HOLD_ANALYSES,
+};
+pub use crate::io::frames::{
     bbox, camera, frame_colouring, frame_spec, frame_values, render_dir, render_frame,
     surface_name, FrameColouring, FrameInput, PHASE_COLOURS,
-};
-pub use crate::tracker::{
-    FragmentRecord, Geometry, SplatSummary, SplatTracker, SPREAD_HOLD_ANALYSES,
 };
 
 /// Options of a run beyond the scene.
@@ -57,13 +59,13 @@ pub struct RunSummary {
     /// Fractions of the initial kinetic energy taken by each dissipation mechanism.
     pub dissipation: Dissipation,
     pub schedule: crate::gpu::engine::Features,
-    /// Splat analytics (scenes with a droplet and a substrate; definitions in `crate::splat` and docs/outputs.md).
+    /// Splat analytics (scenes with a droplet and a substrate; definitions in `crate::analysis::splat` and docs/outputs.md).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub splat: Option<SplatSummary>,
     pub final_totals: Totals,
     pub outputs: usize,
     /// Operator diagnostics at t = 0 (neighbours, conditioning, fallbacks, linear reproduction).
-    pub operators: Option<crate::diagnostics::OperatorDiagnostics>,
+    pub operators: Option<crate::analysis::diagnostics::OperatorDiagnostics>,
     /// Warnings raised on the way (tolerances exceeded, particles outside the region of interest).
     pub warnings: Vec<String>,
     pub status: String,
@@ -354,7 +356,7 @@ pub fn write_snapshot(
     path: &Path,
     s: &HostState,
     th: &ThermalFields,
-) -> Result<(), crate::snapshot::SnapshotError> {
+) -> Result<(), crate::io::snapshot::SnapshotError> {
     let pos: Vec<[f32; 3]> = s.pos.iter().map(|p| [p[0], p[1], p[2]]).collect();
     let vel: Vec<[f32; 3]> = s.vel.iter().map(|p| [p[0], p[1], p[2]]).collect();
     let pressure = s.pressure();
@@ -399,7 +401,7 @@ pub fn write_snapshot(
         .with_field("solidification_time", FieldData::F32(&t_solid))
         .with_field("heat_absorbed", FieldData::F32(&absorbed));
     let _: &[Field] = &snap.fields;
-    crate::snapshot::write_vtp(path, &snap)
+    crate::io::snapshot::write_vtp(path, &snap)
 }
 
 /// Writes the surfaces of all bodies as one triangle mesh (`surface/surface_NNNNNN.vtp`): point fields `body`,
@@ -410,7 +412,7 @@ pub fn write_surface(
     sf: &Surfaces,
     s: &HostState,
     th: &ThermalFields,
-) -> Result<(), crate::snapshot::SnapshotError> {
+) -> Result<(), crate::io::snapshot::SnapshotError> {
     let mut vertices = Vec::new();
     let mut normals = Vec::new();
     let mut triangles = Vec::new();
@@ -445,7 +447,7 @@ pub fn write_surface(
             .with_field("temperature", FieldData::F32(&t_out))
             .with_field("liquid_fraction", FieldData::F32(&l_out));
     }
-    crate::snapshot::write_vtp(path, &snap)
+    crate::io::snapshot::write_vtp(path, &snap)
 }
 
 struct Outputs {
@@ -550,15 +552,90 @@ fn io_at(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
     move |e| SimError::Output(format!("{}: {e}", path.display()))
 }
 
+/// `splat run` of `scene` into `out` (default `runs/NAME`): sizes are refused from the counts, before a particle
+/// exists or the folder is taken; a scene with nothing to advance has its operators evaluated once and reported.
+pub fn run_command(
+    ctx: Arc<GpuContext>,
+    scene: Scene,
+    out: Option<PathBuf>,
+    opts: &RunOptions,
+) -> anyhow::Result<()> {
+    crate::sim::check_sizes(&scene, ctx.binding_limit())
+        .map_err(|e| anyhow::anyhow!("refused: {e}"))?;
+    let parts = crate::scene::generate_particles(&scene)?;
+    crate::app::check::print_scene_summary(&scene, &parts);
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scene.name));
+    if (!scene.mechanics.enabled && !scene.heat_enabled()) || scene.run.t_end <= 0.0 {
+        // Nothing to advance: evaluate the operators once and report them.
+        let mut eng = crate::app::check::engine_for(&ctx, &scene, &parts)?;
+        eng.search_and_correct()?;
+        let diag = crate::analysis::diagnostics::evaluate(&mut eng)?;
+        println!("operators at t = 0:\n{diag}");
+        diag.status.check(scene.neighbours.max_neighbours)?;
+        return Ok(());
+    }
+    println!(
+        "running to t = {:.3e} s, output every {:.3e} s, into {}",
+        scene.run.t_end,
+        scene.run.output_interval,
+        out.display()
+    );
+    install_interrupt_handler().map_err(anyhow::Error::msg)?;
+    let summary = run_scene(ctx, scene, &out, opts)?;
+    print_run_summary(&summary, &out);
+    Ok(())
+}
+
+/// `splat resume` of the run in `dir`, to `t_end` if given.
+pub fn resume_command(
+    ctx: Arc<GpuContext>,
+    dir: &Path,
+    t_end: Option<f64>,
+    opts: &RunOptions,
+) -> anyhow::Result<()> {
+    install_interrupt_handler().map_err(anyhow::Error::msg)?;
+    println!("resuming the run in {}", dir.display());
+    let summary = resume_run(ctx, dir, t_end, opts)?;
+    print_run_summary(&summary, dir);
+    Ok(())
+}
+
+/// Prints what a finished run reports.
+pub fn print_run_summary(summary: &RunSummary, out: &Path) {
+    println!(
+        "{}: {} steps to t = {:.3e} s in {:.1} s ({:.3e} particle-steps/s)",
+        summary.status,
+        summary.steps,
+        summary.t_end_s,
+        summary.wall_s,
+        summary.particle_steps_per_s
+    );
+    let c = &summary.conservation;
+    println!(
+        "  momentum drift {:.2e}, angular {:.2e}, energy error {:.2e} of KE0 ({:.2e} of E0)",
+        c.momentum_drift_rel,
+        c.angular_momentum_drift_rel,
+        c.energy_error_rel_kinetic,
+        c.energy_error_rel_total
+    );
+    let d = &summary.dissipation;
+    println!(
+        "  dissipated (fraction of KE0): viscosity {:.3}, plasticity {:.3}, artificial viscosity {:.3}; \
+         kinetic remaining {:.3}",
+        d.viscosity, d.plasticity, d.artificial_viscosity, d.kinetic_energy_fraction_remaining
+    );
+    println!("wrote {}", out.display());
+}
+
 /// Runs a scene to its end time, writing everything under `out`, which must not hold another run's outputs
-/// (unless `opts.force`, which removes them; see [`crate::output::claim_output_dir`]).
+/// (unless `opts.force`, which removes them; see [`crate::io::output::claim_output_dir`]).
 pub fn run_scene(
     ctx: Arc<GpuContext>,
     scene: Scene,
     out: &Path,
     opts: &RunOptions,
 ) -> Result<RunSummary, SimError> {
-    let lock = crate::output::claim_output_dir(out, Claim::Fresh { force: opts.force })
+    let lock = crate::io::output::claim_output_dir(out, Claim::Fresh { force: opts.force })
         .map_err(SimError::Folder)?;
     run_segment(ctx, scene, out, opts, None, lock)
 }
@@ -579,7 +656,7 @@ pub fn resume_run(
         )));
     }
     // A folder that holds no run is refused before its lock is taken: nothing is left in it.
-    let path = dir.join(crate::checkpoint::FILE);
+    let path = dir.join(crate::io::checkpoint::FILE);
     if !path.exists() {
         return Err(SimError::Checkpoint(format!(
             "{} has no checkpoint ({} is missing): it is not a run folder, or its run wrote none \
@@ -588,8 +665,8 @@ pub fn resume_run(
             path.display()
         )));
     }
-    let lock = crate::output::claim_output_dir(dir, Claim::Resume).map_err(SimError::Folder)?;
-    let mut cp = crate::checkpoint::read(&path).map_err(SimError::Checkpoint)?;
+    let lock = crate::io::output::claim_output_dir(dir, Claim::Resume).map_err(SimError::Folder)?;
+    let mut cp = crate::io::checkpoint::read(&path).map_err(SimError::Checkpoint)?;
     check_identity(dir, &cp)?;
     let mut overrides = Vec::new();
     if let Some(t) = t_end {
@@ -637,9 +714,9 @@ fn recorded_status(dir: &Path) -> Option<String> {
 }
 
 /// Refuses a checkpoint whose scene is not the run folder's (`scene.toml`): the error names both scenes and
-/// their identities ([`crate::checkpoint::scene_identity`]).
-fn check_identity(dir: &Path, cp: &crate::checkpoint::Checkpoint) -> Result<(), SimError> {
-    let cp_path = dir.join(crate::checkpoint::FILE);
+/// their identities ([`crate::io::checkpoint::scene_identity`]).
+fn check_identity(dir: &Path, cp: &crate::io::checkpoint::Checkpoint) -> Result<(), SimError> {
+    let cp_path = dir.join(crate::io::checkpoint::FILE);
     let scene_path = dir.join("scene.toml");
     let folder = std::fs::read_to_string(&scene_path)
         .map_err(|e| e.to_string())
@@ -650,7 +727,7 @@ fn check_identity(dir: &Path, cp: &crate::checkpoint::Checkpoint) -> Result<(), 
                 scene_path.display()
             ))
         })?;
-    let id = crate::checkpoint::scene_identity(&folder);
+    let id = crate::io::checkpoint::scene_identity(&folder);
     if id != cp.scene_id {
         let cp_name = Scene::from_toml_str(&cp.scene_toml)
             .map(|s| s.name)
@@ -682,7 +759,7 @@ fn write_failed_start(out: &Path, scene: &Scene, ctx: &GpuContext, e: &SimError)
         "status": format!("stopped: {e}"),
         "stop_reason": "error before the first step (see status)",
     });
-    let _ = crate::output::write_json(&out.join("run.json"), &report);
+    let _ = crate::io::output::write_json(&out.join("run.json"), &report);
 }
 
 /// One segment of a run ([`segment`]), with the folder's lock held throughout. Whatever error ends it (an
@@ -693,8 +770,8 @@ fn run_segment(
     scene: Scene,
     out: &Path,
     opts: &RunOptions,
-    resume: Option<crate::checkpoint::Checkpoint>,
-    lock: crate::output::OutputLock,
+    resume: Option<crate::io::checkpoint::Checkpoint>,
+    lock: crate::io::output::OutputLock,
 ) -> Result<RunSummary, SimError> {
     let result = segment(ctx.clone(), scene.clone(), out, opts, resume, &lock);
     if let Err(e) = &result {
@@ -719,7 +796,7 @@ fn record_unrecorded_error(out: &Path, scene: &Scene, ctx: &GpuContext, e: &SimE
         Some(mut v) if v["status"] != status.as_str() => {
             v["status"] = status.into();
             v["stop_reason"] = "error (see status)".into();
-            let _ = crate::output::write_json(&path, &v);
+            let _ = crate::io::output::write_json(&path, &v);
         }
         Some(_) => {}
     }
@@ -732,15 +809,15 @@ fn segment(
     scene: Scene,
     out: &Path,
     opts: &RunOptions,
-    resume: Option<crate::checkpoint::Checkpoint>,
-    _lock: &crate::output::OutputLock,
+    resume: Option<crate::io::checkpoint::Checkpoint>,
+    _lock: &crate::io::output::OutputLock,
 ) -> Result<RunSummary, SimError> {
     INTERRUPTED.store(false, Ordering::SeqCst);
     let t0 = Instant::now();
     let scene_path = out.join("scene.toml");
     // The identity of the scene as scene.toml holds it, carried by every checkpoint.
-    let scene_id = crate::checkpoint::scene_identity(&scene);
-    crate::output::write_atomic(&scene_path, scene.to_toml_string().as_bytes())
+    let scene_id = crate::io::checkpoint::scene_identity(&scene);
+    crate::io::output::write_atomic(&scene_path, scene.to_toml_string().as_bytes())
         .map_err(io_at(&scene_path))?;
     let mut sim = match Simulation::new(ctx.clone(), scene.clone()) {
         Ok(s) => s,
@@ -753,13 +830,13 @@ fn segment(
     // Refuse what would not end well before the first step (runaway outputs, a step count past
     // time.max_steps).
     let dt0 = sim.engine.read_step()?.dt_cfl as f64;
-    let est = crate::cost::estimate(
+    let est = crate::analysis::cost::estimate(
         &scene,
         sim.particles.len(),
         sim.engine.memory_bytes(),
         Some(dt0),
     );
-    if let Some(why) = crate::cost::refusal(&scene, &est) {
+    if let Some(why) = crate::analysis::cost::refusal(&scene, &est) {
         let e = SimError::Refused(why);
         write_failed_start(out, &scene, &ctx, &e);
         return Err(e);
@@ -768,7 +845,7 @@ fn segment(
         name: ctx.summary.name.clone(),
         backend: ctx.summary.backend.clone(),
     };
-    let box0 = crate::frames::frame_box(&scene, &sim.particles.pos);
+    let box0 = crate::io::frames::frame_box(&scene, &sim.particles.pos);
     let speed_max = sim
         .particles
         .vel
@@ -814,7 +891,7 @@ fn segment(
         index: 0,
     };
     let n = sim.particles.len();
-    let operators = match crate::diagnostics::evaluate(&mut sim.engine) {
+    let operators = match crate::analysis::diagnostics::evaluate(&mut sim.engine) {
         Ok(d) => d,
         Err(e) => {
             let e = SimError::from(e);
@@ -880,7 +957,7 @@ fn segment(
                 t: &Totals,
                 summary: &mut RunSummary|
      -> Result<(), SimError> {
-        let snap_err = |e: crate::snapshot::SnapshotError| SimError::Output(e.to_string());
+        let snap_err = |e: crate::io::snapshot::SnapshotError| SimError::Output(e.to_string());
         if scene.output.snapshots {
             let name = snapshot_name(outs.index);
             write_snapshot(&outs.dir.join("particles").join(&name), s, th).map_err(snap_err)?;
@@ -947,7 +1024,7 @@ fn segment(
         summary.outputs = outs.index;
         record_totals(summary, sim, t);
         let path = outs.dir.join("run.json");
-        crate::output::write_json(&path, &summary).map_err(io_at(&path))?;
+        crate::io::output::write_json(&path, &summary).map_err(io_at(&path))?;
         Ok(())
     };
     let th0 = ThermalFields::of(&sim, &state0);
@@ -967,7 +1044,7 @@ fn segment(
                 .push(&csv_row(&sim, &t_init, summary.splat.as_ref()))
                 .map_err(|e| SimError::Output(e.to_string()))?;
             emit(&sim, &mut outs, &state0, &th0, &t_init, &mut summary)?;
-            crate::checkpoint::RunProgress {
+            crate::io::checkpoint::RunProgress {
                 k: 1,
                 after_contact: Vec::new(),
                 contact_scheduled: false,
@@ -1055,7 +1132,7 @@ fn segment(
     let mut progress = ProgressLine::new(opts.progress);
     // Everything a checkpoint needs besides the simulation: the progress with the summary's, the tracker's and
     // the outputs' state folded in.
-    let fold = |p: &mut crate::checkpoint::RunProgress,
+    let fold = |p: &mut crate::io::checkpoint::RunProgress,
                 summary: &RunSummary,
                 tracker: &Option<SplatTracker>,
                 outs: &Outputs| {
@@ -1076,16 +1153,16 @@ fn segment(
         p.surface = summary.surface.clone();
         p.csv_rows = outs.csv.lines().to_vec();
     };
-    let cp_path = out.join(crate::checkpoint::FILE);
+    let cp_path = out.join(crate::io::checkpoint::FILE);
     // Writes a checkpoint of `buffers` (the GPU state now) and gives them back.
     let write_checkpoint = |sim: &Simulation,
-                            p: &crate::checkpoint::RunProgress,
+                            p: &crate::io::checkpoint::RunProgress,
                             buffers: Vec<(String, Vec<u8>)>|
      -> Result<Vec<(String, Vec<u8>)>, SimError> {
         let mut p = p.clone();
         p.wall_s += t0.elapsed().as_secs_f64();
         p.sim_wall_s += wall0.elapsed().as_secs_f64();
-        let cp = crate::checkpoint::Checkpoint {
+        let cp = crate::io::checkpoint::Checkpoint {
             scene_toml: scene.to_toml_string(),
             scene_id: scene_id.clone(),
             particles: n,
@@ -1093,7 +1170,7 @@ fn segment(
             progress: p,
             buffers,
         };
-        crate::checkpoint::write(&cp_path, &cp).map_err(SimError::Checkpoint)?;
+        crate::io::checkpoint::write(&cp_path, &cp).map_err(SimError::Checkpoint)?;
         Ok(cp.buffers)
     };
     if fresh && checkpoint_every.is_none() {
@@ -1397,7 +1474,7 @@ fn segment(
     match result {
         Ok(()) => {
             summary.status = "completed".into();
-            crate::output::write_json(&run_json, &summary).map_err(io_at(&run_json))?;
+            crate::io::output::write_json(&run_json, &summary).map_err(io_at(&run_json))?;
             Ok(summary)
         }
         Err(e @ SimError::Interrupted { .. }) => {
@@ -1413,7 +1490,7 @@ fn segment(
             }
             summary.status = "interrupted".into();
             summary.stop_reason = format!("{e}");
-            crate::output::write_json(&run_json, &summary).map_err(io_at(&run_json))?;
+            crate::io::output::write_json(&run_json, &summary).map_err(io_at(&run_json))?;
             Err(e)
         }
         Err(e) => {
@@ -1437,7 +1514,7 @@ fn segment(
             }
             summary.status = format!("stopped: {e}");
             summary.stop_reason = "error (see status)".into();
-            crate::output::write_json(&run_json, &summary).map_err(io_at(&run_json))?;
+            crate::io::output::write_json(&run_json, &summary).map_err(io_at(&run_json))?;
             Err(e)
         }
     }

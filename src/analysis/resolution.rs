@@ -285,7 +285,7 @@ pub struct ResolvedCost {
     pub steps: Option<f64>,
     pub gpu_bytes: f64,
     /// The rate measured on this adapter with the scene as given; None: not measured.
-    pub rate: Option<crate::cost::Rate>,
+    pub rate: Option<crate::analysis::cost::Rate>,
     /// particles x steps / rate, s.
     pub wall_s: Option<f64>,
 }
@@ -324,7 +324,7 @@ pub fn scaled_cost(
     dx_to: f64,
     particles: usize,
     steps: Option<f64>,
-    rate: Option<&crate::cost::Rate>,
+    rate: Option<&crate::analysis::cost::Rate>,
 ) -> ResolvedCost {
     let ratio = scene.discretisation.dx / dx_to;
     let n = particles as f64 * ratio.powi(3);
@@ -644,11 +644,11 @@ mod tests {
     #[test]
     fn the_cost_scales_with_the_cube_of_the_spacing_and_the_steps_with_it() {
         let scene = Scene::from_toml_str_with_overrides(
-            include_str!("../configs/paper_steel_coarse.toml"),
+            include_str!("../../configs/paper_steel_coarse.toml"),
             &[],
         )
         .unwrap();
-        let rate = crate::cost::Rate {
+        let rate = crate::analysis::cost::Rate {
             steps: 10,
             seconds: 0.1,
             particle_steps_per_s: 1e5,
@@ -697,7 +697,7 @@ mod tests {
         assert!(!sp.resolved);
         // A droplet below its melting point is not a melt.
         let cold = Scene::from_toml_str_with_overrides(
-            include_str!("../configs/paper_steel_coarse.toml"),
+            include_str!("../../configs/paper_steel_coarse.toml"),
             &["bodies.0.temperature=1000".into()],
         )
         .unwrap();

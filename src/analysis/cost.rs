@@ -1,7 +1,7 @@
 //! What a run will cost before it starts (`splat check`), and the scenes a run refuses up front: outputs
 //! beyond `output.max_outputs`, and more steps at the initial time step than `time.max_steps` allows.
 
-use crate::diagnostics::OperatorDiagnostics;
+use crate::analysis::diagnostics::OperatorDiagnostics;
 use crate::scene::{ParticleSet, Scene};
 use crate::sim::{SimError, Simulation};
 
@@ -304,7 +304,7 @@ mod tests {
             format!("materials.substrate_steel.sound_speed_scale={s}"),
         ];
         let scene = Scene::from_toml_str_with_overrides(
-            include_str!("../configs/paper_steel_coarse.toml"),
+            include_str!("../../configs/paper_steel_coarse.toml"),
             &set,
         )
         .unwrap();

@@ -22,7 +22,7 @@
 //! # exact = 1.5                       # error against this instead of the reference run
 //! ```
 //!
-//! A trade is a sweep ([`crate::sweep`]) whose cases are the settings, the reference first: preparing it
+//! A trade is a sweep ([`crate::app::sweep`]) whose cases are the settings, the reference first: preparing it
 //! validates every setting's scene, then writes the sweep engine's `sweep_plan.json` and `scenes/case_NNN.toml`
 //! and the trade's own `trade_plan.json` (settings, figures, cost); the runs, their resume rules and the Slurm
 //! array are the sweep's. `--collect` writes `trade.csv`, `trade.md`, `trade.json` and `trade.png`.
@@ -32,8 +32,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{anyhow, bail, Context, Result};
 use serde::{Deserialize, Serialize};
 
-use crate::plot::{Axis, Panel, Series, Style};
-use crate::sweep::{Case, Parameter, Plan};
+use crate::app::sweep::{Case, Parameter, Plan};
+use crate::io::plot::{Axis, Panel, Series, Style};
 
 /// The trade's plan file in its folder (beside the sweep engine's `sweep_plan.json`).
 pub const PLAN_FILE: &str = "trade_plan.json";
@@ -208,7 +208,7 @@ impl Trade {
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "trade".into())
         });
-        if let Some(why) = crate::output::folder_name_error(&name) {
+        if let Some(why) = crate::io::output::folder_name_error(&name) {
             bail!("trade file {file}: name: {why}");
         }
         let reference = raw.reference.ok_or_else(|| {
@@ -224,10 +224,10 @@ impl Trade {
             bail!("trade file {file}: no [[figures]]: name at least one run.json figure to measure the error on");
         }
         let count = raw.settings.len() + 1;
-        if count > crate::sweep::MAX_CASES {
+        if count > crate::app::sweep::MAX_CASES {
             bail!(
                 "trade file {file}: {count} runs, more than sweep::MAX_CASES = {}",
-                crate::sweep::MAX_CASES
+                crate::app::sweep::MAX_CASES
             );
         }
         let mut settings = vec![Setting {
@@ -310,7 +310,7 @@ impl Trade {
                 overrides.extend(s.set.iter().cloned());
                 Case {
                     index,
-                    name: crate::sweep::case_name(index),
+                    name: crate::app::sweep::case_name(index),
                     values: vec![(SETTING_PARAMETER.to_string(), s.label.clone())],
                     overrides,
                     dx: 0.0,
@@ -333,8 +333,8 @@ pub struct Prepared {
 /// re-plan it (the runs stay, `--collect` measures the new figures).
 pub fn prepare(trade: &Trade, out: &Path) -> Result<Prepared> {
     let cases = trade.cases();
-    if out.join(crate::sweep::PLAN_FILE).exists() {
-        let old = crate::sweep::read_plan(out)?;
+    if out.join(crate::app::sweep::PLAN_FILE).exists() {
+        let old = crate::app::sweep::read_plan(out)?;
         let same = old.cases.len() == cases.len()
             && old
                 .cases
@@ -346,7 +346,7 @@ pub fn prepare(trade: &Trade, out: &Path) -> Result<Prepared> {
                 "{} holds the plan of other runs ({} `{}`, {} cases) than this trade's {} settings: give another \
                  --out, or remove the folder",
                 out.display(),
-                crate::sweep::PLAN_FILE,
+                crate::app::sweep::PLAN_FILE,
                 old.name,
                 old.cases.len(),
                 cases.len()
@@ -354,7 +354,7 @@ pub fn prepare(trade: &Trade, out: &Path) -> Result<Prepared> {
         }
     }
     let labels = trade.settings.iter().map(|s| s.label.clone()).collect();
-    let sweep = crate::sweep::prepare_cases(
+    let sweep = crate::app::sweep::prepare_cases(
         &trade.name,
         &trade.scene,
         vec![Parameter {
@@ -373,7 +373,7 @@ pub fn prepare(trade: &Trade, out: &Path) -> Result<Prepared> {
         figures: trade.figures.clone(),
     };
     let path = out.join(PLAN_FILE);
-    crate::output::write_json(&path, &plan)
+    crate::io::output::write_json(&path, &plan)
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(Prepared { trade: plan, sweep })
 }
@@ -572,7 +572,7 @@ pub fn tabulate(out: &Path) -> Result<Collected> {
     let mut notes = Vec::new();
     let mut docs = Vec::new();
     for k in 0..plan.settings.len() {
-        docs.push(read_run(&out.join(crate::sweep::case_name(k)))?);
+        docs.push(read_run(&out.join(crate::app::sweep::case_name(k)))?);
     }
     if docs.iter().all(Option::is_none) {
         bail!(
@@ -607,7 +607,7 @@ pub fn tabulate(out: &Path) -> Result<Collected> {
             let (steps, particles) = (u("steps"), u("particles"));
             Row {
                 label: s.label.clone(),
-                case: crate::sweep::case_name(k),
+                case: crate::app::sweep::case_name(k),
                 reference: s.reference,
                 status: status(d),
                 wall_s: f("wall_s"),
@@ -812,7 +812,7 @@ pub fn markdown(c: &Collected) -> String {
 /// The CSV: one row per setting, the cost columns, then `<figure> value`, `<figure> error` and
 /// `<figure> pareto` per figure; empty cells where there is no number.
 pub fn csv(c: &Collected) -> String {
-    let q = |s: &str| crate::snapshot::csv::quote(s);
+    let q = |s: &str| crate::io::snapshot::csv::quote(s);
     let mut head: Vec<String> = [
         "setting",
         "case",
@@ -972,10 +972,11 @@ const PANEL_COLUMNS: usize = 2;
 fn write_collected(out: &Path, c: &Collected) -> Result<()> {
     let write = |name: &str, bytes: &[u8]| -> Result<()> {
         let p = out.join(name);
-        crate::output::write_atomic(&p, bytes).with_context(|| format!("writing {}", p.display()))
+        crate::io::output::write_atomic(&p, bytes)
+            .with_context(|| format!("writing {}", p.display()))
     };
     let json = serde_json::to_string_pretty(c)?;
-    let img = crate::plot::render_panels(
+    let img = crate::io::plot::render_panels(
         &plot(c),
         PANEL_COLUMNS.min(c.figures.len()),
         PANEL_W,
@@ -985,7 +986,7 @@ fn write_collected(out: &Path, c: &Collected) -> Result<()> {
     write("trade.md", markdown(c).as_bytes())?;
     write("trade.json", json.as_bytes())?;
     let p = out.join("trade.png");
-    crate::plot::save_plot(&img, &p).with_context(|| format!("writing {}", p.display()))?;
+    crate::io::plot::save_plot(&img, &p).with_context(|| format!("writing {}", p.display()))?;
     Ok(())
 }
 
@@ -1140,12 +1141,12 @@ error = "value"
                 .collect(),
             figures,
         };
-        crate::output::write_json(&dir.join(PLAN_FILE), &plan).unwrap();
+        crate::io::output::write_json(&dir.join(PLAN_FILE), &plan).unwrap();
         for (k, r) in runs.iter().enumerate() {
             if let Some(r) = r {
-                let d = dir.join(crate::sweep::case_name(k));
+                let d = dir.join(crate::app::sweep::case_name(k));
                 std::fs::create_dir_all(&d).unwrap();
-                crate::output::write_json(&d.join("run.json"), r).unwrap();
+                crate::io::output::write_json(&d.join("run.json"), r).unwrap();
             }
         }
         dir

@@ -4,8 +4,8 @@
 use std::io;
 use std::path::{Path, PathBuf};
 
-use crate::snapshot::xml::{escape, parse_document};
-use crate::snapshot::{fmt_f64, write_atomic, SnapshotError};
+use crate::io::snapshot::xml::{escape, parse_document};
+use crate::io::snapshot::{fmt_f64, write_atomic, SnapshotError};
 
 /// Keeps the list of snapshots of a run and rewrites the `.pvd` file on each
 /// [`PvdWriter::add`]. Entries keep the order in which they were added.
@@ -122,8 +122,8 @@ pub fn read_pvd(path: &Path) -> Result<Vec<(f64, String)>, SnapshotError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::snapshot::snapshot_name;
-    use crate::snapshot::test_util::{list_dir, scratch_dir};
+    use crate::io::snapshot::snapshot_name;
+    use crate::io::snapshot::test_util::{list_dir, scratch_dir};
 
     #[test]
     fn round_trip_three_entries() {

@@ -349,7 +349,7 @@ pub fn save_plot(img: &RgbaImage, path: &Path) -> std::io::Result<()> {
             image::ExtendedColorType::Rgba8,
         )
         .map_err(std::io::Error::other)?;
-    crate::snapshot::write_atomic(path, &bytes)
+    crate::io::snapshot::write_atomic(path, &bytes)
 }
 
 #[cfg(test)]

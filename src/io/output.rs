@@ -1,8 +1,8 @@
-//! JSON and text outputs, written whole or not at all (see [`crate::snapshot::write_atomic`]).
+//! JSON and text outputs, written whole or not at all (see [`crate::io::snapshot::write_atomic`]).
 
 use std::path::Path;
 
-pub use crate::snapshot::write_atomic;
+pub use crate::io::snapshot::write_atomic;
 
 /// Serialises `value` as pretty JSON and writes it atomically.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> std::io::Result<()> {
@@ -21,7 +21,7 @@ pub const RUN_OUTPUTS: &[&str] = &[
     "surface.pvd",
     "surface",
     "frames",
-    crate::checkpoint::FILE,
+    crate::io::checkpoint::FILE,
 ];
 
 /// Why `name` cannot name a run's or a sweep's folder under `runs/` (None when it can): it must be one plain path

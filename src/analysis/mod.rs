@@ -1,0 +1,8 @@
+//! What a run is measured by: the splat figures and their tracker over a run, operator diagnostics, the cost
+//! model, analytic references and the resolution advice.
+pub mod analytic;
+pub mod cost;
+pub mod diagnostics;
+pub mod resolution;
+pub mod splat;
+pub mod tracker;
