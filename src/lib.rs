@@ -26,5 +26,5 @@ pub mod symmetry;
 /// The one item of the run loop that [`gpu`] names by this path: the relative tolerance of a time match.
 #[doc(hidden)]
 pub mod run {
-    pub use crate::app::run::TIME_MATCH_REL;
+    pub use crate::sim::TIME_MATCH_REL;
 }

@@ -3,6 +3,7 @@
 pub mod analytic;
 pub mod cost;
 pub mod diagnostics;
+pub mod records;
 pub mod resolution;
 pub mod splat;
 pub mod tracker;

@@ -216,8 +216,8 @@ impl SplatTracker {
     }
 
     /// What changes over a run (a checkpoint keeps it).
-    pub fn state(&self) -> crate::io::checkpoint::TrackerState {
-        crate::io::checkpoint::TrackerState {
+    pub fn state(&self) -> TrackerState {
+        TrackerState {
             summary: self.summary.clone(),
             last_gap: self.last_gap,
             solid_volume: self.solid_volume,
@@ -226,7 +226,7 @@ impl SplatTracker {
     }
 
     /// Continues from a checkpoint's [`Self::state`].
-    pub fn restore(&mut self, st: crate::io::checkpoint::TrackerState) {
+    pub fn restore(&mut self, st: TrackerState) {
         self.summary = st.summary;
         self.last_gap = st.last_gap;
         self.solid_volume = st.solid_volume;
@@ -368,6 +368,15 @@ impl SplatTracker {
     pub fn take_warnings(&mut self) -> Vec<String> {
         std::mem::take(&mut self.warnings)
     }
+}
+
+/// The splat tracker's state that changes over a run (the rest follows from the scene).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct TrackerState {
+    pub summary: SplatSummary,
+    pub last_gap: Option<(f64, f64)>,
+    pub solid_volume: f64,
+    pub spread_window: Vec<f64>,
 }
 
 #[cfg(test)]

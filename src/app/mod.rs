@@ -3,6 +3,7 @@ pub mod bench;
 pub mod check;
 pub mod render;
 pub mod run;
+pub mod runner;
 pub mod study;
 pub mod sweep;
 pub mod trade;

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use crate::app::run::{run_scene, RunOptions};
+use crate::app::runner::{run_scene, RunOptions};
 use crate::gpu::GpuContext;
 use crate::io::plot::{Axis, Panel, Series, Style};
 use crate::scene::Scene;

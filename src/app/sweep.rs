@@ -27,7 +27,7 @@ use std::sync::Arc;
 use anyhow::{anyhow, bail, Context, Result};
 use serde::{Deserialize, Serialize};
 
-use crate::app::run::RunOptions;
+use crate::app::runner::RunOptions;
 use crate::app::study::StudyRow;
 use crate::gpu::GpuContext;
 use crate::io::plot::{Axis, Panel, Series, Style};
@@ -374,7 +374,7 @@ pub fn run_case(
         }
     }
     let result = if dir.join(crate::io::checkpoint::FILE).exists() && status.is_some() {
-        crate::app::run::resume_run(ctx, &dir, None, opts)
+        crate::app::runner::resume_run(ctx, &dir, None, opts)
     } else {
         let path = out.join("scenes").join(format!("{}.toml", case.name));
         let scene = Scene::from_file(&path)?;
@@ -383,7 +383,7 @@ pub fn run_case(
             force: true,
             ..opts.clone()
         };
-        crate::app::run::run_scene(ctx, scene, &dir, &opts)
+        crate::app::runner::run_scene(ctx, scene, &dir, &opts)
     };
     Ok(match result {
         Ok(s) => {

@@ -19,7 +19,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::app::run::{Conservation, Dissipation, SplatSummary};
+use crate::analysis::records::{Conservation, Dissipation};
 use crate::sim::{SimBookkeeping, Totals};
 
 /// The checkpoint's file name in the output folder.
@@ -42,14 +42,7 @@ pub fn scene_identity(scene: &crate::scene::Scene) -> String {
     format!("{:08x}", crc32fast::hash(s.to_toml_string().as_bytes()))
 }
 
-/// The splat tracker's state that changes over a run (the rest follows from the scene).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct TrackerState {
-    pub summary: SplatSummary,
-    pub last_gap: Option<(f64, f64)>,
-    pub solid_volume: f64,
-    pub spread_window: Vec<f64>,
-}
+pub use crate::analysis::tracker::TrackerState;
 
 /// Where the run loop stands: everything besides the simulation that the next batch's decisions read.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -84,7 +77,7 @@ pub struct RunProgress {
     /// `surface.pvd`'s entries, when the surfaces are written.
     pub surface_pvd: Vec<(f64, String)>,
     /// The surface reconstructions so far.
-    pub surface: Option<crate::app::run::SurfaceStats>,
+    pub surface: Option<crate::analysis::records::SurfaceStats>,
     /// `diagnostics.csv`'s rows, formatted.
     pub csv_rows: Vec<String>,
     /// Wall time of the run's earlier segments (before the resumes), s: all of it, and the stepping's.
@@ -115,7 +108,7 @@ impl Checkpoint {
 /// Writes `cp` to `path` whole or not at all.
 pub fn write(path: &Path, cp: &Checkpoint) -> Result<(), String> {
     let bytes = encode(cp).map_err(|e| format!("encoding {}: {e}", path.display()))?;
-    crate::io::output::write_atomic(path, &bytes)
+    crate::io::snapshot::write_atomic(path, &bytes)
         .map_err(|e| format!("writing {}: {e}", path.display()))
 }
 

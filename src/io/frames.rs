@@ -4,9 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::app::run::ThermalFields;
 use crate::gpu::layout::pword;
 use crate::gpu::GpuContext;
+use crate::io::fields::ThermalFields;
 use crate::io::output::Claim;
 use crate::io::snapshot::frame_name;
 use crate::io::surface::Surfaces;

@@ -24,21 +24,7 @@ pub const RUN_OUTPUTS: &[&str] = &[
     crate::io::checkpoint::FILE,
 ];
 
-/// Why `name` cannot name a run's or a sweep's folder under `runs/` (None when it can): it must be one plain path
-/// component, so that `runs/<name>` stays inside `runs/`: not empty, not `.` or `..`, and without a path
-/// separator, a drive colon, a character some file systems refuse or a control character.
-pub fn folder_name_error(name: &str) -> Option<String> {
-    if name.trim().is_empty() {
-        return Some("must not be empty".into());
-    }
-    let bad = |c: char| c.is_control() || "/\\:*?\"<>|".contains(c);
-    if name.chars().any(bad) || name == "." || name == ".." {
-        return Some(format!(
-            "{name:?} cannot be used as a folder name (one plain path component, inside runs/)"
-        ));
-    }
-    None
-}
+pub use crate::scene::folder_name_error;
 
 /// The lock file of an output folder: held (advisory `flock`) by the process writing into the folder, released
 /// by the operating system when it exits, however it exits.

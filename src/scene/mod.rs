@@ -21,11 +21,13 @@
 //! material = "steel"
 //! ```
 
+pub mod contact;
 mod de;
 mod fill;
 mod schema;
 mod validate;
 
+pub use contact::{Contact, ContactMechanics};
 pub use fill::{
     generate_particles, kept_count, material_index, particle_count, ParticleSet, MAX_PARTICLES,
 };
@@ -35,7 +37,7 @@ pub use schema::{
     Shape, SurfaceOutput, TimeStepping, ALWAYS_LIQUID_C, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS,
     FRAME_STYLES, MACH_LIMIT, NEVER_MELTS_C,
 };
-pub use validate::g;
+pub use validate::{folder_name_error, g};
 
 use schema::RawScene;
 use std::path::{Path, PathBuf};

@@ -133,9 +133,14 @@ pub(crate) fn validate(scene: &Scene) -> Check {
         validate_material(&join_key("materials", name), material)?;
     }
     validate_bodies(&scene.bodies, &scene.materials, dx)?;
-    crate::contact::validate(&scene.contacts, &scene.bodies, scene.heat_enabled())?;
+    super::contact::validate(&scene.contacts, &scene.bodies, scene.heat_enabled())?;
     crate::symmetry::validate(scene)?;
-    if n.mode == super::NeighbourMode::Mask && crate::contact::mechanics_table(scene).is_some() {
+    if n.mode == super::NeighbourMode::Mask
+        && scene
+            .contacts
+            .iter()
+            .any(super::contact::Contact::separates)
+    {
         return Err(SceneError::invalid(
             "neighbours.mode",
             "a separating contact (frictionless or friction) needs neighbour lists, which leave its pairs out \
@@ -318,7 +323,7 @@ fn validate_mechanics(scene: &Scene) -> Check {
 }
 
 fn validate_name(name: &str) -> Check {
-    match crate::io::output::folder_name_error(name) {
+    match folder_name_error(name) {
         Some(why) => Err(SceneError::invalid("name", why)),
         None => Ok(()),
     }
@@ -833,4 +838,20 @@ mod tests {
         assert!((gap(&slab, &corner) - (9.0f64 + 9.0 + 9.0).sqrt()).abs() < eps);
         assert!(gap(&slab, &cube([0.0, 0.0, -0.5], [1.0, 1.0, 1.0])) < 0.0);
     }
+}
+
+/// Why `name` cannot name a run's or a sweep's folder under `runs/` (None when it can): it must be one plain path
+/// component, so that `runs/<name>` stays inside `runs/`: not empty, not `.` or `..`, and without a path
+/// separator, a drive colon, a character some file systems refuse or a control character.
+pub fn folder_name_error(name: &str) -> Option<String> {
+    if name.trim().is_empty() {
+        return Some("must not be empty".into());
+    }
+    let bad = |c: char| c.is_control() || "/\\:*?\"<>|".contains(c);
+    if name.chars().any(bad) || name == "." || name == ".." {
+        return Some(format!(
+            "{name:?} cannot be used as a folder name (one plain path component, inside runs/)"
+        ));
+    }
+    None
 }
