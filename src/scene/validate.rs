@@ -773,6 +773,22 @@ pub(crate) fn gap(a: &Shape, b: &Shape) -> f64 {
     }
 }
 
+/// Why `name` cannot name a run's or a sweep's folder under `runs/` (None when it can): it must be one plain path
+/// component, so that `runs/<name>` stays inside `runs/`: not empty, not `.` or `..`, and without a path
+/// separator, a drive colon, a character some file systems refuse or a control character.
+pub fn folder_name_error(name: &str) -> Option<String> {
+    if name.trim().is_empty() {
+        return Some("must not be empty".into());
+    }
+    let bad = |c: char| c.is_control() || "/\\:*?\"<>|".contains(c);
+    if name.chars().any(bad) || name == "." || name == ".." {
+        return Some(format!(
+            "{name:?} cannot be used as a folder name (one plain path component, inside runs/)"
+        ));
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -838,20 +854,4 @@ mod tests {
         assert!((gap(&slab, &corner) - (9.0f64 + 9.0 + 9.0).sqrt()).abs() < eps);
         assert!(gap(&slab, &cube([0.0, 0.0, -0.5], [1.0, 1.0, 1.0])) < 0.0);
     }
-}
-
-/// Why `name` cannot name a run's or a sweep's folder under `runs/` (None when it can): it must be one plain path
-/// component, so that `runs/<name>` stays inside `runs/`: not empty, not `.` or `..`, and without a path
-/// separator, a drive colon, a character some file systems refuse or a control character.
-pub fn folder_name_error(name: &str) -> Option<String> {
-    if name.trim().is_empty() {
-        return Some("must not be empty".into());
-    }
-    let bad = |c: char| c.is_control() || "/\\:*?\"<>|".contains(c);
-    if name.chars().any(bad) || name == "." || name == ".." {
-        return Some(format!(
-            "{name:?} cannot be used as a folder name (one plain path component, inside runs/)"
-        ));
-    }
-    None
 }

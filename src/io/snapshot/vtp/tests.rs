@@ -1,4 +1,3 @@
-
 use super::*;
 use crate::io::snapshot::test_util::{list_dir, scratch_dir};
 use crate::io::snapshot::Field;
