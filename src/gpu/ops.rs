@@ -7,7 +7,7 @@ use super::context::GpuError;
 use super::engine::Engine;
 use super::groups::group_key;
 use super::plan::{GRID_HEADER_WORDS, G_SORTS};
-use super::stages::{Size, Stage};
+use super::stages::{sorts_only, Size, Stage};
 
 /// A neighbour-list entry as (slot, image mask) ([`crate::symmetry`]; the mask is 0 without symmetry planes).
 pub fn split_entry(e: u32) -> (u32, u32) {
@@ -85,8 +85,7 @@ impl Engine {
         for s in stages {
             for d in self.dispatches(*s) {
                 // The conditional search binds only grid_plan unless it sorts; the reorder binds per field.
-                let conditional = *s == Stage::Neighbours && d.size != Size::One;
-                if conditional || d.size == Size::Reorder {
+                if sorts_only(*s, &d) || d.size == Size::Reorder {
                     continue;
                 }
                 total += self

@@ -79,6 +79,35 @@ pub enum Stage {
     ContactField,
 }
 
+impl Stage {
+    /// Every stage.
+    pub const ALL: &[Stage] = &[
+        Stage::Search,
+        Stage::Neighbours,
+        Stage::Correction,
+        Stage::CorrectionGradients,
+        Stage::CorrectionDiagnostics,
+        Stage::GradScalar,
+        Stage::GradVector,
+        Stage::AdjointVector,
+        Stage::AdjointTensor,
+        Stage::Kick1,
+        Stage::VelocityGradient,
+        Stage::MaterialHalf1,
+        Stage::Drift,
+        Stage::MaterialHalf2,
+        Stage::Force,
+        Stage::MaterialBook,
+        Stage::Kick2,
+        Stage::StepAdvance,
+        Stage::DensityDiffusion,
+        Stage::Shift,
+        Stage::Heat,
+        Stage::HeatApply,
+        Stage::ContactField,
+    ];
+}
+
 /// One time step (docs/method.md section 5).
 pub const STEP: &[Stage] = &[
     Stage::Kick1,
@@ -189,13 +218,16 @@ pub enum Size {
     Reorder,
 }
 
-/// One dispatch of the schedule: a pass's entry point with a bind group.
+/// One dispatch of the schedule: a pass's entry point with a bind group, and why it runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Dispatch {
     pub pass: &'static str,
     pub entry: &'static str,
     pub group: &'static str,
     pub size: Size,
+    /// Why a scene runs it, as `splat check` prints it. `{name}` stands for a value of the scene that
+    /// [`super::schedule`] fills in (the skin, a coefficient, the conduction form).
+    pub reason: &'static str,
 }
 
 const fn dispatch(
@@ -203,96 +235,227 @@ const fn dispatch(
     entry: &'static str,
     group: &'static str,
     size: Size,
+    reason: &'static str,
 ) -> Dispatch {
     Dispatch {
         pass,
         entry,
         group,
         size,
+        reason,
     }
 }
 
-/// The dispatches of a stage for a scene's physics `f`, in order: the one description of what runs. The engine
-/// encodes exactly these, and `splat check` prints them ([`super::schedule::Schedule`]). Optional physics that the
-/// scene does not use has none.
+/// A dispatch of `stage` that runs only when the step's `grid_plan` decides to sort: every dispatch of the
+/// conditional search but the decision itself (they read zero workgroups from `grid_args` otherwise).
+pub fn sorts_only(stage: Stage, d: &Dispatch) -> bool {
+    stage == Stage::Neighbours && d.size != Size::One
+}
+
+/// The dispatches of a stage for a scene's physics `f`, in order: the one description of what runs and why. The
+/// engine encodes exactly these, and `splat check` prints them ([`super::schedule::Schedule`]). Optional physics
+/// that the scene does not use has none.
 pub fn stage_dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
     use Size::*;
-    let pp = |pass, entry, group| dispatch(pass, entry, group, Particles);
+    let pp = |pass, entry, group, reason| dispatch(pass, entry, group, Particles, reason);
     match stage {
         Stage::Search | Stage::Neighbours => vec![
-            dispatch(
-                "grid_plan",
-                if stage == Stage::Search {
-                    "grid_plan_force"
-                } else {
-                    "grid_plan"
-                },
-                "grid_plan",
-                One,
-            ),
+            if stage == Stage::Search {
+                dispatch("grid_plan", "grid_plan_force", "grid_plan", One, "sort now")
+            } else {
+                dispatch(
+                    "grid_plan",
+                    "grid_plan",
+                    "grid_plan",
+                    One,
+                    "re-sort when a particle may have moved half the skin (decided on the GPU)",
+                )
+            },
             dispatch(
                 "grid_key",
                 "grid_bounds",
                 "grid_key",
                 Indirect(ARG_PARTICLES),
+                "cell grid: occupied box",
             ),
-            dispatch("grid_key", "grid_setup", "grid_key", Indirect(ARG_ONE)),
-            dispatch("grid_key", "grid_key", "grid_key", Indirect(ARG_PARTICLES)),
+            dispatch(
+                "grid_key",
+                "grid_setup",
+                "grid_key",
+                Indirect(ARG_ONE),
+                "cell grid: dimensions, coarsening within the cell capacity",
+            ),
+            dispatch(
+                "grid_key",
+                "grid_key",
+                "grid_key",
+                Indirect(ARG_PARTICLES),
+                "cell grid: cell and rank per particle",
+            ),
             dispatch(
                 "grid_scan",
                 "scan_reduce",
                 "grid_scan",
                 Indirect(ARG_BLOCKS),
+                "cell grid: prefix sum of cell counts",
             ),
-            dispatch("grid_scan", "scan_blocks", "grid_scan", Indirect(ARG_ONE)),
-            dispatch("grid_scan", "scan_apply", "grid_scan", Indirect(ARG_BLOCKS)),
+            dispatch(
+                "grid_scan",
+                "scan_blocks",
+                "grid_scan",
+                Indirect(ARG_ONE),
+                "cell grid: prefix sum of cell counts",
+            ),
+            dispatch(
+                "grid_scan",
+                "scan_apply",
+                "grid_scan",
+                Indirect(ARG_BLOCKS),
+                "cell grid: prefix sum of cell counts",
+            ),
             dispatch(
                 "grid_scatter",
                 "grid_scatter",
                 "grid_scatter",
                 Indirect(ARG_PARTICLES),
+                "cell grid: counting-sort scatter",
             ),
             dispatch(
                 "grid_sort_cells",
                 "grid_sort_cells",
                 "grid_sort_cells",
                 Indirect(ARG_CELLS),
+                "cell grid: deterministic order in cells",
             ),
-            dispatch("reorder", "reorder_xN", "reorder", Reorder),
+            dispatch(
+                "reorder",
+                "reorder_xN",
+                "reorder",
+                Reorder,
+                "surviving particle fields into cell order, through one scratch buffer",
+            ),
             dispatch(
                 "neighbours",
                 "neighbours",
                 "neighbours",
                 Indirect(ARG_PARTICLES),
+                if f.separation {
+                    "candidates within 2h + skin ({skin} h) over the 25 rows of 5 cells, as lists or masks \
+                     (neighbours.mode \"{mode}\"); lists, without the pairs across separating contacts"
+                } else {
+                    "candidates within 2h + skin ({skin} h) over the 25 rows of 5 cells, as lists or masks \
+                     (neighbours.mode \"{mode}\")"
+                },
             ),
         ],
-        Stage::Correction => vec![pp("correction", "correction", "correction")],
+        Stage::Correction => vec![pp(
+            "correction",
+            "correction",
+            "correction",
+            "T_i, B_i = T_i^-1, condition check and fallback",
+        )],
         Stage::CorrectionGradients if f.fused_heat() => vec![
-            pp("thermal", "temperature", "thermal"),
-            pp("correction", "correction_grad", "correction"),
+            pp(
+                "thermal",
+                "temperature",
+                "thermal",
+                "T from the enthalpy H = H_c + dissipated heat; the conductivity",
+            ),
+            pp(
+                "correction",
+                "correction_grad",
+                "correction",
+                "T_i, B_i = T_i^-1, condition check and fallback; in the same loop L = G v_h and (G T)",
+            ),
         ],
-        Stage::CorrectionGradients => vec![pp("correction", "correction_grad", "correction")],
-        Stage::CorrectionDiagnostics => {
-            vec![pp("correction", "correction_diag", "correction_diag")]
+        Stage::CorrectionGradients => vec![pp(
+            "correction",
+            "correction_grad",
+            "correction",
+            "T_i, B_i = T_i^-1, condition check and fallback; in the same loop L = G v_h",
+        )],
+        Stage::CorrectionDiagnostics => vec![pp(
+            "correction",
+            "correction_diag",
+            "correction_diag",
+            "the correction, also writing the condition numbers and T into the operator scratch (diagnostics)",
+        )],
+        Stage::GradScalar => vec![pp(
+            "gradient",
+            "grad_scalar",
+            "gradient",
+            "(f~, G f) of a scalar field in the operator scratch (tests, bench)",
+        )],
+        Stage::GradVector => vec![pp(
+            "gradient",
+            "grad_vector",
+            "gradient",
+            "G v of a vector field in the operator scratch (tests, bench)",
+        )],
+        Stage::AdjointVector => vec![pp(
+            "adjoint",
+            "adjoint_vector",
+            "adjoint",
+            "A F of a vector field in the operator scratch (tests, bench)",
+        )],
+        Stage::AdjointTensor => vec![pp(
+            "adjoint",
+            "adjoint_tensor",
+            "adjoint",
+            "A sigma of a tensor field in the operator scratch (tests, bench)",
+        )],
+        Stage::VelocityGradient => {
+            vec![pp("gradient", "grad_vector", "grad_vel", "L = G v_h")]
         }
-        Stage::GradScalar => vec![pp("gradient", "grad_scalar", "gradient")],
-        Stage::GradVector => vec![pp("gradient", "grad_vector", "gradient")],
-        Stage::AdjointVector => vec![pp("adjoint", "adjoint_vector", "adjoint")],
-        Stage::AdjointTensor => vec![pp("adjoint", "adjoint_tensor", "adjoint")],
-        Stage::VelocityGradient => vec![pp("gradient", "grad_vector", "grad_vel")],
-        Stage::MaterialHalf1 => vec![pp("material", "material_half1", "material")],
-        Stage::MaterialHalf2 => vec![pp("material", "material_half2", "material")],
-        Stage::MaterialBook => vec![pp("material", "material_book", "material")],
-        Stage::Shift if f.shifting > 0.0 => vec![pp("shifting", "shift_rate", "shifting")],
+        Stage::MaterialHalf1 => vec![pp(
+            "material",
+            "material_half1",
+            "material",
+            "book dt/2 V sigma:L, advance rho, s by dt/2 (elasticity {elasticity}, plasticity {plasticity}, \
+             viscosity {viscosity})",
+        )],
+        Stage::MaterialHalf2 => vec![pp(
+            "material",
+            "material_half2",
+            "material",
+            "advance rho, s by dt/2; sigma = -p I + s",
+        )],
+        Stage::MaterialBook => vec![pp(
+            "material",
+            "material_book",
+            "material",
+            "book dt/2 V sigma:L with the force's L",
+        )],
+        Stage::Shift if f.shifting > 0.0 => vec![pp(
+            "shifting",
+            "shift_rate",
+            "shifting",
+            "melt particle shifting, A {shifting}",
+        )],
         Stage::Shift => vec![],
         Stage::DensityDiffusion if f.density_diffusion > 0.0 => vec![
-            pp("gradient", "grad_scalar", "grad_rho"),
-            pp("density_diffusion", "density_rate", "density_diffusion"),
-            pp("density_diffusion", "density_apply", "density_diffusion"),
+            pp(
+                "gradient",
+                "grad_scalar",
+                "grad_rho",
+                "(G rho) for the density diffusion",
+            ),
+            pp(
+                "density_diffusion",
+                "density_rate",
+                "density_diffusion",
+                "density diffusion rate, delta {density_diffusion}",
+            ),
+            pp(
+                "density_diffusion",
+                "density_apply",
+                "density_diffusion",
+                "rho += dt rate",
+            ),
         ],
         Stage::DensityDiffusion => vec![],
         Stage::HeatApply if f.fused_heat() => {
-            let mut d = vec![pp("thermal", "heat_apply", "thermal")];
+            let mut d = vec![heat_apply(f)];
             d.extend(frozen_reference(f));
             d
         }
@@ -300,46 +463,134 @@ pub fn stage_dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
         Stage::Heat if f.heat => {
             let (gradient, rate) = if f.thermal_contacts {
                 (
-                    pp("correction", "correction_thermal", "correction_thermal"),
-                    pp("thermal", "heat_rate", "thermal_contacts"),
+                    pp(
+                        "correction",
+                        "correction_thermal",
+                        "correction_thermal",
+                        "B_i and (G T) over the neighbours in ideal thermal contact ([[contacts]] conductance)",
+                    ),
+                    pp(
+                        "thermal",
+                        "heat_rate",
+                        "thermal_contacts",
+                        "conduction m dH/dt ({conduction}); the contact flux across conductance interfaces",
+                    ),
                 )
             } else {
                 (
-                    pp("gradient", "grad_temperature", "grad_temp"),
-                    pp("thermal", "heat_rate", "thermal"),
+                    pp(
+                        "gradient",
+                        "grad_temperature",
+                        "grad_temp",
+                        "(G T), the differences weighted 2 lambda_j / (lambda_i + lambda_j) across materials",
+                    ),
+                    pp(
+                        "thermal",
+                        "heat_rate",
+                        "thermal",
+                        "conduction m dH/dt ({conduction})",
+                    ),
                 )
             };
-            let mut d = vec![pp("thermal", "temperature", "thermal"), gradient, rate];
+            let temperature = pp(
+                "thermal",
+                "temperature",
+                "thermal",
+                "T from the enthalpy H = H_c + dissipated heat",
+            );
+            let mut d = vec![temperature, gradient, rate];
             if f.separation {
-                d.push(pp("contact_force", "contact_heat", "contact_force"));
+                d.push(pp(
+                    "contact_force",
+                    "contact_heat",
+                    "contact_force",
+                    "m dH/dt += the pair flux across separating contacts (their conductance in series with the bulk \
+                     path)",
+                ));
             }
-            d.push(pp("thermal", "heat_apply", "thermal"));
+            d.push(heat_apply(f));
             d.extend(frozen_reference(f));
             d
         }
         Stage::Heat => vec![],
         Stage::Force => {
-            let mut d = vec![pp("force", "force", "force")];
+            let mut d = vec![pp(
+                "force",
+                "force",
+                "force",
+                if f.fused_heat() {
+                    "m a = A sigma + m b; L = G v_h with the same weights; in the same loop, with the same pair \
+                     weights, the conduction rate m dH/dt"
+                } else {
+                    "m a = A sigma + m b; L = G v_h with the same weights"
+                },
+            )];
             if f.artificial_viscosity {
-                d.push(pp("viscosity_av", "viscosity_av", "viscosity_av"));
+                d.push(pp(
+                    "viscosity_av",
+                    "viscosity_av",
+                    "viscosity_av",
+                    if f.av_switch {
+                        "m a += F_av (alpha {av_alpha}, Balsara switch)"
+                    } else {
+                        "m a += F_av (alpha {av_alpha})"
+                    },
+                ));
             }
             if f.hourglass > 0.0 {
-                d.push(pp("hourglass", "hourglass", "hourglass"));
+                d.push(pp(
+                    "hourglass",
+                    "hourglass",
+                    "hourglass",
+                    "m a += F_hg (restraint c_hg {hourglass})",
+                ));
             }
             if f.separation {
-                d.push(pp("contact_force", "contact_force", "contact_force"));
+                d.push(pp(
+                    "contact_force",
+                    "contact_force",
+                    "contact_force",
+                    "m a += F_c, the contact potential's force (and Coulomb friction); the contact's stable step",
+                ));
             }
             d
         }
-        Stage::ContactField if f.separation => {
-            vec![pp("contact_force", "contact_field", "contact_force")]
-        }
+        Stage::ContactField if f.separation => vec![pp(
+            "contact_force",
+            "contact_field",
+            "contact_force",
+            "separating contacts ([[contacts]] frictionless/friction): the other body's presence phi and its \
+             gradient, over the pairs the lists leave out",
+        )],
         Stage::ContactField => vec![],
-        Stage::Kick1 => vec![pp("integrate", "kick1", "integrate")],
-        Stage::Drift => vec![pp("integrate", "drift", "integrate")],
-        Stage::Kick2 => vec![pp("integrate", "kick2", "integrate")],
-        Stage::StepAdvance => vec![dispatch("integrate", "step_advance", "integrate", One)],
+        Stage::Kick1 => vec![pp("integrate", "kick1", "integrate", "v_h = v + dt/2 a")],
+        Stage::Drift => vec![pp("integrate", "drift", "integrate", "x += dt v_h (+ shift)")],
+        Stage::Kick2 => vec![pp("integrate", "kick2", "integrate", "v = v_h + dt/2 a")],
+        Stage::StepAdvance => vec![dispatch(
+            "integrate",
+            "step_advance",
+            "integrate",
+            One,
+            "t += dt; next dt",
+        )],
     }
+}
+
+/// The enthalpy update with the conduction rate and the phase switch (WGSL `heat_apply`).
+fn heat_apply(f: &Features) -> Dispatch {
+    dispatch(
+        "thermal",
+        "heat_apply",
+        "thermal",
+        Size::Particles,
+        if f.dissipation_heating {
+            "H_c += dt rate / m, phase switch at liquid fraction {liquid_fraction_switch} (band {switch_band}), \
+             thermal dt limit; dissipation heats"
+        } else {
+            "H_c += dt rate / m, phase switch at liquid fraction {liquid_fraction_switch} (band {switch_band}), \
+             thermal dt limit"
+        },
+    )
 }
 
 /// After the phase switch, with the hourglass restraint: material that froze takes its reference in the same step
@@ -352,8 +603,15 @@ fn frozen_reference(f: &Features) -> Vec<Dispatch> {
                 "reference_frozen",
                 "hourglass",
                 Size::Particles,
+                "material that froze takes a reference (X, F) consistent with its referenced neighbours",
             ),
-            dispatch("hourglass", "reference_mark", "hourglass", Size::Particles),
+            dispatch(
+                "hourglass",
+                "reference_mark",
+                "hourglass",
+                Size::Particles,
+                "every solid has a reference for the restraint",
+            ),
         ]
     } else {
         Vec::new()
@@ -394,5 +652,122 @@ mod stop_tests {
         assert_eq!(stop_step(-1e-16, dt, 3e-9), 0.0);
         // A remainder below a thousandth of a step but above the f32 rounding is a step of its own.
         assert_eq!(stop_step(1e-14, dt, 3e-9), 1e-14);
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod dispatch_tests {
+    use super::*;
+
+    /// Physics switches that change the dispatch lists: heat (fused and not), contacts, the stabilisations.
+    pub(crate) fn feature_cases() -> Vec<Features> {
+        let base = Features::default();
+        let heat = Features { heat: true, ..base };
+        vec![
+            base,
+            heat,
+            Features {
+                dissipation_heating: false,
+                ..heat
+            },
+            Features {
+                density_diffusion: 0.1,
+                shifting: 0.02,
+                ..heat
+            },
+            Features {
+                thermal_contacts: true,
+                ..heat
+            },
+            Features {
+                separation: true,
+                ..heat
+            },
+            Features {
+                separation: true,
+                ..base
+            },
+            Features {
+                artificial_viscosity: true,
+                av_switch: true,
+                ..base
+            },
+            Features {
+                hourglass: 0.2,
+                ..heat
+            },
+            Features {
+                density_diffusion: 0.1,
+                ..base
+            },
+            Features {
+                shifting: 0.02,
+                ..base
+            },
+            Features {
+                mechanics: false,
+                ..heat
+            },
+            Features {
+                mechanics: false,
+                ..base
+            },
+        ]
+    }
+
+    /// [`Stage::ALL`] lists every stage once: the match below stops compiling when a stage is added, to be
+    /// listed there and in [`Stage::ALL`].
+    #[test]
+    fn every_stage_is_listed() {
+        for s in Stage::ALL {
+            match s {
+                Stage::Search
+                | Stage::Neighbours
+                | Stage::Correction
+                | Stage::CorrectionGradients
+                | Stage::CorrectionDiagnostics
+                | Stage::GradScalar
+                | Stage::GradVector
+                | Stage::AdjointVector
+                | Stage::AdjointTensor
+                | Stage::Kick1
+                | Stage::VelocityGradient
+                | Stage::MaterialHalf1
+                | Stage::Drift
+                | Stage::MaterialHalf2
+                | Stage::Force
+                | Stage::MaterialBook
+                | Stage::Kick2
+                | Stage::StepAdvance
+                | Stage::DensityDiffusion
+                | Stage::Shift
+                | Stage::Heat
+                | Stage::HeatApply
+                | Stage::ContactField => {}
+            }
+        }
+        for (k, s) in Stage::ALL.iter().enumerate() {
+            assert!(!Stage::ALL[..k].contains(s), "{s:?} listed twice");
+        }
+    }
+
+    #[test]
+    fn every_dispatch_has_a_reason() {
+        for f in feature_cases() {
+            let mut count = 0;
+            for stage in Stage::ALL {
+                for d in stage_dispatches(*stage, &f) {
+                    assert!(
+                        !d.reason.trim().is_empty(),
+                        "{stage:?}: {}.{} ({}) has no reason, with {f:?}",
+                        d.pass,
+                        d.entry,
+                        d.group
+                    );
+                    count += 1;
+                }
+            }
+            assert!(count > 0, "{f:?}: no dispatch at all");
+        }
     }
 }
