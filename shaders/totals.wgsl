@@ -1,11 +1,12 @@
 // totals: the conservation totals of a readback reduced on the GPU in f64 (compiled only where the adapter has
 // SHADER_F64; elsewhere the host reduces a full readback). Every particle's contributions are formed in f64 from its
 // f32 state, exactly as the host's `Simulation::totals` forms them, then summed in a fixed order: each of the
-// G = arrayLength(totals_part) / TOTALS workgroups sums a fixed stride of particles per thread and reduces its 64
-// threads by a fixed tree (totals_partial); one workgroup then reduces the G partials the same way (totals_final).
+// G = arrayLength(totals_part) / SLOT_COUNT workgroups sums a fixed stride of particles per thread and reduces its
+// 64 threads by a fixed tree (totals_partial); one workgroup then reduces the G partials the same way
+// (totals_final).
 // The order depends on n and G only, so a run's totals are the same on every run of it.
-//   Slots (src/gpu/engine.rs `totals_slot`): mass, momentum (3), clamped impulse (3), angular momentum (3), clamped
-//   angular impulse (3), sum m |v|, sum m |x| |v|, kinetic, internal, viscous, plastic, artificial viscosity,
+//   Slots (src/gpu/plan.rs `totals_slot`, imported as `SLOT_<NAME>`): mass, momentum (3), clamped impulse (3),
+//   angular momentum (3), clamped angular impulse (3), sum m |v|, sum m |x| |v|, kinetic, internal, viscous, plastic, artificial viscosity,
 //   restraint work, density-diffusion heat, body-force potential, sum m |a|^2 (free particles), heat content,
 //   heat absorbed, sum m |H_c|, droplet mass, droplet liquid mass, stored energy (closed form), particles outside
 //   the region, largest substrate temperature (a maximum; NO_VALUE when there is none), then the splat probes:
@@ -44,17 +45,10 @@ override HAS_CONTACT: bool = true;
 override HAS_HEAT: bool = true;
 override DISSIPATION_HEATING: bool = true;
 
-const TOTALS: u32 = 40u;
-const SLOT_MAX_T: u32 = 31u;
-const SLOT_DROPLET_ZMIN: u32 = 32u;
-const SLOT_SUBSTRATE_ZMAX: u32 = 33u;
-const SLOT_FIRST_SOLID: u32 = 34u;
-const SLOT_SOLIDIFIED: u32 = 35u;
+// The slots SLOT_<NAME> (SLOT_COUNT of them), and the start values of the maxima (NO_VALUE: below any temperature;
+// the host reads it as "no substrate particle") and of the minima (NO_MIN: above any position or time; "none").
+// #import totals_slots
 const TWG: u32 = 64u;
-// The maximum's start value: below any temperature; the host reads it as "no substrate particle".
-const NO_VALUE: f64 = -1.0e300lf;
-// The minimum's start value: above any position or time; the host reads it as "none".
-const NO_MIN: f64 = 1.0e300lf;
 
 var<workgroup> sh: array<f64, 64>;
 
@@ -127,11 +121,11 @@ fn phase_of_d(m: Material, h: f64) -> vec2<f64> {
 }
 
 fn is_max(k: u32) -> bool {
-    return k == SLOT_MAX_T || k == SLOT_SUBSTRATE_ZMAX;
+    return k == SLOT_MAX_SUBSTRATE_T || k == SLOT_SUBSTRATE_Z_MAX;
 }
 
 fn is_min(k: u32) -> bool {
-    return k == SLOT_DROPLET_ZMIN || k == SLOT_FIRST_SOLID;
+    return k == SLOT_DROPLET_Z_MIN || k == SLOT_FIRST_SOLIDIFICATION;
 }
 
 // The start value of slot k's reduction.
@@ -172,9 +166,9 @@ fn tree(k: u32, t: u32, v: f64) -> f64 {
 
 @compute @workgroup_size(64)
 fn totals_partial(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wg: vec3<u32>) {
-    let groups = arrayLength(&totals_part) / TOTALS;
-    var a: array<f64, 40>;
-    for (var k = 0u; k < TOTALS; k++) {
+    let groups = arrayLength(&totals_part) / SLOT_COUNT;
+    var a: array<f64, SLOT_COUNT>;
+    for (var k = 0u; k < SLOT_COUNT; k++) {
         a[k] = identity(k);
     }
     let lo = v3(totals_cfg[0]);
@@ -188,47 +182,47 @@ fn totals_partial(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id
         let v = v3(vel[i]);
         let e = energy[i];
         let droplet = totals_cfg[2u + (w >> PW_BODY_SHIFT)].x > 0.5;
-        a[0] += m;
-        a[1] += m * v.x;
-        a[2] += m * v.y;
-        a[3] += m * v.z;
+        a[SLOT_MASS] += m;
+        a[SLOT_MOMENTUM] += m * v.x;
+        a[SLOT_MOMENTUM + 1u] += m * v.y;
+        a[SLOT_MOMENTUM + 2u] += m * v.z;
         if (HAS_CLAMP) {
             let im = v3(impulse[i]);
             let il = v3(ang_impulse[i]);
-            a[4] += im.x;
-            a[5] += im.y;
-            a[6] += im.z;
-            a[10] += il.x;
-            a[11] += il.y;
-            a[12] += il.z;
+            a[SLOT_CLAMP_IMPULSE] += im.x;
+            a[SLOT_CLAMP_IMPULSE + 1u] += im.y;
+            a[SLOT_CLAMP_IMPULSE + 2u] += im.z;
+            a[SLOT_CLAMP_ANGULAR] += il.x;
+            a[SLOT_CLAMP_ANGULAR + 1u] += il.y;
+            a[SLOT_CLAMP_ANGULAR + 2u] += il.z;
         }
         let l = m * cross(x, v);
-        a[7] += l.x;
-        a[8] += l.y;
-        a[9] += l.z;
+        a[SLOT_ANGULAR_MOMENTUM] += l.x;
+        a[SLOT_ANGULAR_MOMENTUM + 1u] += l.y;
+        a[SLOT_ANGULAR_MOMENTUM + 2u] += l.z;
         let speed = sqrt(dot(v, v));
-        a[13] += m * speed;
-        a[14] += m * sqrt(dot(x, x)) * speed;
-        a[15] += 0.5lf * m * dot(v, v);
-        a[16] += m * f64(e.x);
-        a[17] += m * f64(e.y);
-        a[18] += m * f64(e.z);
-        a[19] += m * f64(e.w);
+        a[SLOT_MOMENTUM_SCALE] += m * speed;
+        a[SLOT_ANGULAR_SCALE] += m * sqrt(dot(x, x)) * speed;
+        a[SLOT_KINETIC] += 0.5lf * m * dot(v, v);
+        a[SLOT_INTERNAL] += m * f64(e.x);
+        a[SLOT_VISCOUS] += m * f64(e.y);
+        a[SLOT_PLASTIC] += m * f64(e.z);
+        a[SLOT_ARTIFICIAL_VISCOSITY] += m * f64(e.w);
         var e2 = vec4<f32>(0.0);
         if (HAS_ENERGY2) {
             e2 = energy2[i];
-            a[20] += m * f64(e2.x);
-            a[21] += m * f64(e2.y);
-            a[37] += m * f64(e2.z);
-            a[39] += m * f64(e2.w);
+            a[SLOT_HOURGLASS] += m * f64(e2.x);
+            a[SLOT_DENSITY_DIFFUSION] += m * f64(e2.y);
+            a[SLOT_CONTACT_WORK] += m * f64(e2.z);
+            a[SLOT_FRICTION_HEAT] += m * f64(e2.w);
         }
         if (HAS_CONTACT) {
-            a[38] += f64(f_c[i].w);
+            a[SLOT_CONTACT_POTENTIAL] += f64(f_c[i].w);
         }
-        a[22] -= m * dot(g, x);
+        a[SLOT_BODY_FORCE_POTENTIAL] -= m * dot(g, x);
         if (HAS_MECHANICS && !pw_fixed(w)) {
             let ac = v3(acc[i]);
-            a[23] += m * dot(ac, ac);
+            a[SLOT_FORCE2_OVER_MASS] += m * dot(ac, ac);
         }
         // Without heat the heat record is zero (as the host reads it), and the phase follows from the dissipated
         // heat alone.
@@ -236,9 +230,9 @@ fn totals_partial(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id
         if (HAS_HEAT) {
             hc = heat[i];
         }
-        a[24] += m * (f64(hc.x) + f64(hc.y));
-        a[25] += m * f64(hc.z);
-        a[26] += m * abs(f64(hc.x));
+        a[SLOT_HEAT] += m * (f64(hc.x) + f64(hc.y));
+        a[SLOT_HEAT_ABSORBED] += m * f64(hc.z);
+        a[SLOT_HEAT_SCALE] += m * abs(f64(hc.x));
         var hh = f64(hc.x) + f64(hc.y);
         if (DISSIPATION_HEATING) {
             hh += f64(e.y + e.z + e.w + e2.y + e2.w);
@@ -247,54 +241,54 @@ fn totals_partial(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id
         let ph = phase_of_d(mat, hh);
         let finite = abs(x.x) < 1e300lf && abs(x.y) < 1e300lf && abs(x.z) < 1e300lf;
         if (droplet) {
-            a[27] += m;
-            a[28] += m * f64(f32(ph.y));
+            a[SLOT_DROPLET_MASS] += m;
+            a[SLOT_DROPLET_LIQUID] += m * f64(f32(ph.y));
             if (finite) {
-                a[SLOT_DROPLET_ZMIN] = min(a[SLOT_DROPLET_ZMIN], x.z);
+                a[SLOT_DROPLET_Z_MIN] = min(a[SLOT_DROPLET_Z_MIN], x.z);
             }
             if (HAS_HEAT && hc.w >= 0.0) {
-                a[SLOT_FIRST_SOLID] = min(a[SLOT_FIRST_SOLID], f64(hc.w));
+                a[SLOT_FIRST_SOLIDIFICATION] = min(a[SLOT_FIRST_SOLIDIFICATION], f64(hc.w));
             }
             if ((w & (PW_LIQUID | PW_MELTED)) == PW_MELTED) {
-                a[SLOT_SOLIDIFIED] += 1.0lf;
+                a[SLOT_SOLIDIFIED_PARTICLES] += 1.0lf;
             }
-            a[36] += f64(vol[i]) * (1.0lf - f64(f32(ph.y)));
+            a[SLOT_DROPLET_SOLID_VOLUME] += f64(vol[i]) * (1.0lf - f64(f32(ph.y)));
         } else {
             if (HAS_HEAT) {
-                a[SLOT_MAX_T] = max(a[SLOT_MAX_T], f64(f32(ph.x)));
+                a[SLOT_MAX_SUBSTRATE_T] = max(a[SLOT_MAX_SUBSTRATE_T], f64(f32(ph.x)));
             }
             if (finite) {
-                a[SLOT_SUBSTRATE_ZMAX] = max(a[SLOT_SUBSTRATE_ZMAX], x.z);
+                a[SLOT_SUBSTRATE_Z_MAX] = max(a[SLOT_SUBSTRATE_Z_MAX], x.z);
             }
         }
-        a[29] += m * f64(eos_energy_f(mat, rho[i]));
+        a[SLOT_STORED_CLOSED_FORM] += m * f64(eos_energy_f(mat, rho[i]));
         if (!pw_liquid(w) && mat.shear > 0.0) {
             let d0 = v3(dev[2u * i]);
             let dw = f64(dev[2u * i].w);
             let d1 = v3(dev[2u * i + 1u]);
             let ss = dot(d0, d0) + 2.0lf * (dw * dw + d1.x * d1.x + d1.y * d1.y);
-            a[29] += f64(vol[i]) * ss / (4.0lf * f64(mat.shear));
+            a[SLOT_STORED_CLOSED_FORM] += f64(vol[i]) * ss / (4.0lf * f64(mat.shear));
         }
         let out = any(x < lo) || any(x > hi) || !finite;
         if (out) {
-            a[30] += 1.0lf;
+            a[SLOT_OUTSIDE] += 1.0lf;
         }
     }
-    for (var k = 0u; k < TOTALS; k++) {
+    for (var k = 0u; k < SLOT_COUNT; k++) {
         let r = tree(k, t, a[k]);
         if (t == 0u) {
-            totals_part[wg.x * TOTALS + k] = r;
+            totals_part[wg.x * SLOT_COUNT + k] = r;
         }
     }
 }
 
 @compute @workgroup_size(64)
 fn totals_final(@builtin(local_invocation_index) t: u32) {
-    let groups = arrayLength(&totals_part) / TOTALS;
-    for (var k = 0u; k < TOTALS; k++) {
+    let groups = arrayLength(&totals_part) / SLOT_COUNT;
+    for (var k = 0u; k < SLOT_COUNT; k++) {
         var v = identity(k);
         for (var w = t; w < groups; w += TWG) {
-            v = combine(k, v, totals_part[w * TOTALS + k]);
+            v = combine(k, v, totals_part[w * SLOT_COUNT + k]);
         }
         let r = tree(k, t, v);
         if (t == 0u) {

@@ -1,6 +1,8 @@
 //! The pass table: every WGSL compute pass by name, its source file, entry points and bindings. Pipelines and
 //! bind-group layouts are built from this data; the schedule (see [`super::schedule`]) names passes from it.
 
+use super::plan::totals_slot;
+
 /// Threads per workgroup of every 1D pass (WGSL `WG`).
 pub const WORKGROUP_SIZE: u32 = 256;
 /// Buckets per block of the prefix sum (WGSL `SCAN_BLOCK`).
@@ -253,14 +255,15 @@ pub fn pass(name: &str) -> &'static PassDef {
         .unwrap_or_else(|| panic!("no pass named `{name}` in the pass table"))
 }
 
-/// The full WGSL of a pass: common code, then the pass file.
+/// The full WGSL of a pass: common code, then the pass file with its imports in place.
 pub fn full_source(def: &PassDef) -> String {
     let nbr = if def.neighbours { NEIGHBOURS_WGSL } else { "" };
     let source = def
         .source
         .replace("// #import conduction\n", CONDUCTION_WGSL)
         .replace("// #import contact\n", CONTACT_WGSL)
-        .replace("// #import separation\n", SEPARATION_WGSL);
+        .replace("// #import separation\n", SEPARATION_WGSL)
+        .replace("// #import totals_slots\n", &totals_slot::wgsl());
     format!(
         "{COMMON_WGSL}\n{nbr}\n// ---- {}.wgsl ----\n{source}",
         def.name

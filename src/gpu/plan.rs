@@ -96,50 +96,75 @@ pub(super) const OPTIONAL: &[&str] = &[
     "scratch",
 ];
 
-/// Slots of the conservation totals that `shaders/totals.wgsl` reduces on the GPU (f64 each), in its order.
+/// Declares the slots of the GPU totals once, as `usize` constants and in [`totals_slot::NAMED`], from which
+/// [`totals_slot::wgsl`] writes the WGSL constants that `shaders/totals.wgsl` indexes its accumulator by.
+macro_rules! totals_slots {
+    ($($(#[$doc:meta])* $name:ident = $value:expr;)*) => {
+        $($(#[$doc])* pub const $name: usize = $value;)*
+        /// Every slot constant by name, in slot order, with [`COUNT`] last.
+        pub const NAMED: &[(&str, usize)] = &[$((stringify!($name), $name)),*];
+    };
+}
+
+/// Slots of the conservation totals that `shaders/totals.wgsl` reduces on the GPU (f64 each), in its order; a
+/// vector total takes three slots from its own.
 pub mod totals_slot {
-    pub const MASS: usize = 0;
-    pub const MOMENTUM: usize = 1;
-    pub const CLAMP_IMPULSE: usize = 4;
-    pub const ANGULAR_MOMENTUM: usize = 7;
-    pub const CLAMP_ANGULAR: usize = 10;
-    pub const MOMENTUM_SCALE: usize = 13;
-    pub const ANGULAR_SCALE: usize = 14;
-    pub const KINETIC: usize = 15;
-    pub const INTERNAL: usize = 16;
-    pub const VISCOUS: usize = 17;
-    pub const PLASTIC: usize = 18;
-    pub const ARTIFICIAL_VISCOSITY: usize = 19;
-    pub const HOURGLASS: usize = 20;
-    pub const DENSITY_DIFFUSION: usize = 21;
-    pub const BODY_FORCE_POTENTIAL: usize = 22;
-    pub const FORCE2_OVER_MASS: usize = 23;
-    pub const HEAT: usize = 24;
-    pub const HEAT_ABSORBED: usize = 25;
-    pub const HEAT_SCALE: usize = 26;
-    pub const DROPLET_MASS: usize = 27;
-    pub const DROPLET_LIQUID: usize = 28;
-    pub const STORED_CLOSED_FORM: usize = 29;
-    pub const OUTSIDE: usize = 30;
-    pub const MAX_SUBSTRATE_T: usize = 31;
-    /// The splat probes: lowest droplet z (a minimum), highest substrate z (a maximum), earliest first
-    /// solidification of a droplet particle (a minimum), solidified droplet particles (a count).
-    pub const DROPLET_Z_MIN: usize = 32;
-    pub const SUBSTRATE_Z_MAX: usize = 33;
-    pub const FIRST_SOLIDIFICATION: usize = 34;
-    pub const SOLIDIFIED_PARTICLES: usize = 35;
-    /// The droplet's solidified volume sum V (1 - f), m^3.
-    pub const DROPLET_SOLID_VOLUME: usize = 36;
-    /// Contact work sum m energy2.z and contact potential sum U_i of the separating contacts, J.
-    pub const CONTACT_WORK: usize = 37;
-    pub const CONTACT_POTENTIAL: usize = 38;
-    /// Friction heat of the Coulomb contacts sum m energy2.w, J (a part of the contact work).
-    pub const FRICTION_HEAT: usize = 39;
-    pub const COUNT: usize = 40;
+    totals_slots! {
+        MASS = 0;
+        MOMENTUM = 1;
+        CLAMP_IMPULSE = 4;
+        ANGULAR_MOMENTUM = 7;
+        CLAMP_ANGULAR = 10;
+        MOMENTUM_SCALE = 13;
+        ANGULAR_SCALE = 14;
+        KINETIC = 15;
+        INTERNAL = 16;
+        VISCOUS = 17;
+        PLASTIC = 18;
+        ARTIFICIAL_VISCOSITY = 19;
+        HOURGLASS = 20;
+        DENSITY_DIFFUSION = 21;
+        BODY_FORCE_POTENTIAL = 22;
+        FORCE2_OVER_MASS = 23;
+        HEAT = 24;
+        HEAT_ABSORBED = 25;
+        HEAT_SCALE = 26;
+        DROPLET_MASS = 27;
+        DROPLET_LIQUID = 28;
+        STORED_CLOSED_FORM = 29;
+        OUTSIDE = 30;
+        MAX_SUBSTRATE_T = 31;
+        /// The splat probes: lowest droplet z (a minimum), highest substrate z (a maximum), earliest first
+        /// solidification of a droplet particle (a minimum), solidified droplet particles (a count).
+        DROPLET_Z_MIN = 32;
+        SUBSTRATE_Z_MAX = 33;
+        FIRST_SOLIDIFICATION = 34;
+        SOLIDIFIED_PARTICLES = 35;
+        /// The droplet's solidified volume sum V (1 - f), m^3.
+        DROPLET_SOLID_VOLUME = 36;
+        /// Contact work sum m energy2.z and contact potential sum U_i of the separating contacts, J.
+        CONTACT_WORK = 37;
+        CONTACT_POTENTIAL = 38;
+        /// Friction heat of the Coulomb contacts sum m energy2.w, J (a part of the contact work).
+        FRICTION_HEAT = 39;
+        COUNT = 40;
+    }
     /// The maximum's value when no particle contributed (WGSL `NO_VALUE`).
     pub const NO_VALUE: f64 = -1.0e300;
     /// The minimum's value when no particle contributed (WGSL `NO_MIN`).
     pub const NO_MIN: f64 = 1.0e300;
+
+    /// The WGSL declarations of the slots (`const SLOT_<NAME>: u32`, `SLOT_COUNT` the number of slots) and of
+    /// [`NO_VALUE`] and [`NO_MIN`], which `shaders/totals.wgsl` imports (`// #import totals_slots`).
+    pub fn wgsl() -> String {
+        let mut s = String::new();
+        for (name, slot) in NAMED {
+            s.push_str(&format!("const SLOT_{name}: u32 = {slot}u;\n"));
+        }
+        s.push_str(&format!("const NO_VALUE: f64 = {NO_VALUE:?}lf;\n"));
+        s.push_str(&format!("const NO_MIN: f64 = {NO_MIN:?}lf;\n"));
+        s
+    }
 }
 
 /// Threads per workgroup of the totals reduction (WGSL `TWG`).
@@ -355,4 +380,23 @@ pub fn padded(bytes: u64) -> u64 {
 /// Total bytes of a plan, as allocated.
 pub fn plan_bytes(plan: &[PlannedBuffer]) -> u64 {
     plan.iter().map(|b| padded(b.bytes)).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::totals_slot;
+
+    /// The slots are named in increasing order, [`totals_slot::COUNT`] last, and the WGSL declares each of them.
+    #[test]
+    fn totals_slots_are_ordered_and_declared() {
+        let named = totals_slot::NAMED;
+        for w in named.windows(2) {
+            assert!(w[0].1 < w[1].1, "{} before {}", w[0].0, w[1].0);
+        }
+        assert_eq!(named.last(), Some(&("COUNT", totals_slot::COUNT)));
+        let wgsl = totals_slot::wgsl();
+        for (name, slot) in named {
+            assert!(wgsl.contains(&format!("const SLOT_{name}: u32 = {slot}u;")));
+        }
+    }
 }
