@@ -3,7 +3,7 @@
 // and, in the same neighbour loop and with the same weights g_ij, L_i = (G v_h)_i into `velgrad`, from which
 // material.wgsl's material_book books the second kick, e_i += dt/2 V_i sigma_i : L_i / m_i: summed over particles
 // the exact negative of the stress power v_h . (A sigma), because both use these weights.
-// With HAS_HEAT (a mechanics step with heat, engine.rs `Features::fused_heat`) the same loop sums the conduction
+// With HAS_HEAT (a mechanics step with heat, config.rs `Features::fused_heat`) the same loop sums the conduction
 // rate m_i dH_i/dt (conduction.wgsl, with the pair weights of the stress divergence) into `heat_rate`, which
 // thermal.wgsl's heat_apply then applies; thermal.wgsl's heat_rate is the same sum for the other scenes.
 // The optional artificial viscosity and hourglass restraint add their forces after it, in passes of their own

@@ -162,10 +162,10 @@ fn kick2(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     }
 }
 
-// engine.rs `STOP_SNAP`: a full step that would leave less than this fraction of a step is stretched to land on
+// stages.rs `STOP_SNAP`: a full step that would leave less than this fraction of a step is stretched to land on
 // the stop.
 const STOP_SNAP: f32 = 1e-3;
-// engine.rs `STOP_REACHED_REL`: a remainder below this fraction of the stop time is f32 rounding: reached.
+// stages.rs `STOP_REACHED_REL`: a remainder below this fraction of the stop time is f32 rounding: reached.
 const STOP_REACHED_REL: f32 = 5e-7;
 
 @compute @workgroup_size(1)
@@ -192,7 +192,7 @@ fn step_advance() {
     if (step.dt_first == 0.0) {
         step.dt_first = dt;
     }
-    // Stop exactly at the host's next stop (engine.rs `stop_step`): the last step lands on it, stretched by up to
+    // Stop exactly at the host's next stop (stages.rs `stop_step`): the last step lands on it, stretched by up to
     // STOP_SNAP of a step rather than leave a sliver; a remainder below STOP_REACHED_REL of the stop time is
     // rounding: reached. dt = 0 makes later steps of the batch no-ops.
     let remaining = (step.t_stop - step.t_hi) - step.t_lo;

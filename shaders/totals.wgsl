@@ -5,15 +5,15 @@
 // 64 threads by a fixed tree (totals_partial); one workgroup then reduces the G partials the same way
 // (totals_final).
 // The order depends on n and G only, so a run's totals are the same on every run of it.
-//   Slots (src/gpu/plan.rs `totals_slot`, imported as `SLOT_<NAME>`): mass, momentum (3), clamped impulse (3),
-//   angular momentum (3), clamped angular impulse (3), sum m |v|, sum m |x| |v|, kinetic, internal, viscous, plastic, artificial viscosity,
-//   restraint work, density-diffusion heat, body-force potential, sum m |a|^2 (free particles), heat content,
-//   heat absorbed, sum m |H_c|, droplet mass, droplet liquid mass, stored energy (closed form), particles outside
-//   the region, largest substrate temperature (a maximum; NO_VALUE when there is none), then the splat probes:
-//   lowest droplet z (a minimum; NO_MIN when none), highest substrate z (a maximum), earliest first
-//   solidification of a droplet particle (a minimum over those that have one), solidified droplet particles (melted
-//   once, solid now), the droplet's solidified volume sum V (1 - f), the contact work sum m energy2.z, the contact potential
-//   sum U_i (f_c.w), and the friction heat sum m energy2.w.
+//   Slots (src/gpu/plan.rs `totals_slot`, imported as `SLOT_<NAME>`): mass, momentum (3), clamped impulse (3), angular
+//   momentum (3), clamped angular impulse (3), sum m |v|, sum m |x| |v|, kinetic, internal, viscous, plastic,
+//   artificial viscosity, restraint work, density-diffusion heat, body-force potential, sum m |a|^2 (free particles),
+//   heat content, heat absorbed, sum m |H_c|, droplet mass, droplet liquid mass, stored energy (closed form), particles
+//   outside the region, largest substrate temperature (a maximum; NO_VALUE when there is none), then the splat probes:
+//   lowest droplet z (a minimum; NO_MIN when none), highest substrate z (a maximum), earliest first solidification of a
+//   droplet particle (a minimum over those that have one), solidified droplet particles (melted once, solid now), the
+//   droplet's solidified volume sum V (1 - f), the contact work sum m energy2.z, the contact potential sum U_i (f_c.w),
+//   and the friction heat sum m energy2.w.
 // Twin: src/sim.rs::Simulation::totals (the host reduction of a full readback; tests/scenes.rs).
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read> materials: array<Material>;
