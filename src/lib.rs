@@ -22,9 +22,3 @@ pub mod render;
 pub mod scene;
 pub mod sim;
 pub mod symmetry;
-
-/// The one item of the run loop that [`gpu`] names by this path: the relative tolerance of a time match.
-#[doc(hidden)]
-pub mod run {
-    pub use crate::sim::TIME_MATCH_REL;
-}

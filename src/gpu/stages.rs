@@ -12,7 +12,7 @@ pub const STOP_SNAP: f64 = 1e-3;
 
 /// A remainder to the stop below this fraction of the stop time counts as reached: the GPU keeps the stop in f32
 /// (rounded by up to 6e-8 of it), so a remainder this small is rounding, not a step the f32 time could take. It is
-/// below the host's [`crate::run::TIME_MATCH_REL`] (1e-6) by more than that rounding, so a stop the GPU counts as
+/// below the host's [`crate::sim::TIME_MATCH_REL`] (1e-6) by more than that rounding, so a stop the GPU counts as
 /// reached the host does too. The same as WGSL `STOP_REACHED_REL` in integrate.wgsl.
 pub const STOP_REACHED_REL: f64 = 5e-7;
 
@@ -642,7 +642,7 @@ mod stop_tests {
         assert_eq!(value("STOP_REACHED_REL"), STOP_REACHED_REL);
         // A stop the GPU counts as reached (its f32 stop time rounded by up to half an f32 epsilon) is reached
         // for the host too.
-        assert!(STOP_REACHED_REL + f32::EPSILON as f64 / 2.0 < crate::run::TIME_MATCH_REL);
+        assert!(STOP_REACHED_REL + f32::EPSILON as f64 / 2.0 < crate::sim::TIME_MATCH_REL);
         // The last step lands on the stop: stretched by a sliver, clipped, or none left.
         let dt = 4e-11;
         assert_eq!(stop_step(dt * 1.0005, dt, 3e-9), dt * 1.0005);
