@@ -22,10 +22,10 @@ fn every_config_parses_validates_and_evaluates() {
             continue;
         }
         seen += 1;
-        if path
-            .file_name()
-            .is_some_and(|n| n.to_string_lossy().starts_with("sweep_"))
-        {
+        // Sweep and trade files name a scene and list its cases; a scene file does neither.
+        let table: toml::Table = toml::from_str(&std::fs::read_to_string(&path).unwrap())
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        if table.contains_key("parameters") {
             // A sweep file: every case's scene validates.
             let sweep = splat::app::sweep::Sweep::from_file(&path)
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -35,10 +35,7 @@ fn every_config_parses_validates_and_evaluates() {
             }
             continue;
         }
-        if path
-            .file_name()
-            .is_some_and(|n| n.to_string_lossy().starts_with("trade_"))
-        {
+        if table.contains_key("settings") {
             // A trade file: every setting's scene validates.
             let trade = splat::app::trade::Trade::from_file(&path)
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
