@@ -76,7 +76,9 @@
 use crate::scene::Body;
 
 pub use crate::scene::contact::{
-    validate, Contact, ContactMechanics, DEFAULT_SLIP_SPEED, DEFAULT_STIFFNESS,
+    interface_conductance, validate, Contact, ContactMechanics, CONTACT_MIN_PATH,
+    DEFAULT_SLIP_SPEED, DEFAULT_STIFFNESS, MECH_BONDED, MECH_ENTRY, MECH_FRICTION,
+    MECH_FRICTIONLESS, MECH_IDEAL_CONDUCTANCE,
 };
 
 /// The value of the GPU table (`contact` buffer) for a pair in ideal contact (WGSL `CONTACT_CONTINUUM`).
@@ -106,13 +108,6 @@ pub fn conductance_table(contacts: &[Contact], bodies: &[Body]) -> Option<Vec<f3
     }
     any.then_some(table)
 }
-
-/// WGSL `CONTACT_BONDED` and its siblings: the mechanics code of a pair in the mechanics table.
-pub const MECH_BONDED: f32 = 0.0;
-pub const MECH_FRICTIONLESS: f32 = 1.0;
-pub const MECH_FRICTION: f32 = 2.0;
-/// Entries (vec4) per pair of the mechanics table.
-pub const MECH_ENTRY: usize = 2;
 
 /// The rest presence phi_0 (1/m^3 times m^3: dimensionless) of the contact potential (module docs): the kernel sum
 /// sum_j dx^3 W(r_j) that a particle sees over a simple cubic half-lattice of spacing `dx` whose nearest layer is
@@ -172,9 +167,6 @@ pub fn full_presence(dx: f64, h: f64, kernel: crate::scene::KernelKind) -> f64 {
     sum
 }
 
-/// The pair's h_c in the mechanics table for a contact without `conductance`: the bulk path alone (ideal).
-pub const MECH_IDEAL_CONDUCTANCE: f32 = -1.0;
-
 /// The GPU's mechanics table (buffer `contact_mech`), [`MECH_ENTRY`] vec4 per ordered pair (a, b), entry
 /// MECH_ENTRY (a n_bodies + b): (mechanics code, Coulomb coefficient, contact modulus C in Pa, slip speed in m/s),
 /// then (phi_0, h_c in W/(m^2 K) or [`MECH_IDEAL_CONDUCTANCE`], 2 S of [`rest_presence_slope`], psi_full of
@@ -233,21 +225,6 @@ pub fn mechanics_table(scene: &crate::scene::Scene) -> Option<Vec<[f32; 4]>> {
         any = true;
     }
     any.then_some(table)
-}
-
-/// The shortest bulk path of a pair across a contact, in units of h (WGSL `CONTACT_MIN_PATH`): a pair nearly
-/// parallel to the interface conducts as one this far across, so that no pair's conductance outgrows the thermal
-/// step limit's (a lattice interface's nearest pairs cross at dz = dx = h / 1.2).
-pub const CONTACT_MIN_PATH: f64 = 0.25;
-
-/// The contact's pair conductance C_ij (W/K) from the pair's interface area `a` (m^2), its bulk path `dz` (m),
-/// its conductivity `lambda_ij` (W/(m K), the harmonic mean) and the contact conductance `h_c` (W/(m^2 K)):
-/// a / (1 / h_c + dz / lambda_ij) (module docs). The f64 form of the WGSL `contact_canon`.
-pub fn interface_conductance(a: f64, dz: f64, lambda_ij: f64, h_c: f64) -> f64 {
-    if h_c <= 0.0 || lambda_ij <= 0.0 {
-        return 0.0;
-    }
-    a / (1.0 / h_c + dz / lambda_ij)
 }
 
 /// Exact heat crossed per unit area, J/m^2, between two semi-infinite bodies at `t1` and `t2` (deg C or K) joined

@@ -1,7 +1,7 @@
 //! Twin of `shaders/contact_force.wgsl` (the contact potential across separating contacts, src/contact.rs), in f64,
 //! over all pairs within 2h (no cell grid: the twin does not share the GPU's search).
 use super::kernel::kernel_wf;
-use crate::contact::{MECH_BONDED, MECH_ENTRY, MECH_FRICTION};
+use crate::scene::contact::{MECH_BONDED, MECH_ENTRY, MECH_FRICTION};
 use crate::scene::KernelKind;
 
 /// What the contact passes read: positions, velocities, masses, reference densities rho0 (per particle), bodies,
@@ -198,10 +198,10 @@ pub fn contact_heat(
                 } else {
                     r
                 };
-                let dz = dz.max(crate::contact::CONTACT_MIN_PATH * inp.h);
+                let dz = dz.max(crate::scene::contact::CONTACT_MIN_PATH * inp.h);
                 let lam = 2.0 * lambda[i] * lambda[j] / (lambda[i] + lambda[j]);
                 let mut resist = dz / lam;
-                if hc != crate::contact::MECH_IDEAL_CONDUCTANCE {
+                if hc != crate::scene::contact::MECH_IDEAL_CONDUCTANCE {
                     resist += 1.0 / hc as f64;
                 }
                 q += (kappa[i] + kappa[j]) * wabs / resist * (temp[j] - temp[i]);

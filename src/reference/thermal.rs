@@ -83,7 +83,7 @@ impl Contacts<'_> {
 
 /// heat_rate: m_i dH_i/dt (W) of conduction; `lambda` per particle, `t` temperatures, `gt` = (G T). With
 /// `contacts`, a pair across a conductance interface exchanges the contact flux instead
-/// ([`crate::contact::interface_conductance`]), and `inp.b` is the heat operators' own correction
+/// ([`crate::scene::contact::interface_conductance`]), and `inp.b` is the heat operators' own correction
 /// ([`super::correction::correction_thermal`]).
 pub fn heat_rate(
     inp: &OperatorInputs,
@@ -114,9 +114,9 @@ pub fn heat_rate(
                         } else {
                             r
                         };
-                        let dz = dz.max(crate::contact::CONTACT_MIN_PATH * inp.h);
-                        rate +=
-                            crate::contact::interface_conductance(a, dz, lij, h) * (t[j] - t[i]);
+                        let dz = dz.max(crate::scene::contact::CONTACT_MIN_PATH * inp.h);
+                        rate += crate::scene::contact::interface_conductance(a, dz, lij, h)
+                            * (t[j] - t[i]);
                     }
                     continue;
                 }

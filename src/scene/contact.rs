@@ -1,5 +1,7 @@
 //! The `[[contacts]]` entries of a scene and their checks: how two bodies interact across their interface. The
-//! physics of each kind, and the GPU tables built from the entries, are in [`crate::contact`].
+//! physics of each kind, and the GPU tables built from the entries, are in [`crate::contact`]; the codes and the
+//! layout of the mechanics table, and the pair conductance law, are here, below both the tables and their CPU
+//! twins (`crate::reference`).
 
 use crate::scene::{Body, SceneError};
 use serde::{Deserialize, Serialize};
@@ -185,4 +187,29 @@ impl Contact {
     pub fn separates(&self) -> bool {
         self.mechanics != ContactMechanics::Bonded
     }
+}
+
+/// WGSL `CONTACT_BONDED` and its siblings: the mechanics code of a pair in the mechanics table.
+pub const MECH_BONDED: f32 = 0.0;
+pub const MECH_FRICTIONLESS: f32 = 1.0;
+pub const MECH_FRICTION: f32 = 2.0;
+/// Entries (vec4) per pair of the mechanics table.
+pub const MECH_ENTRY: usize = 2;
+
+/// The pair's h_c in the mechanics table for a contact without `conductance`: the bulk path alone (ideal).
+pub const MECH_IDEAL_CONDUCTANCE: f32 = -1.0;
+
+/// The shortest bulk path of a pair across a contact, in units of h (WGSL `CONTACT_MIN_PATH`): a pair nearly
+/// parallel to the interface conducts as one this far across, so that no pair's conductance outgrows the thermal
+/// step limit's (a lattice interface's nearest pairs cross at dz = dx = h / 1.2).
+pub const CONTACT_MIN_PATH: f64 = 0.25;
+
+/// The contact's pair conductance C_ij (W/K) from the pair's interface area `a` (m^2), its bulk path `dz` (m),
+/// its conductivity `lambda_ij` (W/(m K), the harmonic mean) and the contact conductance `h_c` (W/(m^2 K)):
+/// a / (1 / h_c + dz / lambda_ij) ([`crate::contact`] module docs). The f64 form of the WGSL `contact_canon`.
+pub fn interface_conductance(a: f64, dz: f64, lambda_ij: f64, h_c: f64) -> f64 {
+    if h_c <= 0.0 || lambda_ij <= 0.0 {
+        return 0.0;
+    }
+    a / (1.0 / h_c + dz / lambda_ij)
 }

@@ -225,7 +225,7 @@ pub fn kept_count(scene: &Scene) -> Result<usize, SceneError> {
     if scene.symmetry.is_empty() {
         return Ok(total);
     }
-    let planes = crate::symmetry::Planes::new(&scene.symmetry);
+    let planes = super::symmetry::Planes::new(&scene.symmetry);
     let mut kept = 0usize;
     for body in &scene.bodies {
         for_each_lattice_point(&body.shape, scene.discretisation.dx, |p| {
@@ -246,7 +246,7 @@ pub fn generate_particles(scene: &Scene) -> Result<ParticleSet, SceneError> {
     let jitter = scene.discretisation.jitter * dx;
     let mut rng = SplitMix64(scene.discretisation.seed);
     let volume = dx * dx * dx;
-    let planes = crate::symmetry::Planes::new(&scene.symmetry);
+    let planes = super::symmetry::Planes::new(&scene.symmetry);
     for (b, body) in scene.bodies.iter().enumerate() {
         let material = &scene.materials[&body.material];
         let material_id =

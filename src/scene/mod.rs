@@ -25,6 +25,7 @@ pub mod contact;
 mod de;
 mod fill;
 mod schema;
+pub mod symmetry;
 mod validate;
 
 pub use contact::{Contact, ContactMechanics};

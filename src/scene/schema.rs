@@ -33,7 +33,7 @@ pub struct Scene {
     /// Mirror planes (`[[symmetry]]`, optional; see [`crate::symmetry`]): the scene is computed on the side of each
     /// plane its normal points to, and stands for the mirrored whole.
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub symmetry: Vec<crate::symmetry::SymmetryPlane>,
+    pub symmetry: Vec<super::symmetry::SymmetryPlane>,
     /// Run length and output cadence (`[run]`, optional).
     pub run: Run,
     /// Forces and stabilisation (`[mechanics]`, optional).
@@ -904,7 +904,7 @@ pub(crate) struct RawScene {
     #[serde(default)]
     contacts: Vec<crate::scene::contact::Contact>,
     #[serde(default)]
-    symmetry: Vec<crate::symmetry::SymmetryPlane>,
+    symmetry: Vec<super::symmetry::SymmetryPlane>,
     #[serde(default)]
     run: Run,
     #[serde(default)]

@@ -134,7 +134,7 @@ pub(crate) fn validate(scene: &Scene) -> Check {
     }
     validate_bodies(&scene.bodies, &scene.materials, dx)?;
     super::contact::validate(&scene.contacts, &scene.bodies, scene.heat_enabled())?;
-    crate::symmetry::validate(scene)?;
+    super::symmetry::validate(scene)?;
     if n.mode == super::NeighbourMode::Mask
         && scene
             .contacts
