@@ -5,10 +5,11 @@ use std::sync::Arc;
 
 use anyhow::Result;
 
+pub use crate::app::runner::{engine_for, print_scene_summary};
 use crate::gpu::engine::buffer_plan;
 use crate::gpu::schedule::Schedule;
-use crate::gpu::{Engine, GpuContext, OperatorConfig};
-use crate::scene::{generate_particles, ParticleSet, Scene};
+use crate::gpu::{GpuContext, OperatorConfig};
+use crate::scene::{generate_particles, Scene};
 
 /// `splat check` of `scene`: on `ctx`'s adapter, or, with none (`no_gpu`), from the counts alone.
 pub fn check(ctx: Option<Arc<GpuContext>>, scene: &Scene, no_gpu: bool) -> Result<()> {
@@ -99,56 +100,6 @@ pub fn check(ctx: Option<Arc<GpuContext>>, scene: &Scene, no_gpu: bool) -> Resul
     };
     report(dt0, Some(&diag), rate.as_ref())?;
     Ok(())
-}
-
-/// A fresh engine on `parts`, searched nowhere yet.
-pub fn engine_for(ctx: &Arc<GpuContext>, scene: &Scene, parts: &ParticleSet) -> Result<Engine> {
-    let cfg = OperatorConfig::from_scene(scene);
-    let pos: Vec<[f32; 3]> = parts
-        .pos
-        .iter()
-        .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
-        .collect();
-    let vol: Vec<f32> = parts
-        .mass
-        .iter()
-        .zip(&parts.density)
-        .map(|(m, r)| (m / r) as f32)
-        .collect();
-    Ok(Engine::new(ctx.clone(), &cfg, &pos, &vol)?)
-}
-
-/// Prints the scene's bodies, particles and symmetry planes.
-pub fn print_scene_summary(scene: &Scene, parts: &ParticleSet) {
-    println!("scene `{}`", scene.name);
-    println!(
-        "  dx {:.3e} m, h {:.3e} m (h/dx {:.3}), kernel {:?}",
-        scene.discretisation.dx,
-        scene.smoothing_length(),
-        scene.discretisation.resolved_h_over_dx(),
-        scene.discretisation.kernel
-    );
-    for (b, body) in scene.bodies.iter().enumerate() {
-        let n = parts.body.iter().filter(|x| **x as usize == b).count();
-        let fixed = parts
-            .body
-            .iter()
-            .zip(&parts.fixed)
-            .filter(|(x, f)| **x as usize == b && **f)
-            .count();
-        println!("  body {b} `{}`: {n} particles ({fixed} fixed)", body.name);
-    }
-    println!("  particles {}", parts.len());
-    if !scene.symmetry.is_empty() {
-        let planes = crate::symmetry::Planes::new(&scene.symmetry);
-        println!(
-            "  symmetry planes: the particles are 1/{} of the mirrored whole",
-            planes.multiplicity()
-        );
-        for note in crate::symmetry::cut_notes(scene) {
-            println!("  {note}");
-        }
-    }
 }
 
 /// What `splat check` prints of the final splat (`resolution::scene_splat`): the estimate, and where the scene does

@@ -20,11 +20,11 @@ pub fn run_command(
     crate::sim::check_sizes(&scene, ctx.binding_limit())
         .map_err(|e| anyhow::anyhow!("refused: {e}"))?;
     let parts = crate::scene::generate_particles(&scene)?;
-    crate::app::check::print_scene_summary(&scene, &parts);
+    print_scene_summary(&scene, &parts);
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scene.name));
     if (!scene.mechanics.enabled && !scene.heat_enabled()) || scene.run.t_end <= 0.0 {
         // Nothing to advance: evaluate the operators once and report them.
-        let mut eng = crate::app::check::engine_for(&ctx, &scene, &parts)?;
+        let mut eng = engine_for(&ctx, &scene, &parts)?;
         eng.search_and_correct()?;
         let diag = crate::analysis::diagnostics::evaluate(&mut eng)?;
         println!("operators at t = 0:\n{diag}");

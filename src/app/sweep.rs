@@ -27,18 +27,14 @@ use std::sync::Arc;
 use anyhow::{anyhow, bail, Context, Result};
 use serde::{Deserialize, Serialize};
 
+use crate::app::plan::StudyRow;
+pub use crate::app::plan::{
+    case_name, prepare_cases, read_plan, Case, Parameter, Plan, MAX_CASES, PLAN_FILE,
+};
 use crate::app::runner::RunOptions;
-use crate::app::study::StudyRow;
 use crate::gpu::GpuContext;
 use crate::io::plot::{Axis, Panel, Series, Style};
 use crate::scene::Scene;
-
-/// Most cases one sweep may expand to: a guard against a range typed with one zero too many (each case is a
-/// run with its own folder).
-pub const MAX_CASES: usize = 10_000;
-
-/// The plan's file name in the sweep's folder.
-pub const PLAN_FILE: &str = "sweep_plan.json";
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -69,13 +65,6 @@ struct RawRange {
     log: bool,
 }
 
-/// One swept scene key and its values (TOML text, as `--set` takes them).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Parameter {
-    pub key: String,
-    pub values: Vec<String>,
-}
-
 /// A parsed sweep file.
 #[derive(Debug, Clone)]
 pub struct Sweep {
@@ -84,29 +73,6 @@ pub struct Sweep {
     pub scene: PathBuf,
     pub set: Vec<String>,
     pub parameters: Vec<Parameter>,
-}
-
-/// One case of a sweep.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Case {
-    pub index: usize,
-    /// `case_NNN`: its run folder and scene file name.
-    pub name: String,
-    /// (key, value) of every parameter.
-    pub values: Vec<(String, String)>,
-    /// Every override of the case: the sweep's `set`, then its values.
-    pub overrides: Vec<String>,
-    /// The case's particle spacing, m.
-    pub dx: f64,
-}
-
-/// What `sweep_plan.json` holds.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Plan {
-    pub name: String,
-    pub scene: PathBuf,
-    pub parameters: Vec<Parameter>,
-    pub cases: Vec<Case>,
 }
 
 /// The values of a range: `count` points from `start` to `stop`, both included, equally spaced (or in equal
@@ -266,11 +232,6 @@ impl Sweep {
     }
 }
 
-/// The folder (and scene file) name of case `index`.
-pub fn case_name(index: usize) -> String {
-    format!("case_{index:03}")
-}
-
 /// Validates every case's scene, then writes the plan and the cases' scenes into `out`. Nothing is written
 /// when a case is invalid (the error names it and its values).
 pub fn prepare(sweep: &Sweep, out: &Path) -> Result<Plan> {
@@ -281,56 +242,6 @@ pub fn prepare(sweep: &Sweep, out: &Path) -> Result<Plan> {
         sweep.cases(),
         out,
     )
-}
-
-/// [`prepare`] for any list of cases of one scene (a sweep's product, or `splat trade`'s named settings): fills
-/// in each case's spacing from its validated scene, then writes `scenes/case_NNN.toml` and the plan.
-pub fn prepare_cases(
-    name: &str,
-    scene: &Path,
-    parameters: Vec<Parameter>,
-    mut cases: Vec<Case>,
-    out: &Path,
-) -> Result<Plan> {
-    let mut scenes = Vec::with_capacity(cases.len());
-    for c in &mut cases {
-        let scene = Scene::from_file_with_overrides(scene, &c.overrides).map_err(|e| {
-            let vals: Vec<String> = c.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
-            anyhow!("{} ({}): {e}", c.name, vals.join(", "))
-        })?;
-        c.dx = scene.discretisation.dx;
-        scenes.push(scene);
-    }
-    std::fs::create_dir_all(out.join("scenes"))
-        .with_context(|| format!("creating {}", out.join("scenes").display()))?;
-    for (c, s) in cases.iter().zip(&scenes) {
-        let path = out.join("scenes").join(format!("{}.toml", c.name));
-        crate::io::output::write_atomic(&path, s.to_toml_string().as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
-    let plan = Plan {
-        name: name.to_string(),
-        scene: scene.to_path_buf(),
-        parameters,
-        cases,
-    };
-    let path = out.join(PLAN_FILE);
-    crate::io::output::write_json(&path, &plan)
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok(plan)
-}
-
-/// Reads the plan of the sweep in `out`.
-pub fn read_plan(out: &Path) -> Result<Plan> {
-    let path = out.join(PLAN_FILE);
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        anyhow!(
-            "{}: {e} (is {} a sweep's folder? `splat sweep FILE --local` or `--slurm` makes one)",
-            path.display(),
-            out.display()
-        )
-    })?;
-    serde_json::from_str(&text).with_context(|| format!("{} is damaged", path.display()))
 }
 
 /// The status word of a run folder's `run.json` (None without one).

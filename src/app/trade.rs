@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{anyhow, bail, Context, Result};
 use serde::{Deserialize, Serialize};
 
-use crate::app::sweep::{Case, Parameter, Plan};
+use crate::app::plan::{Case, Parameter, Plan};
 use crate::io::plot::{Axis, Panel, Series, Style};
 
 /// The trade's plan file in its folder (beside the sweep engine's `sweep_plan.json`).
@@ -224,10 +224,10 @@ impl Trade {
             bail!("trade file {file}: no [[figures]]: name at least one run.json figure to measure the error on");
         }
         let count = raw.settings.len() + 1;
-        if count > crate::app::sweep::MAX_CASES {
+        if count > crate::app::plan::MAX_CASES {
             bail!(
                 "trade file {file}: {count} runs, more than sweep::MAX_CASES = {}",
-                crate::app::sweep::MAX_CASES
+                crate::app::plan::MAX_CASES
             );
         }
         let mut settings = vec![Setting {
@@ -310,7 +310,7 @@ impl Trade {
                 overrides.extend(s.set.iter().cloned());
                 Case {
                     index,
-                    name: crate::app::sweep::case_name(index),
+                    name: crate::app::plan::case_name(index),
                     values: vec![(SETTING_PARAMETER.to_string(), s.label.clone())],
                     overrides,
                     dx: 0.0,
@@ -333,8 +333,8 @@ pub struct Prepared {
 /// re-plan it (the runs stay, `--collect` measures the new figures).
 pub fn prepare(trade: &Trade, out: &Path) -> Result<Prepared> {
     let cases = trade.cases();
-    if out.join(crate::app::sweep::PLAN_FILE).exists() {
-        let old = crate::app::sweep::read_plan(out)?;
+    if out.join(crate::app::plan::PLAN_FILE).exists() {
+        let old = crate::app::plan::read_plan(out)?;
         let same = old.cases.len() == cases.len()
             && old
                 .cases
@@ -346,7 +346,7 @@ pub fn prepare(trade: &Trade, out: &Path) -> Result<Prepared> {
                 "{} holds the plan of other runs ({} `{}`, {} cases) than this trade's {} settings: give another \
                  --out, or remove the folder",
                 out.display(),
-                crate::app::sweep::PLAN_FILE,
+                crate::app::plan::PLAN_FILE,
                 old.name,
                 old.cases.len(),
                 cases.len()
@@ -354,7 +354,7 @@ pub fn prepare(trade: &Trade, out: &Path) -> Result<Prepared> {
         }
     }
     let labels = trade.settings.iter().map(|s| s.label.clone()).collect();
-    let sweep = crate::app::sweep::prepare_cases(
+    let sweep = crate::app::plan::prepare_cases(
         &trade.name,
         &trade.scene,
         vec![Parameter {
@@ -572,7 +572,7 @@ pub fn tabulate(out: &Path) -> Result<Collected> {
     let mut notes = Vec::new();
     let mut docs = Vec::new();
     for k in 0..plan.settings.len() {
-        docs.push(read_run(&out.join(crate::app::sweep::case_name(k)))?);
+        docs.push(read_run(&out.join(crate::app::plan::case_name(k)))?);
     }
     if docs.iter().all(Option::is_none) {
         bail!(
@@ -607,7 +607,7 @@ pub fn tabulate(out: &Path) -> Result<Collected> {
             let (steps, particles) = (u("steps"), u("particles"));
             Row {
                 label: s.label.clone(),
-                case: crate::app::sweep::case_name(k),
+                case: crate::app::plan::case_name(k),
                 reference: s.reference,
                 status: status(d),
                 wall_s: f("wall_s"),

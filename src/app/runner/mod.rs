@@ -19,8 +19,10 @@ use crate::sim::{HostState, SimError, Simulation, Totals};
 
 mod progress;
 mod segment;
+mod summary;
 
 pub use progress::{install_interrupt_handler, request_interrupt};
+pub use summary::{engine_for, print_scene_summary};
 
 pub use crate::analysis::records::*;
 pub use crate::analysis::tracker::{

@@ -150,7 +150,7 @@ fn folder(name: &str, figures: Vec<Figure>, runs: &[Option<serde_json::Value>]) 
     crate::io::output::write_json(&dir.join(PLAN_FILE), &plan).unwrap();
     for (k, r) in runs.iter().enumerate() {
         if let Some(r) = r {
-            let d = dir.join(crate::app::sweep::case_name(k));
+            let d = dir.join(crate::app::plan::case_name(k));
             std::fs::create_dir_all(&d).unwrap();
             crate::io::output::write_json(&d.join("run.json"), r).unwrap();
         }
