@@ -378,180 +378,27 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 ///
 /// When the per-particle slices do not all have the same length.
 pub fn splat_figures(input: &SplatInput) -> SplatFigures {
-    let n = input.pos.len();
-    let lengths = [
-        input.mass.len(),
-        input.vol.len(),
-        input.droplet.len(),
-        input.substrate.len(),
-        input.liquid_fraction.len(),
-        input.temperature.len(),
-    ];
-    assert!(
-        lengths.iter().all(|&l| l == n),
-        "splat_figures: per-particle slices differ in length (pos {n}, others {lengths:?})"
-    );
-    let dx = input.dx;
-    let half_dx = 0.5 * dx;
-    let to_f64 = |p: &[f32; 4]| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
-
-    // Droplet particles, in local numbering 0..nd.
-    let d_idx: Vec<usize> = (0..n).filter(|&i| input.droplet[i]).collect();
-    let d_pos: Vec<[f64; 3]> = d_idx.iter().map(|&i| to_f64(&input.pos[i])).collect();
-    let d_mass: Vec<f64> = d_idx.iter().map(|&i| f64::from(input.mass[i])).collect();
-    let nd = d_idx.len();
-    let s_pos: Vec<[f64; 3]> = (0..n)
-        .filter(|&i| input.substrate[i])
-        .map(|i| to_f64(&input.pos[i]))
-        .filter(is_finite3)
-        .collect();
-
+    let parts = Parts::of(input);
     let mut figures = SplatFigures {
         max_substrate_temperature_c: max_substrate_temperature(input),
         ..SplatFigures::default()
     };
-
-    // Gap between the droplet and the substrate.
-    let d_zmin = d_pos
-        .iter()
-        .filter(|p| is_finite3(p))
-        .map(|p| p[2])
-        .fold(f64::INFINITY, f64::min);
-    let s_zmax = s_pos.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max);
-    figures.gap_m = if d_zmin.is_finite() && s_zmax.is_finite() {
-        d_zmin - s_zmax - dx
-    } else {
-        f64::INFINITY
-    };
-    figures.in_contact = figures.gap_m <= 0.0;
-
-    // Solidified fraction over all droplet particles.
-    let d_total_mass = sum(d_mass.iter().copied());
-    let d_solid_mass = sum(d_idx
-        .iter()
-        .zip(&d_mass)
-        .map(|(&i, m)| m * (1.0 - f64::from(input.liquid_fraction[i]))));
-    figures.solidified_fraction = if d_total_mass > 0.0 {
-        d_solid_mass / d_total_mass
-    } else {
-        f64::NAN
-    };
-
-    // Components and attachment. Component ids are droplet-local particle
-    // indices (the root particle of each component).
-    let link = input.link_distance;
-    let mut root: Vec<usize> = (0..nd).collect();
-    let mut attached_root = vec![false; nd];
-    let mut contact_xy: Vec<[f64; 2]> = Vec::new();
-    if link > 0.0 && link.is_finite() {
-        let inv_cell = 1.0 / link;
-        let link2 = link * link;
-        let d_grid = SortedGrid::new(&d_pos, inv_cell);
-        let mut sets = DisjointSets::new(d_grid.len());
-        link_components(&d_grid, link2, &mut sets);
-        let s_grid = SortedGrid::new(&s_pos, inv_cell);
-        let mut attached_sorted = vec![false; d_grid.len()];
-        let mut attach = Attachment {
-            d_pos: &d_grid.pos,
-            s_pos: &s_grid.pos,
-            link2,
-            sets: &mut sets,
-            attached_root: &mut attached_sorted,
-        };
-        // Walk the grid with fewer cells and look up the other one.
-        if s_grid.cells.len() <= d_grid.cells.len() {
-            for &(cell, s0, s1) in &s_grid.cells {
-                for o in neighbourhood() {
-                    if let Some((d0, d1)) = d_grid.range(offset(cell, o)) {
-                        attach.check(d0..d1, s0..s1);
-                    }
-                }
-            }
-        } else {
-            for &(cell, d0, d1) in &d_grid.cells {
-                for o in neighbourhood() {
-                    if let Some((s0, s1)) = s_grid.range(offset(cell, o)) {
-                        attach.check(d0..d1, s0..s1);
-                    }
-                }
-            }
-        }
-        let contact: Vec<&[f64; 3]> = d_grid
-            .pos
-            .iter()
-            .filter(|p| {
-                let c = cell_of(p, inv_cell);
-                neighbourhood().any(|o| {
-                    s_grid.range(offset(c, o)).is_some_and(|(s0, s1)| {
-                        s_grid.pos[s0..s1].iter().any(|q| dist2(p, q) <= link2)
-                    })
-                })
-            })
-            .collect();
-        figures.contact_particles = contact.len();
-        contact_xy = contact.iter().map(|p| [p[0], p[1]]).collect();
-        figures.contact_columns = contact_columns(&contact, dx);
-        for k in 0..d_grid.len() {
-            let r = sets.find(k);
-            let id = d_grid.order[r];
-            root[d_grid.order[k]] = id;
-            if attached_sorted[r] {
-                attached_root[id] = true;
-            }
-        }
-    }
-
-    // Splat selection.
-    let mut in_splat_root = vec![false; nd];
-    if attached_root.iter().any(|&a| a) {
-        in_splat_root.clone_from(&attached_root);
-    } else {
-        let mut comp_mass = vec![0.0f64; nd];
-        for (i, &r) in root.iter().enumerate() {
-            comp_mass[r] += d_mass[i];
-        }
-        let mut best: Option<usize> = None;
-        // Visiting particles in order and replacing only on a strictly larger
-        // mass keeps, on a tie, the component with the lowest particle index.
-        for (i, &r) in root.iter().enumerate() {
-            if is_finite3(&d_pos[i]) && best.is_none_or(|b| comp_mass[r] > comp_mass[b]) {
-                best = Some(r);
-            }
-        }
-        if let Some(b) = best {
-            in_splat_root[b] = true;
-        }
-    }
-    figures.fragments = (0..nd)
-        .filter(|&r| root[r] == r && !in_splat_root[r])
-        .count();
-    let fragment_mass = sum((0..nd)
-        .filter(|&i| !in_splat_root[root[i]])
-        .map(|i| d_mass[i]));
-    figures.fragment_mass_fraction = if d_total_mass > 0.0 {
-        fragment_mass / d_total_mass
-    } else {
-        0.0
-    };
-    fragment_list(
+    let gap = contact_gap(&parts, input.dx, &mut figures);
+    let d_total_mass = solidified_fraction(input, &parts, &mut figures);
+    let comps = Components::of(&parts, input.link_distance, input.dx, &mut figures);
+    let in_splat_root = splat_roots(&parts, &comps);
+    fragments(
         input,
-        &d_idx,
-        &d_pos,
-        &d_mass,
-        &root,
+        &parts,
+        &comps.root,
         &in_splat_root,
+        d_total_mass,
         &mut figures,
     );
-
-    // Wetted area and the frozen layer over it.
-    figures.wetted_area_m2 = figures.contact_columns as f64 * dx * dx;
-    let solid_volume = sum(d_idx
-        .iter()
-        .map(|&i| f64::from(input.vol[i]) * (1.0 - f64::from(input.liquid_fraction[i]))));
-    figures.frozen_layer_thickness_m = frozen_thickness(solid_volume, figures.wetted_area_m2);
-
-    // Splat geometry.
-    let splat: Vec<usize> = (0..nd).filter(|&i| in_splat_root[root[i]]).collect();
+    wetted_area(input, &parts, &mut figures);
+    let splat: Vec<usize> = (0..parts.nd())
+        .filter(|&i| in_splat_root[comps.root[i]])
+        .collect();
     figures.splat_particles = splat.len();
     if splat.is_empty() {
         figures.spread_factor = if input.droplet_diameter > 0.0 {
@@ -561,6 +408,266 @@ pub fn splat_figures(input: &SplatInput) -> SplatFigures {
         };
         return figures;
     }
+    splat_geometry(input, &parts, &splat, &comps.contact_xy, gap, &mut figures);
+    figures
+}
+
+/// The droplet's particles in local numbering 0..nd (their snapshot indices, positions and masses) and the
+/// substrate's finite positions.
+struct Parts {
+    d_idx: Vec<usize>,
+    d_pos: Vec<[f64; 3]>,
+    d_mass: Vec<f64>,
+    s_pos: Vec<[f64; 3]>,
+}
+
+impl Parts {
+    fn of(input: &SplatInput) -> Self {
+        let n = input.pos.len();
+        let lengths = [
+            input.mass.len(),
+            input.vol.len(),
+            input.droplet.len(),
+            input.substrate.len(),
+            input.liquid_fraction.len(),
+            input.temperature.len(),
+        ];
+        assert!(
+            lengths.iter().all(|&l| l == n),
+            "splat_figures: per-particle slices differ in length (pos {n}, others {lengths:?})"
+        );
+        let to_f64 = |p: &[f32; 4]| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
+        let d_idx: Vec<usize> = (0..n).filter(|&i| input.droplet[i]).collect();
+        let d_pos: Vec<[f64; 3]> = d_idx.iter().map(|&i| to_f64(&input.pos[i])).collect();
+        let d_mass: Vec<f64> = d_idx.iter().map(|&i| f64::from(input.mass[i])).collect();
+        let s_pos: Vec<[f64; 3]> = (0..n)
+            .filter(|&i| input.substrate[i])
+            .map(|i| to_f64(&input.pos[i]))
+            .filter(is_finite3)
+            .collect();
+        Self {
+            d_idx,
+            d_pos,
+            d_mass,
+            s_pos,
+        }
+    }
+
+    /// Droplet particles.
+    fn nd(&self) -> usize {
+        self.d_idx.len()
+    }
+}
+
+/// The droplet's lowest and the substrate's highest finite z (infinite where a body has none).
+#[derive(Clone, Copy)]
+struct Gap {
+    d_zmin: f64,
+    s_zmax: f64,
+}
+
+/// The gap between the droplet and the substrate, and whether they touch.
+fn contact_gap(parts: &Parts, dx: f64, figures: &mut SplatFigures) -> Gap {
+    let d_zmin = parts
+        .d_pos
+        .iter()
+        .filter(|p| is_finite3(p))
+        .map(|p| p[2])
+        .fold(f64::INFINITY, f64::min);
+    let s_zmax = parts
+        .s_pos
+        .iter()
+        .map(|p| p[2])
+        .fold(f64::NEG_INFINITY, f64::max);
+    figures.gap_m = if d_zmin.is_finite() && s_zmax.is_finite() {
+        d_zmin - s_zmax - dx
+    } else {
+        f64::INFINITY
+    };
+    figures.in_contact = figures.gap_m <= 0.0;
+    Gap { d_zmin, s_zmax }
+}
+
+/// The solidified fraction over all droplet particles; the droplet's mass.
+fn solidified_fraction(input: &SplatInput, parts: &Parts, figures: &mut SplatFigures) -> f64 {
+    let d_total_mass = sum(parts.d_mass.iter().copied());
+    let d_solid_mass = sum(parts
+        .d_idx
+        .iter()
+        .zip(&parts.d_mass)
+        .map(|(&i, m)| m * (1.0 - f64::from(input.liquid_fraction[i]))));
+    figures.solidified_fraction = if d_total_mass > 0.0 {
+        d_solid_mass / d_total_mass
+    } else {
+        f64::NAN
+    };
+    d_total_mass
+}
+
+/// The droplet's linked components and their attachment to the substrate. Component ids are droplet-local
+/// particle indices (the root particle of each component).
+struct Components {
+    root: Vec<usize>,
+    attached_root: Vec<bool>,
+    /// Horizontal positions of the droplet particles within the link distance of the substrate.
+    contact_xy: Vec<[f64; 2]>,
+}
+
+impl Components {
+    /// The components at link distance `link` (none linked unless it is positive and finite); the contact
+    /// particles and columns into `figures`.
+    fn of(parts: &Parts, link: f64, dx: f64, figures: &mut SplatFigures) -> Self {
+        let nd = parts.nd();
+        let mut root: Vec<usize> = (0..nd).collect();
+        let mut attached_root = vec![false; nd];
+        let mut contact_xy: Vec<[f64; 2]> = Vec::new();
+        if link > 0.0 && link.is_finite() {
+            let inv_cell = 1.0 / link;
+            let link2 = link * link;
+            let d_grid = SortedGrid::new(&parts.d_pos, inv_cell);
+            let mut sets = DisjointSets::new(d_grid.len());
+            link_components(&d_grid, link2, &mut sets);
+            let s_grid = SortedGrid::new(&parts.s_pos, inv_cell);
+            let mut attached_sorted = vec![false; d_grid.len()];
+            let mut attach = Attachment {
+                d_pos: &d_grid.pos,
+                s_pos: &s_grid.pos,
+                link2,
+                sets: &mut sets,
+                attached_root: &mut attached_sorted,
+            };
+            // Walk the grid with fewer cells and look up the other one.
+            if s_grid.cells.len() <= d_grid.cells.len() {
+                for &(cell, s0, s1) in &s_grid.cells {
+                    for o in neighbourhood() {
+                        if let Some((d0, d1)) = d_grid.range(offset(cell, o)) {
+                            attach.check(d0..d1, s0..s1);
+                        }
+                    }
+                }
+            } else {
+                for &(cell, d0, d1) in &d_grid.cells {
+                    for o in neighbourhood() {
+                        if let Some((s0, s1)) = s_grid.range(offset(cell, o)) {
+                            attach.check(d0..d1, s0..s1);
+                        }
+                    }
+                }
+            }
+            let contact: Vec<&[f64; 3]> = d_grid
+                .pos
+                .iter()
+                .filter(|p| {
+                    let c = cell_of(p, inv_cell);
+                    neighbourhood().any(|o| {
+                        s_grid.range(offset(c, o)).is_some_and(|(s0, s1)| {
+                            s_grid.pos[s0..s1].iter().any(|q| dist2(p, q) <= link2)
+                        })
+                    })
+                })
+                .collect();
+            figures.contact_particles = contact.len();
+            contact_xy = contact.iter().map(|p| [p[0], p[1]]).collect();
+            figures.contact_columns = contact_columns(&contact, dx);
+            for k in 0..d_grid.len() {
+                let r = sets.find(k);
+                let id = d_grid.order[r];
+                root[d_grid.order[k]] = id;
+                if attached_sorted[r] {
+                    attached_root[id] = true;
+                }
+            }
+        }
+        Self {
+            root,
+            attached_root,
+            contact_xy,
+        }
+    }
+}
+
+/// The splat's components (by root): the attached ones, or with none attached the heaviest component with a
+/// finite position.
+fn splat_roots(parts: &Parts, comps: &Components) -> Vec<bool> {
+    let nd = parts.nd();
+    let mut in_splat_root = vec![false; nd];
+    if comps.attached_root.iter().any(|&a| a) {
+        in_splat_root.clone_from(&comps.attached_root);
+    } else {
+        let mut comp_mass = vec![0.0f64; nd];
+        for (i, &r) in comps.root.iter().enumerate() {
+            comp_mass[r] += parts.d_mass[i];
+        }
+        let mut best: Option<usize> = None;
+        // Visiting particles in order and replacing only on a strictly larger
+        // mass keeps, on a tie, the component with the lowest particle index.
+        for (i, &r) in comps.root.iter().enumerate() {
+            if is_finite3(&parts.d_pos[i]) && best.is_none_or(|b| comp_mass[r] > comp_mass[b]) {
+                best = Some(r);
+            }
+        }
+        if let Some(b) = best {
+            in_splat_root[b] = true;
+        }
+    }
+    in_splat_root
+}
+
+/// The fragments (the components outside the splat): their count, mass fraction and list.
+fn fragments(
+    input: &SplatInput,
+    parts: &Parts,
+    root: &[usize],
+    in_splat_root: &[bool],
+    d_total_mass: f64,
+    figures: &mut SplatFigures,
+) {
+    let nd = parts.nd();
+    figures.fragments = (0..nd)
+        .filter(|&r| root[r] == r && !in_splat_root[r])
+        .count();
+    let fragment_mass = sum((0..nd)
+        .filter(|&i| !in_splat_root[root[i]])
+        .map(|i| parts.d_mass[i]));
+    figures.fragment_mass_fraction = if d_total_mass > 0.0 {
+        fragment_mass / d_total_mass
+    } else {
+        0.0
+    };
+    fragment_list(
+        input,
+        &parts.d_idx,
+        &parts.d_pos,
+        &parts.d_mass,
+        root,
+        in_splat_root,
+        figures,
+    );
+}
+
+/// The wetted area (the contact columns) and the frozen layer over it.
+fn wetted_area(input: &SplatInput, parts: &Parts, figures: &mut SplatFigures) {
+    let dx = input.dx;
+    figures.wetted_area_m2 = figures.contact_columns as f64 * dx * dx;
+    let solid_volume = sum(parts
+        .d_idx
+        .iter()
+        .map(|&i| f64::from(input.vol[i]) * (1.0 - f64::from(input.liquid_fraction[i]))));
+    figures.frozen_layer_thickness_m = frozen_thickness(solid_volume, figures.wetted_area_m2);
+}
+
+/// The geometry of the (non-empty) `splat`: contact radius, spread, height, top, thickness and wetted area
+/// fraction.
+fn splat_geometry(
+    input: &SplatInput,
+    parts: &Parts,
+    splat: &[usize],
+    contact_xy: &[[f64; 2]],
+    gap: Gap,
+    figures: &mut SplatFigures,
+) {
+    let (d_pos, d_mass) = (&parts.d_pos, &parts.d_mass);
+    let half_dx = 0.5 * input.dx;
     let splat_mass = sum(splat.iter().map(|&i| d_mass[i]));
     let (cx, cy) = if splat_mass > 0.0 {
         let sx = sum(splat.iter().map(|&i| d_mass[i] * d_pos[i][0]));
@@ -592,27 +699,25 @@ pub fn splat_figures(input: &SplatInput) -> SplatFigures {
 
     let z_top = if let Some(z) = input.substrate_top.filter(|z| z.is_finite()) {
         z
-    } else if s_zmax.is_finite() {
-        s_zmax
+    } else if gap.s_zmax.is_finite() {
+        gap.s_zmax
     } else {
-        d_zmin - half_dx
+        gap.d_zmin - half_dx
     };
     let mut heights: Vec<f64> = splat.iter().map(|&i| d_pos[i][2] - z_top).collect();
     heights.sort_by(f64::total_cmp);
     figures.height_m = percentile(&heights, HEIGHT_PERCENTILE) + half_dx;
     figures.top_m = heights.last().map_or(f64::NAN, |h| h + half_dx);
 
-    let splat_volume = sum(splat.iter().map(|&i| f64::from(input.vol[d_idx[i]])));
+    let splat_volume = sum(splat.iter().map(|&i| f64::from(input.vol[parts.d_idx[i]])));
     let area = std::f64::consts::PI * (0.5 * spread).powi(2);
     figures.thickness_m = if area > 0.0 { splat_volume / area } else { 0.0 };
-    figures.thickness_particles = thickness_in_particles(figures.thickness_m, dx);
+    figures.thickness_particles = thickness_in_particles(figures.thickness_m, input.dx);
     figures.wetted_area_fraction = if area > 0.0 {
         figures.wetted_area_m2 / area
     } else {
         0.0
     };
-
-    figures
 }
 
 /// Distinct horizontal columns (x, y cells of size dx) of the points.
