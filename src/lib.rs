@@ -2,8 +2,9 @@
 //! Gerasimov, with the corrected (first-order consistent) operators of `docs/method.md`.
 //!
 //! Layout, lowest layer first:
-//! - [`scene`]: the TOML schema (contact laws included), validation and the lattice fill; [`symmetry`] (mirror
-//!   planes) beside it;
+//! - [`scene`]: the TOML schema (contact entries, the mechanics table's codes and the symmetry planes included),
+//!   validation and the lattice fill; [`symmetry`] (the mirror images' neighbour-list encoding, the planes
+//!   re-exported) beside it;
 //! - [`gpu`]: context, layout mirrors, pass table, schedule, engine; [`reference`]: f64 CPU twins of every pass,
 //!   for the tests; [`contact`]: the contact mechanics shared by the host and the twins;
 //! - [`sim`]: a simulation stepping a scene on the GPU;
