@@ -17,6 +17,7 @@ pub mod app;
 pub mod contact;
 pub mod gpu;
 pub mod io;
+pub mod physics;
 pub mod reference;
 pub mod render;
 pub mod scene;

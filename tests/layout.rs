@@ -194,7 +194,7 @@ fn shared_constants_match() {
 
 #[test]
 fn every_pass_validates_and_matches_its_binding_table() {
-    for def in PASSES {
+    for def in splat::gpu::passes::all_passes() {
         let src = full_source(def);
         let module = parse(&src, def.name);
         naga::valid::Validator::new(

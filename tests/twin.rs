@@ -5,6 +5,7 @@ mod common;
 use common::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use splat::physics::{artificial_viscosity, Switches};
 use splat::reference::correction::correction;
 use splat::reference::operators::{
     adjoint_tensor, adjoint_vector, grad_scalar, grad_vector, OperatorInputs,
@@ -620,14 +621,17 @@ fn force_pass_matches_twin() {
         elasticity: true,
         plasticity: true,
         viscosity: true,
-        artificial_viscosity: true,
-        av_switch: true,
+        models: Switches::default()
+            .with(&artificial_viscosity::MODEL, artificial_viscosity::on(true)),
         hourglass,
         ..Default::default()
     };
     let physics = PhysicsConfig {
-        av_alpha: 1.0,
-        av_beta: 2.0,
+        mechanics: splat::scene::Mechanics {
+            av_alpha: 1.0,
+            av_beta: 2.0,
+            ..Default::default()
+        },
         gravity: [0.0, 0.0, -9.81],
         ..PhysicsConfig::default()
     };
@@ -759,8 +763,8 @@ fn force_pass_matches_twin() {
         av_switch: true,
         av_alpha: 1.0,
         av_beta: 2.0,
-        av_eta2: physics.av_eta2,
-        av_compression_only: physics.av_compression_only,
+        av_eta2: physics.mechanics.av_eta2,
+        av_compression_only: physics.mechanics.av_compression_only,
         hourglass: hourglass as f64,
     };
     let twin = force(&inp, &fi, &fp);
@@ -906,7 +910,10 @@ fn integrate_pass_matches_twin() {
         &physics,
         // Every optional record on: the kicks book AV and restraint work, the drift adds the shift.
         splat::gpu::engine::Features {
-            artificial_viscosity: true,
+            models: Switches::default().with(
+                &artificial_viscosity::MODEL,
+                artificial_viscosity::on(false),
+            ),
             hourglass: 1.0,
             shifting: 1.0,
             ..Default::default()

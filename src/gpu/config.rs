@@ -2,7 +2,7 @@
 //! (`PhysicsConfig`), the optional physics the shaders are compiled with (`Features`) and the initial particle
 //! state.
 
-use super::layout::{GpuParams, PARAM_AV_COMPRESSION_ONLY};
+use super::layout::GpuParams;
 use super::passes::SCAN_BLOCK;
 use crate::scene::{
     ConductionForm, Heat, KernelKind, Mechanics, NeighbourMode, Scene, TimeStepping,
@@ -154,7 +154,7 @@ impl OperatorConfig {
         let scan = self.cell_capacity(n) + 1;
         let support = 2.0 * self.h;
         let search = support + self.skin;
-        GpuParams {
+        let mut params = GpuParams {
             n: n as u32,
             n_buckets: scan,
             max_nbr: self.max_neighbours,
@@ -165,18 +165,14 @@ impl OperatorConfig {
             cond_max: self.condition_threshold as f32,
             n_blocks: scan.div_ceil(SCAN_BLOCK),
             n_materials,
-            flags: if ph.av_compression_only {
-                PARAM_AV_COMPRESSION_ONLY
-            } else {
-                0
-            },
+            flags: 0,
             nbr_words: 1,
             gravity_x: ph.gravity[0] as f32,
             gravity_y: ph.gravity[1] as f32,
             gravity_z: ph.gravity[2] as f32,
-            av_alpha: ph.av_alpha as f32,
-            av_beta: ph.av_beta as f32,
-            av_eta2: ph.av_eta2 as f32,
+            av_alpha: 0.0,
+            av_beta: 0.0,
+            av_eta2: 0.0,
             cfl_acoustic: ph.cfl_acoustic as f32,
             cfl_force: ph.cfl_force as f32,
             cfl_viscous: ph.cfl_viscous as f32,
@@ -199,7 +195,11 @@ impl OperatorConfig {
             sym_at_x: self.symmetry.at[0] as f32,
             sym_at_y: self.symmetry.at[1] as f32,
             sym_at_z: self.symmetry.at[2] as f32,
+        };
+        for m in crate::physics::REGISTRY {
+            (m.uniforms)(ph, &mut params);
         }
+        params
     }
 }
 
@@ -223,10 +223,8 @@ pub(super) const CELL_CLAMP_I: i32 = 1_000_000_000;
 #[derive(Debug, Clone, PartialEq)]
 pub struct PhysicsConfig {
     pub gravity: [f64; 3],
-    pub av_alpha: f64,
-    pub av_beta: f64,
-    pub av_eta2: f64,
-    pub av_compression_only: bool,
+    /// The `[mechanics]` section, from which the models ([`crate::physics::Model::uniforms`]) write their fields.
+    pub mechanics: Mechanics,
     pub cfl_acoustic: f64,
     pub cfl_force: f64,
     pub cfl_viscous: f64,
@@ -256,10 +254,7 @@ impl PhysicsConfig {
     pub fn from_sections(m: &Mechanics, t: &TimeStepping) -> Self {
         Self {
             gravity: m.gravity,
-            av_alpha: m.av_alpha,
-            av_beta: m.av_beta,
-            av_eta2: m.av_eta2,
-            av_compression_only: m.av_compression_only,
+            mechanics: m.clone(),
             cfl_acoustic: t.cfl_acoustic,
             cfl_force: t.cfl_force,
             cfl_viscous: t.cfl_viscous,
@@ -297,15 +292,14 @@ pub struct Features {
     pub elasticity: bool,
     pub plasticity: bool,
     pub viscosity: bool,
-    pub artificial_viscosity: bool,
+    /// The switches of the models of [`crate::physics::REGISTRY`].
+    pub models: crate::physics::Switches,
     /// Coefficient of the elastic hourglass restraint of solids (0: off).
     pub hourglass: f32,
     /// Coefficient delta of the melt's density diffusion (0: off).
     pub density_diffusion: f32,
     /// Coefficient A of the melt's particle shifting (0: off).
     pub shifting: f32,
-    /// Balsara switch on the artificial viscosity.
-    pub av_switch: bool,
     /// Heat conduction and phase change.
     pub heat: bool,
     /// Conduction operator.
@@ -356,11 +350,10 @@ impl Default for Features {
             elasticity: true,
             plasticity: true,
             viscosity: true,
-            artificial_viscosity: false,
+            models: crate::physics::Switches::default(),
             hourglass: 0.0,
             density_diffusion: 0.0,
             shifting: 0.0,
-            av_switch: false,
             heat: false,
             conduction: ConductionForm::default(),
             residual: 0.3,

@@ -11,7 +11,7 @@ use wgpu::util::DeviceExt;
 use super::context::{GpuContext, GpuError};
 use super::groups::{group_key, pass_constants, reorder_entries, GROUPS};
 use super::layout::{status_slot, GpuMaterial, GpuParams, GpuStep};
-use super::passes::{groups_for, split_groups, CompiledPass, PASSES};
+use super::passes::{all_passes, groups_for, split_groups, CompiledPass};
 use super::status::Status;
 
 pub use super::config::*;
@@ -237,11 +237,12 @@ impl Engine {
         }
         let dummies = OPTIONAL
             .iter()
-            .map(|name| (*name, storage_buffer(device, "dummy", DUMMY_BYTES)))
+            .copied()
+            .chain(crate::physics::buffers().map(|b| b.name))
+            .map(|name| (name, storage_buffer(device, "dummy", DUMMY_BYTES)))
             .collect();
         // The totals reduction is f64 WGSL: compiled only where the adapter has SHADER_F64.
-        let passes: HashMap<&'static str, CompiledPass> = PASSES
-            .iter()
+        let passes: HashMap<&'static str, CompiledPass> = all_passes()
             .filter(|d| d.name != "totals" || ctx.summary.f64)
             .map(|d| {
                 let mut constants = pass_constants(d.name, &features);
@@ -277,6 +278,7 @@ impl Engine {
             totals_bodies: usize::MAX,
         };
         eng.build_groups(GROUPS);
+        eng.build_groups(&crate::physics::groups().copied().collect::<Vec<_>>());
         if eng.passes.contains_key("totals") {
             eng.build_groups(&[("totals", "totals", &[])]);
         }
@@ -373,7 +375,7 @@ impl Engine {
         }
         match self.bufs.get(name) {
             Some(b) => b,
-            None if OPTIONAL.contains(&name) => &self.dummies[name],
+            None if is_optional(name) => &self.dummies[name],
             None => panic!("no buffer named `{name}`"),
         }
     }
@@ -697,7 +699,7 @@ impl Engine {
     /// A per-particle field of `W` f32 words, in caller order.
     /// A buffer this scene does not have reads as zeros.
     pub fn field<const W: usize>(&self, name: &str) -> Result<Vec<[f32; W]>, GpuError> {
-        if !self.bufs.contains_key(name) && OPTIONAL.contains(&name) {
+        if !self.bufs.contains_key(name) && is_optional(name) {
             return Ok(vec![[0.0; W]; self.n]);
         }
         let raw = self.read_f32(name, self.n * W)?;

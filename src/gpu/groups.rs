@@ -38,7 +38,6 @@ pub(super) const GROUPS: &[GroupSpec] = &[
     ),
     ("material", "material", &[]),
     ("force", "force", &[]),
-    ("viscosity_av", "viscosity_av", &[]),
     ("hourglass", "hourglass", &[]),
     ("integrate", "integrate", &[]),
     ("density_diffusion", "density_diffusion", &[]),
@@ -63,6 +62,13 @@ pub(super) const SCRATCH_GROUPS: &[GroupSpec] = &[
 
 /// The override constants of a pass for `features`.
 pub(super) fn pass_constants(name: &str, features: &Features) -> Vec<(&'static str, f64)> {
+    let mut c = own_constants(name, features);
+    c.extend(crate::physics::constants(name, features));
+    c
+}
+
+/// The override constants of a pass that the engine itself sets (the models add theirs).
+fn own_constants(name: &str, features: &Features) -> Vec<(&'static str, f64)> {
     let b = |v: bool| if v { 1.0 } else { 0.0 };
     match name {
         "material" => vec![
@@ -71,10 +77,8 @@ pub(super) fn pass_constants(name: &str, features: &Features) -> Vec<(&'static s
             ("HAS_VISCOSITY", b(features.viscosity)),
             ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
         ],
-        "viscosity_av" => vec![("AV_SWITCH", b(features.av_switch))],
         "hourglass" => vec![("HOURGLASS_COEFF", features.hourglass as f64)],
         "integrate" => vec![
-            ("HAS_AV", b(features.artificial_viscosity)),
             ("HAS_HOURGLASS", b(features.hourglass > 0.0)),
             ("HAS_CLAMP", b(features.clamped)),
             ("HAS_SHIFT", b(features.shifting > 0.0)),

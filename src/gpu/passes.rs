@@ -193,12 +193,6 @@ pub const PASSES: &[PassDef] = &[
         neighbours: true,
     },
     PassDef {
-        name: "viscosity_av",
-        source: include_str!("../../shaders/viscosity_av.wgsl"),
-        entries: &["viscosity_av"],
-        neighbours: true,
-    },
-    PassDef {
         name: "hourglass",
         source: include_str!("../../shaders/hourglass.wgsl"),
         entries: &[
@@ -247,10 +241,14 @@ pub const PASSES: &[PassDef] = &[
     },
 ];
 
+/// Every pass: the engine's ([`PASSES`]), then the models' ([`crate::physics::Model::passes`]).
+pub fn all_passes() -> impl Iterator<Item = &'static PassDef> {
+    PASSES.iter().chain(crate::physics::passes())
+}
+
 /// Looks a pass up by name.
 pub fn pass(name: &str) -> &'static PassDef {
-    PASSES
-        .iter()
+    all_passes()
         .find(|p| p.name == name)
         .unwrap_or_else(|| panic!("no pass named `{name}` in the pass table"))
 }

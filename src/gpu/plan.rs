@@ -62,7 +62,6 @@ pub(super) const OPTIONAL: &[&str] = &[
     "energy",
     "impulse",
     "ang_impulse",
-    "f_av",
     "refpos",
     "defgrad",
     "f_hg",
@@ -95,6 +94,12 @@ pub(super) const OPTIONAL: &[&str] = &[
     "out_av",
     "scratch",
 ];
+
+/// Whether `name` is a buffer that only some scenes have: one of [`OPTIONAL`] or a model's
+/// ([`crate::physics::Model::buffers`]).
+pub(super) fn is_optional(name: &str) -> bool {
+    OPTIONAL.contains(&name) || crate::physics::buffers().any(|b| b.name == name)
+}
 
 /// Declares the slots of the GPU totals once, as `usize` constants and in [`totals_slot::NAMED`], from which
 /// [`totals_slot::wgsl`] writes the WGSL constants that `shaders/totals.wgsl` indexes its accumulator by.
@@ -249,8 +254,10 @@ pub fn buffer_plan(
             add("impulse", 16, "clamped particles");
             add("ang_impulse", 16, "clamped particles");
         }
-        if f.artificial_viscosity {
-            add("f_av", 16, "artificial viscosity");
+        for (m, _) in crate::physics::active(f) {
+            for b in m.buffers {
+                add(b.name, b.bytes_per_particle, b.group);
+            }
         }
         if f.hourglass > 0.0 {
             add("refpos", 16, "hourglass restraint");

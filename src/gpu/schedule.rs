@@ -65,7 +65,7 @@ fn reason_values(scene: &Scene, f: &Features) -> Vec<(&'static str, String)> {
     } else {
         format!("{:?}", f.conduction)
     };
-    vec![
+    let mut values = vec![
         ("skin", scene.neighbours.skin.to_string()),
         (
             "mode",
@@ -82,9 +82,12 @@ fn reason_values(scene: &Scene, f: &Features) -> Vec<(&'static str, String)> {
             scene.heat.liquid_fraction_switch.to_string(),
         ),
         ("switch_band", scene.heat.switch_band.to_string()),
-        ("av_alpha", scene.mechanics.av_alpha.to_string()),
         ("hourglass", f.hourglass.to_string()),
-    ]
+    ];
+    for m in crate::physics::REGISTRY {
+        values.extend((m.reason_values)(scene));
+    }
+    values
 }
 
 /// A dispatch's reason with the scene's values in place of its `{name}`s ([`reason_values`]).

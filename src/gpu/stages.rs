@@ -525,18 +525,8 @@ pub fn stage_dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
                     "m a = A sigma + m b; L = G v_h with the same weights"
                 },
             )];
-            if f.artificial_viscosity {
-                d.push(pp(
-                    "viscosity_av",
-                    "viscosity_av",
-                    "viscosity_av",
-                    if f.av_switch {
-                        "m a += F_av (alpha {av_alpha}, Balsara switch)"
-                    } else {
-                        "m a += F_av (alpha {av_alpha})"
-                    },
-                ));
-            }
+            // The models' forces add to the force pass's sum, before the restraint and the contacts.
+            d.extend(crate::physics::dispatches(Stage::Force, f));
             if f.hourglass > 0.0 {
                 d.push(pp(
                     "hourglass",
@@ -688,8 +678,10 @@ pub(crate) mod dispatch_tests {
                 ..base
             },
             Features {
-                artificial_viscosity: true,
-                av_switch: true,
+                models: crate::physics::Switches::default().with(
+                    &crate::physics::artificial_viscosity::MODEL,
+                    crate::physics::artificial_viscosity::on(true),
+                ),
                 ..base
             },
             Features {

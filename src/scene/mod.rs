@@ -25,7 +25,7 @@ pub mod contact;
 mod de;
 mod fill;
 mod schema;
-mod validate;
+pub(crate) mod validate;
 
 pub use contact::{Contact, ContactMechanics};
 pub use fill::{

@@ -50,7 +50,7 @@ fn finite(key: &str, v: f64) -> Check {
     }
 }
 
-fn positive(key: &str, v: f64) -> Check {
+pub(crate) fn positive(key: &str, v: f64) -> Check {
     finite(key, v)?;
     if v > 0.0 {
         Ok(())
@@ -62,7 +62,7 @@ fn positive(key: &str, v: f64) -> Check {
     }
 }
 
-fn non_negative(key: &str, v: f64) -> Check {
+pub(crate) fn non_negative(key: &str, v: f64) -> Check {
     finite(key, v)?;
     if v >= 0.0 {
         Ok(())
@@ -154,9 +154,7 @@ pub(crate) fn validate(scene: &Scene) -> Check {
 fn validate_mechanics(scene: &Scene) -> Check {
     let m = &scene.mechanics;
     finite3("mechanics.gravity", m.gravity)?;
-    non_negative("mechanics.av_alpha", m.av_alpha)?;
-    non_negative("mechanics.av_beta", m.av_beta)?;
-    positive("mechanics.av_eta2", m.av_eta2)?;
+    crate::physics::validate(scene)?;
     in_range("mechanics.hourglass", m.hourglass, 0.0, 10.0)?;
     in_range("mechanics.density_diffusion", m.density_diffusion, 0.0, 1.0)?;
     in_range("mechanics.shifting", m.shifting, 0.0, 10.0)?;

@@ -91,11 +91,10 @@ pub fn features(scene: &Scene) -> Features {
         elasticity: false,
         plasticity: false,
         viscosity: false,
-        artificial_viscosity: scene.mechanics.av_alpha > 0.0 || scene.mechanics.av_beta > 0.0,
+        models: crate::physics::Switches::default(),
         hourglass: 0.0,
         density_diffusion: 0.0,
         shifting: 0.0,
-        av_switch: scene.mechanics.av_switch,
         heat: scene.heat_enabled(),
         conduction: scene.heat.conduction,
         residual: scene.heat.residual_coefficient as f32,
@@ -129,6 +128,7 @@ pub fn features(scene: &Scene) -> Features {
         f.density_diffusion = scene.mechanics.density_diffusion as f32;
         f.shifting = scene.mechanics.shifting as f32;
     }
+    f.models = crate::physics::Switches::of(scene, &f);
     f
 }
 
