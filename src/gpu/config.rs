@@ -170,6 +170,7 @@ impl OperatorConfig {
             gravity_x: ph.gravity[0] as f32,
             gravity_y: ph.gravity[1] as f32,
             gravity_z: ph.gravity[2] as f32,
+            // The artificial viscosity's fields (and its flag): written by its model below.
             av_alpha: 0.0,
             av_beta: 0.0,
             av_eta2: 0.0,

@@ -105,7 +105,7 @@ pub struct Model {
 pub const REGISTRY: &[&Model] = &[&artificial_viscosity::MODEL];
 
 /// The number of models in [`REGISTRY`].
-pub const COUNT: usize = 1;
+pub const COUNT: usize = REGISTRY.len();
 
 /// Each model's switch, in [`REGISTRY`] order: 0 when off, else bits the model defines (bit 0: on).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
@@ -229,9 +229,18 @@ mod tests {
                     e.name
                 );
             }
+            // Each key is a key of its section (with its default), documented.
+            let section = match m.section {
+                "mechanics" => toml::Table::try_from(crate::scene::Mechanics::default()).unwrap(),
+                other => panic!("{}: no default for section [{other}]", m.name),
+            };
             for key in m.keys {
-                let doc = format!("{}.{}", m.section, key.name);
-                assert!(!key.doc.is_empty(), "{doc}: undocumented");
+                let path = format!("{}.{}", m.section, key.name);
+                assert!(
+                    section.contains_key(key.name),
+                    "{path}: not a key of the section"
+                );
+                assert!(!key.doc.is_empty(), "{path}: undocumented");
             }
         }
     }
