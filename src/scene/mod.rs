@@ -26,7 +26,7 @@ mod de;
 mod fill;
 mod schema;
 pub mod symmetry;
-mod validate;
+pub(crate) mod validate;
 
 pub use contact::{Contact, ContactMechanics};
 pub use fill::{
