@@ -627,11 +627,7 @@ fn force_pass_matches_twin() {
         ..Default::default()
     };
     let physics = PhysicsConfig {
-        mechanics: splat::scene::Mechanics {
-            av_alpha: 1.0,
-            av_beta: 2.0,
-            ..Default::default()
-        },
+        mechanics: artificial_viscosity::with_coefficients(Default::default(), 1.0, 2.0),
         gravity: [0.0, 0.0, -9.81],
         ..PhysicsConfig::default()
     };
@@ -763,8 +759,8 @@ fn force_pass_matches_twin() {
         av_switch: true,
         av_alpha: 1.0,
         av_beta: 2.0,
-        av_eta2: physics.mechanics.av_eta2,
-        av_compression_only: physics.mechanics.av_compression_only,
+        av_eta2: artificial_viscosity::eta2(&physics.mechanics),
+        av_compression_only: artificial_viscosity::compression_only(&physics.mechanics),
         hourglass: hourglass as f64,
     };
     let twin = force(&inp, &fi, &fp);

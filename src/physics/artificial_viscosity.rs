@@ -6,16 +6,57 @@
 //! (the Balsara switch, bit [`BALSARA`] of the model's switch) and `av_eta2`. Its coefficients travel in the
 //! uniform block (`av_alpha`, `av_beta`, `av_eta2`, flag `PARAM_AV_COMPRESSION_ONLY`).
 
-use super::{BufferDef, EnergySlot, Key, Model, ON};
+use super::{BufferDef, EnergySlot, Key, Model, Value, ON};
 use crate::gpu::config::{Features, PhysicsConfig};
 use crate::gpu::layout::{GpuParams, PARAM_AV_COMPRESSION_ONLY};
 use crate::gpu::passes::PassDef;
 use crate::gpu::stages::{Dispatch, Size, Stage};
 use crate::scene::validate::{non_negative, positive};
-use crate::scene::{Scene, SceneError};
+use crate::scene::{Mechanics, Scene, SceneError};
 
 /// Bit of the model's switch: the Balsara (1995) switch scales the force (WGSL `AV_SWITCH`).
 pub const BALSARA: u32 = 2;
+
+/// Its keys under `[mechanics]`.
+pub const ALPHA: &str = "av_alpha";
+pub const BETA: &str = "av_beta";
+pub const COMPRESSION_ONLY: &str = "av_compression_only";
+pub const SWITCH: &str = "av_switch";
+pub const ETA2: &str = "av_eta2";
+
+/// Coefficient alpha (`mechanics.av_alpha`).
+pub fn alpha(m: &Mechanics) -> f64 {
+    m.models.f64(&MODEL, ALPHA)
+}
+
+/// Coefficient beta (`mechanics.av_beta`).
+pub fn beta(m: &Mechanics) -> f64 {
+    m.models.f64(&MODEL, BETA)
+}
+
+/// Only approaching pairs (`mechanics.av_compression_only`).
+pub fn compression_only(m: &Mechanics) -> bool {
+    m.models.bool(&MODEL, COMPRESSION_ONLY)
+}
+
+/// The Balsara switch (`mechanics.av_switch`).
+pub fn balsara(m: &Mechanics) -> bool {
+    m.models.bool(&MODEL, SWITCH)
+}
+
+/// The singularity guard eta^2 (`mechanics.av_eta2`).
+pub fn eta2(m: &Mechanics) -> f64 {
+    m.models.f64(&MODEL, ETA2)
+}
+
+/// `m` with coefficients `alpha` and `beta`.
+pub fn with_coefficients(m: Mechanics, alpha: f64, beta: f64) -> Mechanics {
+    let models =
+        m.models
+            .with(&MODEL, ALPHA, Value::F64(alpha))
+            .with(&MODEL, BETA, Value::F64(beta));
+    Mechanics { models, ..m }
+}
 
 /// The registry's entry.
 pub const MODEL: Model = Model {
@@ -23,24 +64,31 @@ pub const MODEL: Model = Model {
     section: "mechanics",
     keys: &[
         Key {
-            name: "av_alpha",
-            doc: "coefficient alpha (linear term), >= 0; default 0 (off)",
+            name: ALPHA,
+            doc: "coefficient alpha (linear term), dimensionless, >= 0; default 0 (off)",
+            default: Value::F64(0.0),
         },
         Key {
-            name: "av_beta",
-            doc: "coefficient beta (quadratic term), >= 0; default 0",
+            name: BETA,
+            doc: "coefficient beta (quadratic term), dimensionless, >= 0; default 0",
+            default: Value::F64(0.0),
         },
         Key {
-            name: "av_compression_only",
+            name: COMPRESSION_ONLY,
             doc: "only approaching pairs (v_ij . x_ij < 0); default true",
+            default: Value::Bool(true),
         },
         Key {
-            name: "av_switch",
-            doc: "the Balsara (1995) switch; default false",
+            name: SWITCH,
+            doc: "the Balsara (1995) switch: scale the force by |div v| / (|div v| + |curl v|), so it acts in \
+                  compression and fades in shear; default false",
+            default: Value::Bool(false),
         },
         Key {
-            name: "av_eta2",
-            doc: "singularity guard eta^2 of mu_ij, > 0; default 0.01",
+            name: ETA2,
+            doc: "singularity guard eta^2 of mu_ij = h v_ij.x_ij / (r^2 + eta^2 h^2), dimensionless, > 0; \
+                  default 0.01 (Monaghan 1992)",
+            default: Value::F64(0.01),
         },
     ],
     validate,
@@ -81,15 +129,15 @@ pub const fn on(balsara: bool) -> u32 {
 
 fn validate(scene: &Scene) -> Result<(), SceneError> {
     let m = &scene.mechanics;
-    non_negative("mechanics.av_alpha", m.av_alpha)?;
-    non_negative("mechanics.av_beta", m.av_beta)?;
-    positive("mechanics.av_eta2", m.av_eta2)
+    non_negative("mechanics.av_alpha", alpha(m))?;
+    non_negative("mechanics.av_beta", beta(m))?;
+    positive("mechanics.av_eta2", eta2(m))
 }
 
 fn switch(scene: &Scene, _: &Features) -> u32 {
     let m = &scene.mechanics;
-    if m.av_alpha > 0.0 || m.av_beta > 0.0 {
-        on(m.av_switch)
+    if alpha(m) > 0.0 || beta(m) > 0.0 {
+        on(balsara(m))
     } else {
         0
     }
@@ -107,12 +155,12 @@ fn constants(name: &str, f: &Features) -> Vec<(&'static str, f64)> {
 
 fn uniforms(ph: &PhysicsConfig, p: &mut GpuParams) {
     let m = &ph.mechanics;
-    if m.av_compression_only {
+    if compression_only(m) {
         p.flags |= PARAM_AV_COMPRESSION_ONLY;
     }
-    p.av_alpha = m.av_alpha as f32;
-    p.av_beta = m.av_beta as f32;
-    p.av_eta2 = m.av_eta2 as f32;
+    p.av_alpha = alpha(m) as f32;
+    p.av_beta = beta(m) as f32;
+    p.av_eta2 = eta2(m) as f32;
 }
 
 fn dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
@@ -133,5 +181,5 @@ fn dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
 }
 
 fn reason_values(scene: &Scene) -> Vec<(&'static str, String)> {
-    vec![("av_alpha", scene.mechanics.av_alpha.to_string())]
+    vec![("av_alpha", alpha(&scene.mechanics).to_string())]
 }

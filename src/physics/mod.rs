@@ -7,7 +7,9 @@
 //! validation ([`crate::scene::validate`]) iterate the registry instead of naming the models.
 //!
 //! - scene keys: [`Model::keys`] names the model's keys under its TOML section (a user contract: the paths do
-//!   not change when a model moves); [`Model::validate`] checks them;
+//!   not change when a model moves), with their defaults; the section's (de)serialisation keeps their values in
+//!   a [`Values`] (for `[mechanics]`: [`crate::scene::Mechanics::models`]) that the model reads through its own
+//!   accessors; [`Model::validate`] checks them;
 //! - feature switch: [`Model::switch`] reads the scene into the model's entry of [`Switches`] (0: off; other bits
 //!   are the model's own options), which [`crate::gpu::config::Features`] carries and the pipelines are keyed by;
 //! - GPU: [`Model::passes`] (its WGSL files), [`Model::groups`] (their bind groups), [`Model::buffers`] (the
@@ -23,6 +25,9 @@
 //! block ([`crate::gpu::layout::GpuParams`], WGSL `Params`) holds only the fields of the models that predate it.
 
 pub mod artificial_viscosity;
+pub mod keys;
+
+pub use keys::{Value, Values};
 
 use crate::gpu::config::{Features, PhysicsConfig};
 use crate::gpu::layout::GpuParams;
@@ -49,11 +54,14 @@ pub struct BufferDef {
     pub group: &'static str,
 }
 
-/// A scene key of a model: its name under [`Model::section`] and what it means.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A scene key of a model: its name under [`Model::section`], what it means and its default (whose type is the
+/// key's). The section's (de)serialisation reads and writes it into the section's [`Values`], from which the model
+/// reads it.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Key {
     pub name: &'static str,
     pub doc: &'static str,
+    pub default: Value,
 }
 
 /// A totals slot in which a model books energy, with the names the run records give it.
@@ -236,9 +244,21 @@ mod tests {
             };
             for key in m.keys {
                 let path = format!("{}.{}", m.section, key.name);
-                assert!(
-                    section.contains_key(key.name),
-                    "{path}: not a key of the section"
+                let default = match key.default {
+                    Value::F64(v) => toml::Value::Float(v),
+                    Value::Bool(v) => toml::Value::Boolean(v),
+                };
+                assert_eq!(
+                    section.get(key.name),
+                    Some(&default),
+                    "{path}: not a key of the section with its default"
+                );
+                assert_eq!(
+                    keys::section_keys(m.section)
+                        .filter(|(_, k)| k.name == key.name)
+                        .count(),
+                    1,
+                    "{path}: a key of two models"
                 );
                 assert!(!key.doc.is_empty(), "{path}: undocumented");
             }

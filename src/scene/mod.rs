@@ -682,6 +682,62 @@ material = "steel"
         assert!(e.contains("bodies[0].material"), "{e}");
     }
 
+    /// `[mechanics]` holds its own keys and the models' (after `gravity`, in registry order): the unknown-key
+    /// message lists them all in that order, a model key's value has its type, and they serialise in that order.
+    #[test]
+    fn mechanics_keys_include_the_models() {
+        let e = parse_err(&format!("{MINIMAL}[mechanics]\nav_alphaa = 1\n"));
+        assert!(
+            e.contains(
+                "unknown field `av_alphaa`, expected one of `enabled`, `gravity`, `av_alpha`, `av_beta`, \
+                 `av_compression_only`, `av_switch`, `av_eta2`, `hourglass`, `hourglass_reset_steps`, \
+                 `density_diffusion`, `shifting`"
+            ) && e.contains("mechanics.av_alphaa"),
+            "{e}"
+        );
+        let e = parse_err(&format!("{MINIMAL}[mechanics]\nav_switch = 3\n"));
+        assert!(
+            e.contains("mechanics.av_switch") && e.contains("expected a boolean"),
+            "{e}"
+        );
+        let text =
+            format!("{MINIMAL}[mechanics]\nav_alpha = 0.5\nav_switch = true\nhourglass = 0.1\n");
+        let scene = Scene::from_toml_str(&text).unwrap();
+        let m = &scene.mechanics;
+        use crate::physics::artificial_viscosity as av;
+        assert_eq!(
+            (av::alpha(m), av::beta(m), av::balsara(m)),
+            (0.5, 0.0, true)
+        );
+        assert_eq!(m.hourglass, 0.1);
+        let out = scene.to_toml_string();
+        let keys: Vec<&str> = out
+            .split("[mechanics]\n")
+            .nth(1)
+            .unwrap()
+            .lines()
+            .take_while(|l| !l.is_empty())
+            .map(|l| l.split(" = ").next().unwrap())
+            .collect();
+        assert_eq!(
+            keys,
+            [
+                "enabled",
+                "gravity",
+                "av_alpha",
+                "av_beta",
+                "av_compression_only",
+                "av_switch",
+                "av_eta2",
+                "hourglass",
+                "hourglass_reset_steps",
+                "density_diffusion",
+                "shifting"
+            ]
+        );
+        assert_eq!(Scene::from_toml_str(&out).unwrap(), scene);
+    }
+
     #[test]
     fn unknown_keys_are_named() {
         let e = parse_err(&format!("colour = \"red\"\n{MINIMAL}"));

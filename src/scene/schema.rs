@@ -292,25 +292,18 @@ pub enum MaterialPhase {
 }
 
 /// Mechanics (`[mechanics]`, optional): which forces act, and the stabilisation.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+///
+/// The keys of the physics models ([`crate::physics::REGISTRY`], e.g. `av_alpha`) are theirs: they come after
+/// `gravity`, in registry order, and live in [`Mechanics::models`]. Unknown keys are refused.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Mechanics {
     /// Evolve the particles in time (stress, forces, motion); default true. false: heat-only or static scenes.
     pub enabled: bool,
     /// Body force per unit mass b, m/s^2; default [0, 0, 0] (gravity off: negligible at these scales).
     pub gravity: [f64; 3],
-    /// Monaghan artificial viscosity coefficient alpha (linear term), dimensionless, >= 0; default 0 (off).
-    pub av_alpha: f64,
-    /// Monaghan artificial viscosity coefficient beta (quadratic term), dimensionless, >= 0; default 0.
-    pub av_beta: f64,
-    /// Apply the artificial viscosity only to approaching pairs (v_ij . x_ij < 0); default true.
-    pub av_compression_only: bool,
-    /// Balsara (1995) switch: scale the artificial viscosity by |div v| / (|div v| + |curl v|), so it acts in
-    /// compression and fades in shear; default false.
-    pub av_switch: bool,
-    /// Singularity guard eta^2 of mu_ij = h v_ij.x_ij / (r^2 + eta^2 h^2), dimensionless, > 0; default 0.01
-    /// (Monaghan 1992).
-    pub av_eta2: f64,
+    /// The models' keys of the section ([`crate::physics::Model::keys`]), which each model reads through its own
+    /// accessors.
+    pub models: crate::physics::Values,
     /// Coefficient c_hg of the elastic residual (hourglass) restraint of solids, dimensionless, >= 0 (0: off).
     /// Acts between solid particles of the same body on the pair separation error against the reference
     /// configuration mapped by the deformation gradient; zero for linear displacement fields. Default 0.2, chosen by
@@ -337,16 +330,86 @@ impl Default for Mechanics {
         Mechanics {
             enabled: true,
             gravity: [0.0; 3],
-            av_alpha: 0.0,
-            av_beta: 0.0,
-            av_compression_only: true,
-            av_switch: false,
-            av_eta2: 0.01,
+            models: crate::physics::Values::defaults(MECHANICS),
             hourglass: 0.2,
             hourglass_reset_steps: 0,
             density_diffusion: 0.0,
             shifting: 0.0,
         }
+    }
+}
+
+/// The TOML section of [`Mechanics`].
+const MECHANICS: &str = "mechanics";
+/// [`Mechanics`]' own fields before the models' keys.
+const MECHANICS_HEAD: [&str; 2] = ["enabled", "gravity"];
+/// [`Mechanics`]' own fields after the models' keys.
+const MECHANICS_TAIL: [&str; 4] = [
+    "hourglass",
+    "hourglass_reset_steps",
+    "density_diffusion",
+    "shifting",
+];
+
+impl Mechanics {
+    /// The section's keys in order: its own and the models'.
+    fn fields() -> &'static [&'static str] {
+        static FIELDS: std::sync::OnceLock<Vec<&'static str>> = std::sync::OnceLock::new();
+        FIELDS.get_or_init(|| {
+            crate::physics::keys::fields(&MECHANICS_HEAD, MECHANICS, &MECHANICS_TAIL)
+        })
+    }
+}
+
+impl Serialize for Mechanics {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut st = s.serialize_struct("Mechanics", Self::fields().len())?;
+        st.serialize_field("enabled", &self.enabled)?;
+        st.serialize_field("gravity", &self.gravity)?;
+        self.models.write(&mut st)?;
+        st.serialize_field("hourglass", &self.hourglass)?;
+        st.serialize_field("hourglass_reset_steps", &self.hourglass_reset_steps)?;
+        st.serialize_field("density_diffusion", &self.density_diffusion)?;
+        st.serialize_field("shifting", &self.shifting)?;
+        st.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Mechanics {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Mechanics;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("struct Mechanics")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<Mechanics, A::Error> {
+                let fields = Mechanics::fields();
+                let (head, models) = (MECHANICS_HEAD.len(), Mechanics::default().models.len());
+                let mut m = Mechanics::default();
+                while let Some(i) = map.next_key_seed(crate::physics::keys::FieldSeed(fields))? {
+                    if (head..head + models).contains(&i) {
+                        m.models.read(i - head, &mut map)?;
+                        continue;
+                    }
+                    match fields[i] {
+                        "enabled" => m.enabled = map.next_value()?,
+                        "gravity" => m.gravity = map.next_value()?,
+                        "hourglass" => m.hourglass = map.next_value()?,
+                        "hourglass_reset_steps" => m.hourglass_reset_steps = map.next_value()?,
+                        "density_diffusion" => m.density_diffusion = map.next_value()?,
+                        "shifting" => m.shifting = map.next_value()?,
+                        other => unreachable!("field `{other}` of [mechanics]"),
+                    }
+                }
+                Ok(m)
+            }
+        }
+        d.deserialize_struct("Mechanics", Self::fields(), V)
     }
 }
 
