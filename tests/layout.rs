@@ -3,9 +3,9 @@
 // Index loops mirror the twins; `!(a <= b)` is deliberate: NaN must count as "not below".
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 use encase::ShaderType;
-use splat::gpu::layout::{status_slot, GpuParams};
+use splat::gpu::layout::status_slot;
 use splat::gpu::passes::{
-    bindings, full_source, Access, COMMON_WGSL, PASSES, SCAN_BLOCK, WORKGROUP_SIZE,
+    bindings, common_wgsl, full_source, Access, PASSES, SCAN_BLOCK, WORKGROUP_SIZE,
 };
 
 fn parse(src: &str, what: &str) -> naga::Module {
@@ -13,98 +13,59 @@ fn parse(src: &str, what: &str) -> naga::Module {
         .unwrap_or_else(|e| panic!("{what}: {}", e.emit_to_string(src)))
 }
 
-#[test]
-fn params_struct_matches_wgsl() {
-    let module = parse(COMMON_WGSL, "common.wgsl");
+/// Member names, offsets and sizes of a struct as naga lays it out from the WGSL the passes compile.
+fn naga_layout(name: &str) -> (Vec<String>, Vec<usize>, usize) {
+    let module = parse(&common_wgsl(), "common.wgsl");
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).unwrap();
     let (handle, ty) = module
         .types
         .iter()
-        .find(|(_, t)| t.name.as_deref() == Some("Params"))
-        .expect("struct Params in common.wgsl");
+        .find(|(_, t)| t.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("struct {name} in common.wgsl"));
     let naga::TypeInner::Struct { members, .. } = &ty.inner else {
-        panic!("Params is a struct")
+        panic!("{name} is a struct")
     };
-    assert_eq!(
-        layouter[handle].size as u64,
-        GpuParams::min_size().get(),
-        "size of Params vs GpuParams"
-    );
-    let names: Vec<&str> = members.iter().map(|m| m.name.as_deref().unwrap()).collect();
-    assert_eq!(
-        names,
-        [
-            "n",
-            "n_buckets",
-            "max_nbr",
-            "kernel",
-            "h",
-            "inv_cell",
-            "support2",
-            "cond_max",
-            "n_blocks",
-            "n_materials",
-            "flags",
-            "nbr_words",
-            "gravity_x",
-            "gravity_y",
-            "gravity_z",
-            "av_alpha",
-            "av_beta",
-            "av_eta2",
-            "cfl_acoustic",
-            "cfl_force",
-            "cfl_viscous",
-            "dt_growth",
-            "dt_fixed",
-            "cfl_thermal",
-            "liquid_switch",
-            "unit",
-            "search2",
-            "skin_half",
-            "roi_lo_x",
-            "roi_lo_y",
-            "roi_lo_z",
-            "roi_hi_x",
-            "roi_hi_y",
-            "roi_hi_z",
-            "switch_band",
-            "n_bodies",
-            "sym_mask",
-            "sym_at_x",
-            "sym_at_y",
-            "sym_at_z",
-        ],
-        "member order of Params (mirrored by GpuParams)"
-    );
+    (
+        members.iter().map(|m| m.name.clone().unwrap()).collect(),
+        members.iter().map(|m| m.offset as usize).collect(),
+        layouter[handle].size as usize,
+    )
 }
 
-/// Storage structs mirrored with bytemuck: sizes equal the WGSL layout.
+/// The structs shared with the host are declared once (`shared_struct!` in src/gpu/layout.rs); what naga makes of
+/// their WGSL must be the Rust layout: the same members at the same offsets, the same size (for the uniform
+/// `Params`, the size encase writes).
 #[test]
-fn storage_structs_match_wgsl() {
-    let module = parse(COMMON_WGSL, "common.wgsl");
-    let mut layouter = naga::proc::Layouter::default();
-    layouter.update(module.to_ctx()).unwrap();
-    let size_of = |name: &str| {
-        let (h, _) = module
-            .types
-            .iter()
-            .find(|(_, t)| t.name.as_deref() == Some(name))
-            .unwrap_or_else(|| panic!("struct {name}"));
-        layouter[h].size as usize
+fn shared_structs_have_the_rust_layout_in_wgsl() {
+    use splat::gpu::layout::{GpuMaterial, GpuParams, GpuStep};
+    let check = |wgsl: &str, members: &[(&str, &str)], offsets: Vec<usize>, size: usize| {
+        let (names, at, bytes) = naga_layout(wgsl);
+        let rust: Vec<&str> = members.iter().map(|(n, _)| *n).collect();
+        assert_eq!(names, rust, "members of {wgsl}");
+        assert_eq!(at, offsets, "offsets of {wgsl}");
+        assert_eq!(bytes, size, "size of {wgsl}");
     };
-    assert_eq!(
-        size_of("Material"),
-        std::mem::size_of::<splat::gpu::layout::GpuMaterial>()
+    check(
+        GpuParams::WGSL_NAME,
+        GpuParams::MEMBERS,
+        GpuParams::offsets(),
+        GpuParams::min_size().get() as usize,
     );
-    assert_eq!(
-        size_of("Step"),
-        std::mem::size_of::<splat::gpu::layout::GpuStep>()
+    check(
+        GpuMaterial::WGSL_NAME,
+        GpuMaterial::MEMBERS,
+        GpuMaterial::offsets(),
+        std::mem::size_of::<GpuMaterial>(),
+    );
+    check(
+        GpuStep::WGSL_NAME,
+        GpuStep::MEMBERS,
+        GpuStep::offsets(),
+        std::mem::size_of::<GpuStep>(),
     );
 }
 
-/// The literal a WGSL `const` is initialised with.
 fn const_literal(module: &naga::Module, name: &str) -> naga::Literal {
     let (_, c) = module
         .constants
@@ -133,7 +94,7 @@ fn const_f32(module: &naga::Module, name: &str) -> f32 {
 
 #[test]
 fn shared_constants_match() {
-    let module = parse(COMMON_WGSL, "common.wgsl");
+    let module = parse(&common_wgsl(), "common.wgsl");
     assert_eq!(const_u32(&module, "WG"), WORKGROUP_SIZE);
     assert_eq!(const_u32(&module, "ST_SLOTS") as usize, status_slot::SLOTS);
     assert_eq!(

@@ -1,88 +1,17 @@
 // Shared WGSL for every splat compute pass: the uniform parameter block, the status word, the SPH kernels, the
 // spatial hash, and the small dense linear algebra of the correction (4x4 inverse, condition number).
-// The host prepends this file to each pass (src/gpu/passes.rs). Mirrored in Rust: src/gpu/layout.rs (Params, status
-// slots) and src/reference/ (f64 twins).
+// The host prepends this file to each pass (src/gpu/passes.rs). Shared with Rust: src/gpu/layout.rs (the structs,
+// status slots) and src/reference/ (f64 twins).
 
-// Mirrors `GpuParams` in src/gpu/layout.rs (encase::ShaderType; a layout test pins the size).
-struct Params {
-    n: u32,          // particle count
-    n_buckets: u32,  // entries of the cell-start scan: the cell capacity of the grid + 1
-    max_nbr: u32,    // largest neighbour count accepted (self excluded); more stops the run
-    kernel: u32,     // KERNEL_* below
-    h: f32,          // smoothing length, m
-    inv_cell: f32,   // 1 / base cell size; base cell = (2h + skin) / 2 (the search reaches two cells each way)
-    support2: f32,   // (2h)^2, m^2
-    cond_max: f32,   // condition-number threshold of the h-scaled correction matrix
-    n_blocks: u32,   // number of SCAN_BLOCK blocks of the bucket prefix sum
-    n_materials: u32,
-    flags: u32,      // PARAM_* bits
-    nbr_words: u32,  // u32 words per particle of `nbr`: mask words, or list capacity + 1 (NBR_LIST)
-    gravity_x: f32,  // body force per unit mass b, m/s^2
-    gravity_y: f32,
-    gravity_z: f32,
-    av_alpha: f32,   // Monaghan artificial viscosity, linear coefficient
-    av_beta: f32,    // quadratic coefficient
-    av_eta2: f32,    // singularity guard eta^2 of mu_ij
-    cfl_acoustic: f32,
-    cfl_force: f32,
-    cfl_viscous: f32,
-    dt_growth: f32,
-    dt_fixed: f32,   // > 0: fixed time step, s
-    cfl_thermal: f32, // thermal time-step constant: dt <= C rho c_p h^2 / lambda
-    liquid_switch: f32, // liquid-fraction threshold of the rheology (liquid above it)
-    unit: f32,       // exactly 1.0, unknown to the compiler: see two_sum_lo
-    search2: f32,    // (2h + skin)^2: radius of the candidate masks, m^2
-    skin_half: f32,  // half the skin, m: a particle that moved this far since the last sort triggers a re-sort
-    roi_lo_x: i32,   // region of interest in base cells: particles outside are clamped into its border cells
-    roi_lo_y: i32,
-    roi_lo_z: i32,
-    roi_hi_x: i32,
-    roi_hi_y: i32,
-    roi_hi_z: i32,
-    switch_band: f32, // width of the phase switch's hysteresis band, in liquid fraction
-    n_bodies: u32,   // bodies of the scene: the side of the contact table (contact.wgsl)
-    sym_mask: u32,   // symmetry planes: bit a for a plane with normal axis a (common/neighbours.wgsl)
-    sym_at_x: f32,   // the planes' positions, m
-    sym_at_y: f32,
-    sym_at_z: f32,
-}
+// Params (the uniform block of every pass), Material (an element of the materials buffer) and Step (the time step,
+// which lives on the GPU so that steps run without host round trips): declared once in src/gpu/layout.rs
+// (`shared_struct!`, where each member is documented), which puts their WGSL declarations here.
+// #import shared_structs
 
 const PARAM_AV_COMPRESSION_ONLY: u32 = 1u;
 
-// Mirrors `GpuMaterial` in src/gpu/layout.rs.
-struct Material {
-    rho0: f32,       // reference density, kg/m^3
-    bulk: f32,       // bulk modulus K, Pa
-    shear: f32,      // shear modulus G, Pa
-    yield_stress: f32, // von Mises yield Y, Pa (3.4e38: elastic)
-    hardening: f32,  // linear isotropic hardening modulus H, Pa
-    viscosity: f32,  // dynamic viscosity mu, Pa s
-    eos: u32,        // EOS_*
-    gamma: f32,      // Tait exponent
-    p_floor: f32,    // pressure floor (tension cutoff), Pa (-3.4e38: none)
-    sound_speed: f32, // sqrt((K + 4G/3) / rho0), m/s
-    conductivity: f32, // lambda, W/(m K)
-    heat_capacity: f32, // c_p, J/(kg K)
-    melting_temperature: f32, // T_m, deg C
-    latent_heat: f32, // L, J/kg
-    _pad0: f32,
-    _pad1: f32,
-}
-
 const EOS_LINEAR: u32 = 0u;
 const EOS_TAIT: u32 = 1u;
-
-// Mirrors `GpuStep` in src/gpu/layout.rs: the time step lives on the GPU, so steps run without host round trips.
-struct Step {
-    dt: f32,         // step in progress, s (0: paused at t_stop, or the initial force evaluation)
-    t_hi: f32,       // time, s, as a Kahan pair t_hi + t_lo
-    t_lo: f32,
-    t_stop: f32,     // the host's next stop (output or end time), s
-    steps: u32,      // steps taken with dt > 0
-    dt_cfl: f32,     // last unclamped stable step, s
-    dt_first: f32,   // first stable step, s (runaway guard reference)
-    dt_last: f32,    // dt of the last completed step, s (the shadow energy's dt)
-}
 
 // Particle word: material id, flags and body id packed in a u32.
 const PW_MATERIAL_MASK: u32 = 0xffu;

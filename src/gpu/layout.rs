@@ -1,11 +1,75 @@
-//! Rust mirrors of the structs shared with WGSL (`shaders/common/common.wgsl`). One source of truth per struct; the
-//! layout test in `tests/layout.rs` pins sizes against the WGSL declarations.
+//! The structs shared with WGSL, declared once here: each Rust struct and its WGSL declaration come from the same
+//! [`shared_struct!`] block, imported into `shaders/common/common.wgsl`; `tests/layout.rs` checks the layouts that
+//! naga computes against the Rust ones.
 
 use encase::ShaderType;
 
+/// The WGSL name of a scalar member type of a shared struct.
+pub trait WgslScalar {
+    const WGSL: &'static str;
+}
+
+impl WgslScalar for f32 {
+    const WGSL: &'static str = "f32";
+}
+
+impl WgslScalar for u32 {
+    const WGSL: &'static str = "u32";
+}
+
+impl WgslScalar for i32 {
+    const WGSL: &'static str = "i32";
+}
+
+/// A struct shared with WGSL, declared once: the Rust struct as written, and its WGSL declaration
+/// (`Self::wgsl`), which `src/gpu/passes.rs` puts where `shaders/common/common.wgsl` has
+/// `// #import shared_structs`. Members are 4-byte scalars, so both sides lay them out in order, 4 bytes apart.
+macro_rules! shared_struct {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident as $wgsl:ident {
+            $( $(#[$fmeta:meta])* pub $field:ident : $ty:ty ),* $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        pub struct $name {
+            $( $(#[$fmeta])* pub $field: $ty ),*
+        }
+
+        impl $name {
+            /// The struct's name in WGSL.
+            pub const WGSL_NAME: &'static str = stringify!($wgsl);
+            /// Its members in order: name and WGSL type.
+            pub const MEMBERS: &'static [(&'static str, &'static str)] =
+                &[$((stringify!($field), <$ty as WgslScalar>::WGSL)),*];
+
+            /// The WGSL declaration of the struct.
+            pub fn wgsl() -> String {
+                let mut s = format!("struct {} {{\n", Self::WGSL_NAME);
+                for (name, ty) in Self::MEMBERS {
+                    s.push_str(&format!("    {name}: {ty},\n"));
+                }
+                s.push_str("}\n");
+                s
+            }
+
+            /// The members' byte offsets in the Rust struct, in order.
+            pub fn offsets() -> Vec<usize> {
+                vec![$(std::mem::offset_of!($name, $field)),*]
+            }
+        }
+    };
+}
+
+/// The WGSL declarations of every struct shared with the host, for `// #import shared_structs`.
+pub fn shared_structs_wgsl() -> String {
+    [GpuParams::wgsl(), GpuMaterial::wgsl(), GpuStep::wgsl()].join("\n")
+}
+
+shared_struct! {
 /// Mirrors WGSL `Params`. Uniform block of every pass.
 #[derive(Debug, Clone, Copy, ShaderType, PartialEq)]
-pub struct GpuParams {
+pub struct GpuParams as Params {
     /// Particle count.
     pub n: u32,
     /// Entries of the cell-start scan: the grid's cell capacity + 1.
@@ -80,26 +144,35 @@ pub struct GpuParams {
     pub sym_at_y: f32,
     pub sym_at_z: f32,
 }
+}
 
 /// WGSL `PARAM_AV_COMPRESSION_ONLY`.
 pub const PARAM_AV_COMPRESSION_ONLY: u32 = 1;
 
+shared_struct! {
 /// Mirrors WGSL `Material` (storage array element, 64 bytes).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable, PartialEq)]
-pub struct GpuMaterial {
+pub struct GpuMaterial as Material {
+    /// Reference density, kg/m^3.
     pub rho0: f32,
+    /// Bulk modulus K, Pa.
     pub bulk: f32,
+    /// Shear modulus G, Pa.
     pub shear: f32,
     /// Yield stress, Pa; `f32::MAX` for a purely elastic material.
     pub yield_stress: f32,
+    /// Linear isotropic hardening modulus H, Pa.
     pub hardening: f32,
+    /// Dynamic viscosity mu, Pa s.
     pub viscosity: f32,
     /// 0 linear, 1 Tait (WGSL `EOS_*`).
     pub eos: u32,
+    /// Tait exponent.
     pub gamma: f32,
     /// Pressure floor, Pa (`-f32::MAX`: no tension cutoff).
     pub p_floor: f32,
+    /// Longitudinal sound speed sqrt((K + 4G/3) / rho0), m/s.
     pub sound_speed: f32,
     /// Thermal conductivity lambda, W/(m K).
     pub conductivity: f32,
@@ -109,7 +182,9 @@ pub struct GpuMaterial {
     pub melting_temperature: f32,
     /// Latent heat of fusion L, J/kg.
     pub latent_heat: f32,
-    pub _pad: [f32; 2],
+    pub _pad0: f32,
+    pub _pad1: f32,
+}
 }
 
 impl GpuMaterial {
@@ -131,11 +206,13 @@ impl GpuMaterial {
             heat_capacity: 1.0,
             melting_temperature: f32::MAX,
             latent_heat: 0.0,
-            _pad: [0.0; 2],
+            _pad0: 0.0,
+            _pad1: 0.0,
         }
     }
 }
 
+shared_struct! {
 /// Mirrors WGSL `Step` (32 bytes).
 #[repr(C)]
 #[derive(
@@ -149,16 +226,23 @@ impl GpuMaterial {
     serde::Serialize,
     serde::Deserialize,
 )]
-pub struct GpuStep {
+pub struct GpuStep as Step {
+    /// Step in progress, s (0: paused at t_stop, or the initial force evaluation).
     pub dt: f32,
+    /// Time, s, as a Kahan pair t_hi + t_lo.
     pub t_hi: f32,
     pub t_lo: f32,
+    /// The host's next stop (output or end time), s.
     pub t_stop: f32,
+    /// Steps taken with dt > 0.
     pub steps: u32,
+    /// Last unclamped stable step, s.
     pub dt_cfl: f32,
+    /// First stable step, s (runaway guard reference).
     pub dt_first: f32,
     /// dt of the last completed step, s.
     pub dt_last: f32,
+}
 }
 
 impl GpuStep {

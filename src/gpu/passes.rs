@@ -8,8 +8,18 @@ pub const WORKGROUP_SIZE: u32 = 256;
 /// Buckets per block of the prefix sum (WGSL `SCAN_BLOCK`).
 pub const SCAN_BLOCK: u32 = 1024;
 
-/// Shared WGSL prepended to every pass (a one-file `#import`).
+/// Shared WGSL prepended to every pass (a one-file `#import`), as written: its shared structs come from
+/// [`common_wgsl`].
 pub const COMMON_WGSL: &str = include_str!("../../shaders/common/common.wgsl");
+
+/// [`COMMON_WGSL`] with the structs shared with the host (`src/gpu/layout.rs`) in place of its
+/// `// #import shared_structs` line.
+pub fn common_wgsl() -> String {
+    COMMON_WGSL.replace(
+        "// #import shared_structs\n",
+        &crate::gpu::layout::shared_structs_wgsl(),
+    )
+}
 
 /// Shared neighbour iteration, prepended (after the common code) to the passes that sum over neighbours.
 pub const NEIGHBOURS_WGSL: &str = include_str!("../../shaders/common/neighbours.wgsl");
@@ -263,7 +273,8 @@ pub fn full_source(def: &PassDef) -> String {
         .replace("// #import separation\n", SEPARATION_WGSL)
         .replace("// #import totals_slots\n", &totals_slot::wgsl());
     format!(
-        "{COMMON_WGSL}\n{nbr}\n// ---- {}.wgsl ----\n{source}",
+        "{}\n{nbr}\n// ---- {}.wgsl ----\n{source}",
+        common_wgsl(),
         def.name
     )
 }

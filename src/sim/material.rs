@@ -24,7 +24,8 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
         heat_capacity: m.heat_capacity as f32,
         melting_temperature: m.melting_temperature as f32,
         latent_heat: m.latent_heat as f32,
-        _pad: [0.0; 2],
+        _pad0: 0.0,
+        _pad1: 0.0,
     }
 }
 
