@@ -18,6 +18,7 @@ pub mod app;
 pub mod contact;
 pub mod gpu;
 pub mod io;
+pub mod kernel;
 pub mod physics;
 pub mod reference;
 pub mod render;

@@ -6,7 +6,7 @@ mod common;
 use common::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use splat::contact::heat_crossed_exact;
+use splat::analysis::analytic::heat_crossed_exact;
 use splat::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage};
 use splat::gpu::layout::{pword, GpuStep};
 use splat::reference::correction::correction_thermal;

@@ -1,6 +1,7 @@
 //! Closed-form references the outputs compare with: the error function, the three-region Neumann freezing front
-//! (a superheated liquid frozen by a cold substrate of the same material in ideal contact), and the observed order
-//! of convergence of a figure over three spacings.
+//! (a superheated liquid frozen by a cold substrate of the same material in ideal contact), the heat crossed
+//! between two semi-infinite bodies through a contact conductance, and the observed order of convergence of a
+//! figure over three spacings.
 
 use std::f64::consts::PI;
 
@@ -103,6 +104,36 @@ pub fn observed_order(h: [f64; 3], f: [f64; 3]) -> Option<f64> {
     bisect(g, ORDER_RANGE.0, ORDER_RANGE.1)
 }
 
+/// Exact heat crossed per unit area, J/m^2, between two semi-infinite bodies at `t1` and `t2` (deg C or K) joined
+/// at t = 0 through a contact conductance `h` (W/(m^2 K)), with effusivities e = sqrt(lambda rho c_p)
+/// (W s^0.5/(m^2 K)): Q(t) = (h dT / a^2) (exp(a^2 t) erfc(a sqrt t) - 1 + 2 a sqrt(t / pi)),
+/// a = h (1 / e1 + 1 / e2) (the surface-resistance solution; Carslaw & Jaeger, Conduction of Heat in Solids, 2nd ed.,
+/// section 2.9, for the surface-resistance case). exp(x^2) erfc(x) is evaluated without overflow.
+pub fn heat_crossed_exact(t1: f64, t2: f64, h: f64, e1: f64, e2: f64, t: f64) -> f64 {
+    let a = h * (1.0 / e1 + 1.0 / e2);
+    let x = a * t.sqrt();
+    let dt = t1 - t2;
+    (h * dt / (a * a)) * (erfcx(x) - 1.0 + 2.0 * x / PI.sqrt())
+}
+
+/// Terms of the continued fraction of erfc (backward evaluation; 100 give 1e-12 at x = 1).
+const ERFC_CF_TERMS: usize = 100;
+
+/// exp(x^2) erfc(x) for x >= 0: from erf below 1, above by the continued fraction
+/// erfc(x) = exp(-x^2) / sqrt(pi) / (x + (1/2) / (x + 1 / (x + (3/2) / (x + ...)))) (Abramowitz & Stegun 7.1.14),
+/// which stays accurate where exp(x^2) overflows erfc's own range.
+fn erfcx(x: f64) -> f64 {
+    if x < 1.0 {
+        (x * x).exp() * (1.0 - erf(x))
+    } else {
+        let mut f = x;
+        for k in (1..=ERFC_CF_TERMS).rev() {
+            f = x + 0.5 * k as f64 / f;
+        }
+        1.0 / (PI.sqrt() * f)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -139,5 +170,22 @@ mod tests {
         }
         assert!(observed_order(h, [1.0, 0.9, 0.95]).is_none(), "oscillating");
         assert!(observed_order(h, [1.0, 1.0, 1.0]).is_none(), "flat");
+    }
+
+    #[test]
+    fn exact_heat_crossed_has_its_limits() {
+        // Small a^2 t: the contact resistance dominates, Q ~ h dT t.
+        let (e1, e2) = (1.1e4, 5.0e3);
+        let q = heat_crossed_exact(100.0, 0.0, 10.0, e1, e2, 1e-6);
+        assert!((q / (10.0 * 100.0 * 1e-6) - 1.0).abs() < 1e-3, "{q}");
+        // Large a^2 t: ideal contact, Q -> 2 dT e1 e2 / (e1 + e2) sqrt(t / pi) (minus the resistance's lag).
+        let t = 1e-3;
+        let ideal = 2.0 * 100.0 * e1 * e2 / (e1 + e2) * (t / PI).sqrt();
+        let q = heat_crossed_exact(100.0, 0.0, 1e12, e1, e2, t);
+        assert!((q / ideal - 1.0).abs() < 1e-4, "{q} vs {ideal}");
+        // The two branches of erfcx meet.
+        assert!((erfcx(0.999_999_999) / erfcx(1.0) - 1.0).abs() < 1e-8);
+        // erfc(2) = 4.677734981047266e-3 (Abramowitz & Stegun table 7.1).
+        assert!((erfcx(2.0) * (-4.0f64).exp() / 4.677_734_981_047_266e-3 - 1.0).abs() < 1e-10);
     }
 }

@@ -158,7 +158,7 @@ impl OperatorConfig {
             n: n as u32,
             n_buckets: scan,
             max_nbr: self.max_neighbours,
-            kernel: crate::reference::kernel::gpu_id(self.kernel),
+            kernel: crate::kernel::gpu_id(self.kernel),
             h: self.h as f32,
             inv_cell: (1.0 / self.base_cell()) as f32,
             support2: (support * support) as f32,
