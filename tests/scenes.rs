@@ -153,7 +153,7 @@ fn memory_plan_equals_allocation_and_meets_the_budget() {
         cfg.binding_limit = ctx.binding_limit();
         let plan = buffer_plan(
             &cfg,
-            &splat::sim::features(&scene),
+            &splat::gpu::config::features(&scene),
             n,
             dx * dx * dx,
             scene.materials.len(),

@@ -307,7 +307,7 @@ pub fn plan_bytes_at(scene: &Scene, n: usize, dx: f64) -> u64 {
     s.discretisation.dx = dx;
     let plan = crate::gpu::engine::buffer_plan(
         &crate::gpu::OperatorConfig::from_scene(&s),
-        &crate::sim::features(&s),
+        &crate::gpu::config::features(&s),
         n,
         dx * dx * dx,
         s.materials.len(),
@@ -665,7 +665,7 @@ mod tests {
         let dx = scene.discretisation.dx;
         let plan = crate::gpu::engine::buffer_plan(
             &crate::gpu::OperatorConfig::from_scene(&scene),
-            &crate::sim::features(&scene),
+            &crate::gpu::config::features(&scene),
             parts.len(),
             dx * dx * dx,
             scene.materials.len(),

@@ -33,7 +33,7 @@ pub fn check(ctx: Option<Arc<GpuContext>>, scene: &Scene, no_gpu: bool) -> Resul
     let dx = scene.discretisation.dx;
     let plan = buffer_plan(
         &cfg,
-        &crate::sim::features(&scene),
+        &crate::gpu::config::features(&scene),
         parts.len(),
         dx * dx * dx,
         scene.materials.len(),

@@ -345,6 +345,55 @@ impl Features {
     }
 }
 
+/// The optional physics a scene needs (the schedule's feature switches), from its bodies: a body whose initial
+/// temperature is at or above its material's melting point is liquid. With heat on, any body may change phase,
+/// so both rheologies of its material are compiled.
+pub fn features(scene: &Scene) -> Features {
+    let mut f = Features {
+        elasticity: false,
+        plasticity: false,
+        viscosity: false,
+        models: crate::physics::Switches::default(),
+        hourglass: 0.0,
+        density_diffusion: 0.0,
+        shifting: 0.0,
+        heat: scene.heat_enabled(),
+        conduction: scene.heat.conduction,
+        residual: scene.heat.residual_coefficient as f32,
+        pairwise_eta2: scene.heat.pairwise_eta2 as f32,
+        dissipation_heating: scene.heat.dissipation_heating,
+        mechanics: scene.mechanics.enabled,
+        clamped: scene.bodies.iter().any(|b| b.fixed_below.is_some()),
+        thermal_contacts: scene.heat_enabled()
+            && crate::contact::conductance_table(&scene.contacts, &scene.bodies).is_some(),
+        separation: crate::contact::mechanics_table(scene).is_some(),
+    };
+    for b in &scene.bodies {
+        let m = &scene.materials[&b.material];
+        let liquid = b.temperature >= m.melting_temperature;
+        if liquid || f.heat {
+            f.viscosity |= m.viscosity > 0.0;
+        }
+        if !liquid || f.heat {
+            f.elasticity |= m.shear_modulus > 0.0;
+            f.plasticity |= m.shear_modulus > 0.0 && m.yield_stress.is_some();
+        }
+    }
+    if f.elasticity {
+        f.hourglass = scene.mechanics.hourglass as f32;
+    }
+    if scene
+        .bodies
+        .iter()
+        .any(|b| b.temperature >= scene.materials[&b.material].melting_temperature)
+    {
+        f.density_diffusion = scene.mechanics.density_diffusion as f32;
+        f.shifting = scene.mechanics.shifting as f32;
+    }
+    f.models = crate::physics::Switches::of(scene, &f);
+    f
+}
+
 impl Default for Features {
     fn default() -> Self {
         Self {

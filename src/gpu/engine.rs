@@ -13,6 +13,7 @@ use super::groups::{group_key, pass_constants, reorder_entries, GROUPS};
 use super::layout::{status_slot, GpuMaterial, GpuParams, GpuStep};
 use super::passes::{all_passes, groups_for, split_groups, CompiledPass};
 use super::status::Status;
+use crate::scene::stop::stop_step;
 
 pub use super::config::*;
 pub use super::ops::split_entry;

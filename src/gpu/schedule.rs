@@ -1,7 +1,7 @@
 //! The pass schedule, built from the scene as data: what runs, in order, and why. `splat check` prints it.
 
-use super::config::Features;
-use super::stages::{sorts_only, stage_dispatches, Stage};
+use super::config::{features, Features};
+use super::stages::{sorts_only, stage_dispatches, step_stages, Stage};
 use crate::scene::Scene;
 
 /// One scheduled dispatch group: a pass of the table and the entry points it runs.
@@ -24,12 +24,12 @@ pub struct Schedule {
 }
 
 impl Schedule {
-    /// The schedule a scene runs ([`crate::sim::step_stages`]: mechanics and heat, or heat alone): its initial
+    /// The schedule a scene runs ([`step_stages`]: mechanics and heat, or heat alone): its initial
     /// evaluation and one time step, each dispatch from [`stage_dispatches`], the list the engine encodes, with the
     /// reason listed beside it.
     pub fn for_scene(scene: &Scene) -> Self {
-        let f = crate::sim::features(scene);
-        let (initial, step) = crate::sim::step_stages(scene);
+        let f = features(scene);
+        let (initial, step) = step_stages(scene);
         Self {
             initial: scheduled(initial, scene, &f),
             passes: scheduled(step, scene, &f),

@@ -118,8 +118,8 @@ pub struct StepRecord {
     pub dt_last: f64,
 }
 
-/// The stop rule's fraction of a step (WGSL `STOP_SNAP`, [`crate::gpu::engine::stop_step`]).
-pub use crate::gpu::engine::STOP_SNAP;
+/// The stop rule's fraction of a step (WGSL `STOP_SNAP`, [`crate::scene::stop::stop_step`]).
+pub use crate::scene::stop::STOP_SNAP;
 
 /// step_advance: t += dt, next dt = min(candidate, growth limit), clamped to the host's stop.
 pub fn step_advance(st: &mut StepRecord, candidate: f64, dt_growth: f64, dt_fixed: f64) {
@@ -138,5 +138,5 @@ pub fn step_advance(st: &mut StepRecord, candidate: f64, dt_growth: f64, dt_fixe
     if st.dt_first == 0.0 {
         st.dt_first = dt;
     }
-    st.dt = crate::gpu::engine::stop_step(st.t_stop - st.time, dt, st.t_stop);
+    st.dt = crate::scene::stop::stop_step(st.t_stop - st.time, dt, st.t_stop);
 }

@@ -25,6 +25,7 @@ pub mod contact;
 mod de;
 mod fill;
 mod schema;
+pub mod stop;
 pub mod symmetry;
 pub(crate) mod validate;
 
@@ -569,7 +570,10 @@ material = "steel"
             (m.shear_modulus, m.latent_heat, m.conductivity),
             (0.0, 0.0, 0.0)
         );
-        assert!(crate::sim::features(&s).viscosity && !crate::sim::features(&s).elasticity);
+        assert!(
+            crate::gpu::config::features(&s).viscosity
+                && !crate::gpu::config::features(&s).elasticity
+        );
         // The file written out reads back the same.
         let again = Scene::from_toml_str(&s.to_toml_string()).unwrap();
         assert_eq!(again, s);

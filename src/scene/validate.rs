@@ -590,7 +590,7 @@ fn validate_run(scene: &Scene) -> Check {
         ("run.t_end", run.t_end)
     };
     let dt = first_step_bound(scene);
-    let snap = crate::gpu::engine::STOP_SNAP;
+    let snap = super::stop::STOP_SNAP;
     if gap > 0.0 && dt.is_finite() && gap < snap * dt {
         return Err(SceneError::invalid(
             what,

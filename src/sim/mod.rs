@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use glam::DVec3;
 
-use crate::gpu::engine::{Features, ParticleState, PhysicsConfig, Stage, HEAT_INITIAL, HEAT_STEP};
+use crate::gpu::engine::{features, step_stages, Features, ParticleState, PhysicsConfig, Stage};
 use crate::gpu::layout::{pword, GpuMaterial, GpuStep};
 use crate::gpu::{Engine, GpuContext, GpuError, OperatorConfig, StatusError};
 use crate::scene::{generate_particles, Material, ParticleSet, Scene, SceneError};
@@ -83,55 +83,6 @@ pub use material::*;
 pub(crate) use state::spread_radius;
 pub use state::*;
 
-/// The optional physics a scene needs (the schedule's feature switches), from its bodies: a body whose initial
-/// temperature is at or above its material's melting point is liquid. With heat on, any body may change phase,
-/// so both rheologies of its material are compiled.
-pub fn features(scene: &Scene) -> Features {
-    let mut f = Features {
-        elasticity: false,
-        plasticity: false,
-        viscosity: false,
-        models: crate::physics::Switches::default(),
-        hourglass: 0.0,
-        density_diffusion: 0.0,
-        shifting: 0.0,
-        heat: scene.heat_enabled(),
-        conduction: scene.heat.conduction,
-        residual: scene.heat.residual_coefficient as f32,
-        pairwise_eta2: scene.heat.pairwise_eta2 as f32,
-        dissipation_heating: scene.heat.dissipation_heating,
-        mechanics: scene.mechanics.enabled,
-        clamped: scene.bodies.iter().any(|b| b.fixed_below.is_some()),
-        thermal_contacts: scene.heat_enabled()
-            && crate::contact::conductance_table(&scene.contacts, &scene.bodies).is_some(),
-        separation: crate::contact::mechanics_table(scene).is_some(),
-    };
-    for b in &scene.bodies {
-        let m = &scene.materials[&b.material];
-        let liquid = b.temperature >= m.melting_temperature;
-        if liquid || f.heat {
-            f.viscosity |= m.viscosity > 0.0;
-        }
-        if !liquid || f.heat {
-            f.elasticity |= m.shear_modulus > 0.0;
-            f.plasticity |= m.shear_modulus > 0.0 && m.yield_stress.is_some();
-        }
-    }
-    if f.elasticity {
-        f.hourglass = scene.mechanics.hourglass as f32;
-    }
-    if scene
-        .bodies
-        .iter()
-        .any(|b| b.temperature >= scene.materials[&b.material].melting_temperature)
-    {
-        f.density_diffusion = scene.mechanics.density_diffusion as f32;
-        f.shifting = scene.mechanics.shifting as f32;
-    }
-    f.models = crate::physics::Switches::of(scene, &f);
-    f
-}
-
 pub struct Simulation {
     pub scene: Scene,
     pub engine: Engine,
@@ -207,19 +158,6 @@ fn f32_step(f: f32, up: bool) -> f32 {
 /// Region of interest around the initial particles: their bounding box grown by this many times its size on each
 /// side. Fragments can fly far; they are counted when they leave it.
 pub const REGION_GROWTH: f64 = 2.0;
-
-/// The stages of a scene's initial evaluation and of one time step: mechanics (with heat when on), or heat alone.
-pub fn step_stages(scene: &Scene) -> (&'static [Stage], &'static [Stage]) {
-    if scene.mechanics.enabled {
-        let f = features(scene);
-        (
-            crate::gpu::engine::mechanics_initial(&f),
-            crate::gpu::engine::mechanics_step(&f),
-        )
-    } else {
-        (HEAT_INITIAL, HEAT_STEP)
-    }
-}
 
 /// Steps to encode in one batch: `interval` (`run.readback_interval`), or fewer when `remaining` simulated
 /// seconds at the current `dt` need fewer, plus one for the rounding of the last step. dt may change within the
@@ -829,7 +767,7 @@ pub struct Drifts {
 }
 
 /// Relative tolerance within which the GPU's f32 time counts as having reached a stop time: the GPU lands on the
-/// f32 stop time (6e-8 of it from the f64 one) or within its own [`crate::gpu::engine::STOP_REACHED_REL`] of it,
+/// f32 stop time (6e-8 of it from the f64 one) or within its own [`crate::scene::stop::STOP_REACHED_REL`] of it,
 /// both inside this.
 pub const TIME_MATCH_REL: f64 = 1e-6;
 
