@@ -2,8 +2,8 @@
 //! `diagnostics.csv`, and the figures both take from the totals. The run loop writes them, checkpoints keep them,
 //! studies and sweeps read them.
 
+use crate::analysis::surface::Surfaces;
 use crate::analysis::tracker::SplatSummary;
-use crate::io::surface::Surfaces;
 use crate::sim::{Simulation, Totals};
 
 /// What a run produced; also the body of `run.json`.

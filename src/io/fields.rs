@@ -3,9 +3,9 @@
 
 use std::path::Path;
 
+use crate::analysis::surface::Surfaces;
 use crate::gpu::layout::pword;
 use crate::io::snapshot::{Field, FieldData, Snapshot};
-use crate::io::surface::Surfaces;
 use crate::sim::{HostState, Simulation};
 
 /// Thermal fields of a state, derived on the host from the enthalpy (see [`HostState::phase`]).

@@ -4,12 +4,12 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::analysis::surface::Surfaces;
 use crate::gpu::layout::pword;
 use crate::gpu::GpuContext;
 use crate::io::fields::ThermalFields;
 use crate::io::output::Claim;
 use crate::io::snapshot::frame_name;
-use crate::io::surface::Surfaces;
 use crate::render::{CameraPreset, ColourMap, FrameSpec, MeshInput, ParticleColours, Renderer};
 use crate::scene::Scene;
 use crate::sim::HostState;
@@ -25,9 +25,9 @@ pub(crate) fn surfaces_of(
     let (dx, p) = (scene.discretisation.dx, &scene.output.surface);
     if cut {
         let y0 = (0.5 * (box0.0[1] + box0.1[1])) as f32;
-        crate::io::surface::reconstruct_where(s, dx, p, |x| x[1] >= y0)
+        crate::analysis::surface::reconstruct_where(s, dx, p, |x| x[1] >= y0)
     } else {
-        crate::io::surface::reconstruct(s, dx, p)
+        crate::analysis::surface::reconstruct(s, dx, p)
     }
 }
 

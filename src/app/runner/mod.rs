@@ -7,12 +7,12 @@ use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::Instant;
 
+use crate::analysis::surface::Surfaces;
 use crate::gpu::layout::pword;
 use crate::gpu::GpuContext;
 use crate::io::frames::surfaces_of;
 use crate::io::output::Claim;
 use crate::io::snapshot::{frame_name, snapshot_name, CsvLog, PvdWriter};
-use crate::io::surface::Surfaces;
 use crate::render::Renderer;
 use crate::scene::Scene;
 use crate::sim::{HostState, SimError, Simulation, Totals};
