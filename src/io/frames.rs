@@ -1,6 +1,6 @@
 //! Frames: the colours of a frame field, the frame geometry of a scene (the whole scene in every camera's
-//! projection), one frame drawn from the particles or from the bodies' reconstructed surfaces, and `splat render`
-//! over a finished run's snapshots.
+//! projection), one frame drawn from the particles or from the bodies' reconstructed surfaces, the animation of a
+//! folder's frames, and `splat render` over a finished run's snapshots.
 
 use std::path::{Path, PathBuf};
 
@@ -9,8 +9,10 @@ use crate::gpu::layout::pword;
 use crate::gpu::GpuContext;
 use crate::io::fields::ThermalFields;
 use crate::io::output::Claim;
-use crate::io::snapshot::frame_name;
-use crate::render::{CameraPreset, ColourMap, FrameSpec, MeshInput, ParticleColours, Renderer};
+use crate::io::snapshot::{frame_name, write_atomic};
+use crate::render::{
+    CameraPreset, ColourMap, FrameSpec, MeshInput, ParticleColours, RenderError, Renderer,
+};
 use crate::scene::Scene;
 use crate::sim::HostState;
 
@@ -572,9 +574,63 @@ pub fn render_dir(
         };
         render_frame(&renderer, ctx, &frame, &frames_dir.join(frame_name(k)))?;
     }
-    crate::render::assemble_gif(&frames_dir, &frames_dir.join("splat.gif"))
+    assemble_gif(&frames_dir, &frames_dir.join("splat.gif"))
         .map_err(|e| format!("{}: {e}", frames_dir.join("splat.gif").display()))?;
     Ok(entries.len())
+}
+
+/// Display time of one frame of the animation, ms.
+pub const GIF_FRAME_DELAY_MS: u32 = 250;
+/// Width of the animation's frames, px (the frames are scaled down to it, keeping their aspect): a quarter of the
+/// pixels of a default frame keeps a run's animation at a few MB.
+pub const GIF_MAX_WIDTH: u32 = 480;
+/// Colour quantisation speed of the GIF encoder, 1 (best) to 30 (fastest); 10 is the encoder's balance.
+pub const GIF_QUANTISATION_SPEED: i32 = 10;
+
+/// Assembles the frames `frame_NNNNNN.png` of `frames_dir`, in order, into an animated GIF at `path` (looping),
+/// written whole or not at all. Returns the frame count; a folder without frames writes nothing.
+pub fn assemble_gif(frames_dir: &Path, path: &Path) -> Result<usize, RenderError> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(frames_dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name().is_some_and(|n| {
+                let n = n.to_string_lossy();
+                n.starts_with("frame_") && n.ends_with(".png")
+            })
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Ok(0);
+    }
+    let mut bytes = Vec::new();
+    {
+        let mut enc = GifEncoder::new_with_speed(&mut bytes, GIF_QUANTISATION_SPEED);
+        enc.set_repeat(Repeat::Infinite)?;
+        for f in &files {
+            let mut img = image::open(f)?.to_rgba8();
+            if img.width() > GIF_MAX_WIDTH {
+                let h =
+                    (img.height() as u64 * GIF_MAX_WIDTH as u64 / img.width() as u64).max(1) as u32;
+                img = image::imageops::resize(
+                    &img,
+                    GIF_MAX_WIDTH,
+                    h,
+                    image::imageops::FilterType::Triangle,
+                );
+            }
+            let frame = image::Frame::from_parts(
+                img,
+                0,
+                0,
+                image::Delay::from_numer_denom_ms(GIF_FRAME_DELAY_MS, 1),
+            );
+            enc.encode_frame(frame)?;
+        }
+    }
+    write_atomic(path, &bytes)?;
+    Ok(files.len())
 }
 
 fn host_state_from_vtp(

@@ -748,7 +748,7 @@ impl Segment {
         if self.scene.output.frames {
             let frames = out.join("frames");
             let gif = frames.join("splat.gif");
-            if let Err(e) = crate::render::assemble_gif(&frames, &gif) {
+            if let Err(e) = crate::io::frames::assemble_gif(&frames, &gif) {
                 self.p
                     .warnings
                     .push(format!("{}: not written: {e}", gif.display()));
