@@ -3,14 +3,17 @@
 //!
 //! Layout, lowest layer first:
 //! - [`scene`]: the TOML schema (contact entries, the mechanics table's codes and the symmetry planes included),
-//!   validation and the lattice fill; [`symmetry`] (the mirror images' neighbour-list encoding, the planes
-//!   re-exported) beside it;
+//!   validation, the stop rule and the lattice fill; [`symmetry`] (the mirror images' neighbour-list encoding,
+//!   the planes re-exported) beside it;
+//! - [`kernel`]: the f64 smoothing kernels; [`contact`]: the contact mechanics shared by the host and the twins;
+//!   [`physics`]: the physics models and their registry;
 //! - [`gpu`]: context, layout mirrors, pass table, schedule, engine; [`reference`]: f64 CPU twins of every pass,
-//!   for the tests; [`contact`]: the contact mechanics shared by the host and the twins;
+//!   for the tests;
 //! - [`sim`]: a simulation stepping a scene on the GPU;
 //! - [`analysis`]: splat figures and their tracker, operator diagnostics, the cost model, analytic references,
-//!   resolution advice;
-//! - [`io`]: snapshots, checkpoints, the output folder, frames, surfaces, plots; [`render`]: the offscreen renderer;
+//!   resolution advice, the reconstructed surfaces;
+//! - [`io`]: snapshots, checkpoints, the output folder, frames and their animation, plots; [`render`]: the
+//!   offscreen renderer;
 //! - [`app`]: the commands (`run`, `resume`, `check`, `render`, `study`, `sweep`, `trade`, `bench`), which
 //!   `src/main.rs` dispatches to.
 pub mod analysis;
