@@ -76,7 +76,7 @@ pub struct GpuParams as Params {
     pub n_buckets: u32,
     /// Largest neighbour count accepted, self excluded.
     pub max_nbr: u32,
-    /// Kernel id, see [`crate::kernel::KernelKind::gpu_id`].
+    /// Kernel id, see [`crate::kernel::gpu_id`].
     pub kernel: u32,
     /// Smoothing length h, m.
     pub h: f32,
