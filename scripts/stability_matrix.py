@@ -42,7 +42,9 @@ OPTIONS = {
     "shifting": ["mechanics.shifting=2.0"],
 }
 FIGURES = [
+    ("energy error max", "history.energy_error_max_rel_kinetic"),
     ("energy error", "conservation.energy_error_rel_kinetic"),
+    ("fallbacks max", "history.fallback_max"),
     ("max spread", "splat.max_spread_factor"),
     ("spread at end", "splat.figures.spread_factor"),
     ("fragments", "splat.max_fragments"),

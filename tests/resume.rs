@@ -396,6 +396,30 @@ fn csv_column(dir: &Path, name: &str) -> Vec<f64> {
         .collect()
 }
 
+/// run.json `history` holds the extremes over every diagnostics row, read here from the CSV itself.
+#[test]
+fn run_json_history_is_the_extremes_of_the_diagnostics_rows() {
+    let dir = fresh_dir("history");
+    ok(&tiny_to(
+        &dir,
+        "1e-8",
+        &["--set", "run.readback_interval=5"],
+    ));
+    let energy = csv_column(&dir, "energy_error_rel_kinetic");
+    let fallback = csv_column(&dir, "fallback");
+    assert!(energy.len() > 3, "{} rows", energy.len());
+    let h = &run_json(&dir)["history"];
+    assert_eq!(h["rows"].as_u64().unwrap() as usize, energy.len());
+    let max = energy.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    assert_eq!(h["energy_error_max_rel_kinetic"].as_f64().unwrap(), max);
+    let end = run_json(&dir)["conservation"]["energy_error_rel_kinetic"]
+        .as_f64()
+        .unwrap();
+    assert!(max >= end, "max {max} below the end's {end}");
+    let fmax = fallback.iter().fold(0.0f64, |m, f| m.max(*f));
+    assert_eq!(h["fallback_max"].as_f64().unwrap(), fmax);
+}
+
 #[test]
 fn a_stopped_run_writes_the_state_of_its_last_good_step() {
     // The energy error of the uninterrupted run, row by row (one row per batch of 5 steps).

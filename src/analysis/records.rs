@@ -51,6 +51,51 @@ pub struct RunSummary {
     pub symmetry: Option<SymmetrySummary>,
     /// Bytes of the GPU buffers the run's engine holds (`Engine::memory_bytes`).
     pub gpu_bytes: u64,
+    /// Extremes over every readback so far, where the end-of-run figures could hide a transient.
+    pub history: History,
+}
+
+/// run.json `history`: extremes over every row of `diagnostics.csv` (one per readback, kept across resumes).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct History {
+    /// Largest |E - E0| / KE0 at any readback (NaN when a readback had a non-finite energy).
+    pub energy_error_max_rel_kinetic: f64,
+    /// Most particles on the plain-kernel fallback path per correction (averaged over a batch) at any readback.
+    pub fallback_max: f64,
+    /// The rows of `diagnostics.csv` these figures cover.
+    pub rows: usize,
+}
+
+/// The [`History`] of the diagnostics rows `rows` (formatted as [`csv_row`] writes them, in [`CSV_HEADER`]'s
+/// columns).
+pub fn history(rows: &[String]) -> History {
+    let column = |name: &str| {
+        CSV_HEADER
+            .iter()
+            .position(|h| *h == name)
+            .expect("a diagnostics column")
+    };
+    let (energy, fallback) = (column("energy_error_rel_kinetic"), column("fallback"));
+    let cell = |cells: &[&str], k: usize| cells.get(k).and_then(|c| c.parse::<f64>().ok());
+    let mut h = History::default();
+    let mut non_finite = false;
+    for row in rows {
+        let cells: Vec<&str> = row.split(',').collect();
+        match cell(&cells, energy) {
+            Some(e) if e.is_finite() => {
+                h.energy_error_max_rel_kinetic = h.energy_error_max_rel_kinetic.max(e.abs())
+            }
+            _ => non_finite = true,
+        }
+        if let Some(f) = cell(&cells, fallback) {
+            h.fallback_max = h.fallback_max.max(f);
+        }
+        h.rows += 1;
+    }
+    if non_finite {
+        h.energy_error_max_rel_kinetic = f64::NAN;
+    }
+    h
 }
 
 /// run.json `symmetry`: the planes, and which figures are of the mirrored whole.

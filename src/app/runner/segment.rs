@@ -180,6 +180,7 @@ impl Outputs {
         self.index += 1;
         summary.outputs = self.index;
         record_totals(summary, sim, t);
+        summary.history = history(self.csv.lines());
         let path = self.dir.join("run.json");
         crate::io::output::write_json(&path, &summary).map_err(io_at(&path))?;
         Ok(())
@@ -743,6 +744,7 @@ impl Segment {
         let sim_wall = (self.p.sim_wall_s + self.wall0.elapsed().as_secs_f64()).max(1e-9);
         summary.particle_steps_per_s = summary.steps as f64 * self.n as f64 / sim_wall;
         summary.warnings = self.p.warnings.clone();
+        summary.history = history(self.outs.csv.lines());
         let run_json = out.join("run.json");
         // The animation of the frames so far, at the end of every segment that wrote frames.
         if self.scene.output.frames {
@@ -889,6 +891,7 @@ fn initial_summary(
         // Surfaces are reconstructed at outputs for their files or for surface frames.
         surface: surfaces_wanted.then(SurfaceStats::default),
         gpu_bytes: sim.engine.memory_bytes(),
+        history: History::default(),
     }
 }
 
