@@ -400,11 +400,10 @@ fn csv_column(dir: &Path, name: &str) -> Vec<f64> {
 #[test]
 fn run_json_history_is_the_extremes_of_the_diagnostics_rows() {
     let dir = fresh_dir("history");
-    ok(&tiny_to(
-        &dir,
-        "1e-8",
-        &["--set", "run.readback_interval=5"],
-    ));
+    ok(
+        tiny_to(&dir, "1e-8", &["--set", "run.readback_interval=5"]),
+        "the tiny run",
+    );
     let energy = csv_column(&dir, "energy_error_rel_kinetic");
     let fallback = csv_column(&dir, "fallback");
     assert!(energy.len() > 3, "{} rows", energy.len());
