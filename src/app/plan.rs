@@ -236,3 +236,24 @@ impl StudyRow {
         Ok(row)
     }
 }
+
+/// The scene a sweep or trade file at `path` names (relative to the file's folder, or absolute) and its folder
+/// name: `name` as given, else the file's stem, else `fallback`.
+pub fn file_scene_and_name(
+    path: &Path,
+    scene: &Path,
+    name: Option<String>,
+    fallback: &str,
+) -> (PathBuf, String) {
+    let scene = if scene.is_absolute() {
+        scene.to_path_buf()
+    } else {
+        path.parent().unwrap_or(Path::new(".")).join(scene)
+    };
+    let name = name.unwrap_or_else(|| {
+        path.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| fallback.into())
+    });
+    (scene, name)
+}

@@ -111,17 +111,8 @@ impl Sweep {
             .with_context(|| format!("reading the sweep file {}", path.display()))?;
         let raw: RawSweep = toml::from_str(&text)
             .map_err(|e| anyhow!("sweep file {}: {}", path.display(), e.message()))?;
-        let base = path.parent().unwrap_or(Path::new("."));
-        let scene = if raw.scene.is_absolute() {
-            raw.scene.clone()
-        } else {
-            base.join(&raw.scene)
-        };
-        let name = raw.name.unwrap_or_else(|| {
-            path.file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "sweep".into())
-        });
+        let (scene, name) =
+            crate::app::plan::file_scene_and_name(path, &raw.scene, raw.name, "sweep");
         if let Some(why) = crate::io::output::folder_name_error(&name) {
             bail!("sweep file {}: name: {why}", path.display());
         }

@@ -197,17 +197,8 @@ impl Trade {
         let file = path.display();
         let raw: RawTrade =
             toml::from_str(text).map_err(|e| anyhow!("trade file {file}: {}", e.message()))?;
-        let base = path.parent().unwrap_or(Path::new("."));
-        let scene = if raw.scene.is_absolute() {
-            raw.scene.clone()
-        } else {
-            base.join(&raw.scene)
-        };
-        let name = raw.name.unwrap_or_else(|| {
-            path.file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "trade".into())
-        });
+        let (scene, name) =
+            crate::app::plan::file_scene_and_name(path, &raw.scene, raw.name, "trade");
         if let Some(why) = crate::io::output::folder_name_error(&name) {
             bail!("trade file {file}: name: {why}");
         }
