@@ -6,13 +6,13 @@ mod common;
 use common::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use splat::gpu::engine::split_entry;
 use splat::reference::correction::correction;
 use splat::reference::operators::{
     adjoint_tensor, adjoint_vector, grad_scalar, grad_vector, OperatorInputs,
 };
 use splat::reference::{mat4_from_gpu, Mat4};
 use splat::sim::Simulation;
+use splat::symmetry::split_entry;
 use splat::symmetry::Planes;
 
 /// B, G and A against the twins: the f32 rounding of T (a sum of ~60 products, 1e-7 each) amplified by the

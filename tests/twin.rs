@@ -627,7 +627,11 @@ fn force_pass_matches_twin() {
         ..Default::default()
     };
     let physics = PhysicsConfig {
-        mechanics: artificial_viscosity::with_coefficients(Default::default(), 1.0, 2.0),
+        mechanics: {
+            let m = splat::scene::Mechanics::default();
+            let models = artificial_viscosity::with_coefficients(m.models.clone(), 1.0, 2.0);
+            splat::scene::Mechanics { models, ..m }
+        },
         gravity: [0.0, 0.0, -9.81],
         ..PhysicsConfig::default()
     };
@@ -759,8 +763,8 @@ fn force_pass_matches_twin() {
         av_switch: true,
         av_alpha: 1.0,
         av_beta: 2.0,
-        av_eta2: artificial_viscosity::eta2(&physics.mechanics),
-        av_compression_only: artificial_viscosity::compression_only(&physics.mechanics),
+        av_eta2: artificial_viscosity::eta2(&physics.mechanics.models),
+        av_compression_only: artificial_viscosity::compression_only(&physics.mechanics.models),
         hourglass: hourglass as f64,
     };
     let twin = force(&inp, &fi, &fp);

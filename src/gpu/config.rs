@@ -3,7 +3,6 @@
 //! state.
 
 use super::layout::GpuParams;
-use super::passes::SCAN_BLOCK;
 use crate::scene::{
     ConductionForm, Heat, KernelKind, Mechanics, NeighbourMode, Scene, TimeStepping,
 };
@@ -197,8 +196,8 @@ impl OperatorConfig {
             sym_at_y: self.symmetry.at[1] as f32,
             sym_at_z: self.symmetry.at[2] as f32,
         };
-        for m in crate::physics::REGISTRY {
-            (m.uniforms)(ph, &mut params);
+        for u in crate::physics::uniforms(|s| ph.mechanics.models_of(s)) {
+            params.set(u);
         }
         params
     }
@@ -213,6 +212,8 @@ pub const MASK_MARGIN: f64 = 1.25;
 /// A particle with more keeps only its neighbours within 2h, and the next step sorts again (correct, slower).
 pub const LIST_MARGIN: f64 = 1.25;
 
+/// Buckets per block of the prefix sum (WGSL `SCAN_BLOCK`).
+pub const SCAN_BLOCK: u32 = 1024;
 /// Smallest cell capacity of the grid.
 pub const MIN_CELLS: u32 = 64;
 /// Largest candidate mask, words (4096 candidates); beyond, candidates are tested by distance.
@@ -390,7 +391,7 @@ pub fn features(scene: &Scene) -> Features {
         f.density_diffusion = scene.mechanics.density_diffusion as f32;
         f.shifting = scene.mechanics.shifting as f32;
     }
-    f.models = crate::physics::Switches::of(scene, &f);
+    f.models = crate::physics::Switches::of(|s| scene.models(s));
     f
 }
 

@@ -2,23 +2,43 @@
 //! [`shared_struct!`] block, imported into `shaders/common/common.wgsl`; `tests/layout.rs` checks the layouts that
 //! naga computes against the Rust ones.
 
+use crate::physics::{Uniform, UniformValue};
 use encase::ShaderType;
 
-/// The WGSL name of a scalar member type of a shared struct.
+/// A scalar member type of a shared struct: its WGSL name, and how a model's [`UniformValue`] is written into it.
 pub trait WgslScalar {
     const WGSL: &'static str;
+    /// Writes `value` into the member; `None` when the value is not of the member's kind.
+    fn assign(&mut self, value: UniformValue) -> Option<()>;
 }
 
 impl WgslScalar for f32 {
     const WGSL: &'static str = "f32";
+    fn assign(&mut self, value: UniformValue) -> Option<()> {
+        match value {
+            UniformValue::F32(v) => *self = v,
+            UniformValue::Bits(_) => return None,
+        }
+        Some(())
+    }
 }
 
 impl WgslScalar for u32 {
     const WGSL: &'static str = "u32";
+    fn assign(&mut self, value: UniformValue) -> Option<()> {
+        match value {
+            UniformValue::Bits(b) => *self |= b,
+            UniformValue::F32(_) => return None,
+        }
+        Some(())
+    }
 }
 
 impl WgslScalar for i32 {
     const WGSL: &'static str = "i32";
+    fn assign(&mut self, _: UniformValue) -> Option<()> {
+        None
+    }
 }
 
 /// A struct shared with WGSL, declared once: the Rust struct as written, and its WGSL declaration
@@ -51,6 +71,22 @@ macro_rules! shared_struct {
                 }
                 s.push_str("}\n");
                 s
+            }
+
+            /// Writes a model's value into the member it names (a programming error, caught by every engine
+            /// the tests build, when there is no such member or the value is not of its kind).
+            pub fn set(&mut self, u: Uniform) {
+                let done = match u.member {
+                    $( stringify!($field) => WgslScalar::assign(&mut self.$field, u.value), )*
+                    _ => None,
+                };
+                assert!(
+                    done.is_some(),
+                    "{}: no member `{}` that takes {:?}",
+                    Self::WGSL_NAME,
+                    u.member,
+                    u.value
+                );
             }
 
             /// The members' byte offsets in the Rust struct, in order.
@@ -90,7 +126,8 @@ pub struct GpuParams as Params {
     pub n_blocks: u32,
     /// Entries of the materials buffer.
     pub n_materials: u32,
-    /// `PARAM_*` bits (WGSL): bit 0 = artificial viscosity on approaching pairs only.
+    /// `PARAM_*` bits (WGSL), set by the models ([`crate::physics::Model::uniforms`]): bit 0 = artificial
+    /// viscosity on approaching pairs only ([`crate::physics::artificial_viscosity::COMPRESSION_ONLY_FLAG`]).
     pub flags: u32,
     /// u32 words per particle of the `nbr` buffer: candidate mask words, or list capacity + 1 (WGSL override `NBR_LIST`).
     pub nbr_words: u32,
@@ -145,9 +182,6 @@ pub struct GpuParams as Params {
     pub sym_at_z: f32,
 }
 }
-
-/// WGSL `PARAM_AV_COMPRESSION_ONLY`.
-pub const PARAM_AV_COMPRESSION_ONLY: u32 = 1;
 
 shared_struct! {
 /// Mirrors WGSL `Material` (storage array element, 64 bytes).

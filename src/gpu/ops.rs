@@ -8,14 +8,7 @@ use super::engine::Engine;
 use super::groups::group_key;
 use super::plan::{GRID_HEADER_WORDS, G_SORTS};
 use super::stages::{sorts_only, Size, Stage};
-
-/// A neighbour-list entry as (slot, image mask) ([`crate::symmetry`]; the mask is 0 without symmetry planes).
-pub fn split_entry(e: u32) -> (u32, u32) {
-    (
-        e & crate::symmetry::SLOT_MASK,
-        e >> crate::symmetry::SLOT_BITS,
-    )
-}
+use crate::symmetry::split_entry;
 
 impl Engine {
     /// GPU time of each stage, s, the mean of `repeats` runs of the whole list (each stage one compute pass between

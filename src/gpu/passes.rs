@@ -3,10 +3,11 @@
 
 use super::plan::totals_slot;
 
+pub use super::config::SCAN_BLOCK;
+pub use crate::physics::hooks::PassDef;
+
 /// Threads per workgroup of every 1D pass (WGSL `WG`).
 pub const WORKGROUP_SIZE: u32 = 256;
-/// Buckets per block of the prefix sum (WGSL `SCAN_BLOCK`).
-pub const SCAN_BLOCK: u32 = 1024;
 
 /// Shared WGSL prepended to every pass (a one-file `#import`), as written: its shared structs come from
 /// [`common_wgsl`].
@@ -48,18 +49,6 @@ pub struct Binding {
     pub index: u32,
     pub name: String,
     pub access: Access,
-}
-
-/// One WGSL file: a pass with one or more entry points sharing one bind-group layout. Its bindings are read from
-/// the WGSL itself ([`bindings`]), so the shader is the one description of what a pass binds.
-#[derive(Debug, Clone, Copy)]
-pub struct PassDef {
-    /// Pass name; equals the file stem under `shaders/` and the twin's module function names.
-    pub name: &'static str,
-    pub source: &'static str,
-    pub entries: &'static [&'static str],
-    /// Sums over neighbours: `shaders/common/neighbours.wgsl` is prepended.
-    pub neighbours: bool,
 }
 
 /// The bindings of group 0 that a pass's WGSL declares, in binding order. Panics on a declaration it cannot read

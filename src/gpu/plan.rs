@@ -1,9 +1,9 @@
 //! The buffer plan: every GPU buffer a scene's physics needs, its bytes and group (what [`super::Engine`]
 //! allocates and `splat check` prints), the layout of the grid header, and the slots of the GPU totals.
 
+use super::config::SCAN_BLOCK;
 use super::config::{Features, OperatorConfig};
 use super::layout::{status_slot, GpuMaterial, GpuStep, MAT4_BYTES};
-use super::passes::SCAN_BLOCK;
 
 /// Words of the grid header at the start of the `cells` buffer (WGSL `G_START`: 256 bytes).
 pub const GRID_HEADER_WORDS: u64 = 64;
@@ -254,7 +254,7 @@ pub fn buffer_plan(
             add("impulse", 16, "clamped particles");
             add("ang_impulse", 16, "clamped particles");
         }
-        for (m, _) in crate::physics::active(f) {
+        for (m, _) in crate::physics::active(&f.models) {
             for b in m.buffers {
                 add(b.name, b.bytes_per_particle, b.group);
             }

@@ -84,9 +84,7 @@ fn reason_values(scene: &Scene, f: &Features) -> Vec<(&'static str, String)> {
         ("switch_band", scene.heat.switch_band.to_string()),
         ("hourglass", f.hourglass.to_string()),
     ];
-    for m in crate::physics::REGISTRY {
-        values.extend((m.reason_values)(scene));
-    }
+    values.extend(crate::physics::reason_values(|s| scene.models(s)));
     values
 }
 

@@ -4,18 +4,17 @@
 //!
 //! Scene keys (`[mechanics]`): `av_alpha`, `av_beta` (on when either is > 0), `av_compression_only`, `av_switch`
 //! (the Balsara switch, bit [`BALSARA`] of the model's switch) and `av_eta2`. Its coefficients travel in the
-//! uniform block (`av_alpha`, `av_beta`, `av_eta2`, flag `PARAM_AV_COMPRESSION_ONLY`).
+//! uniform block (`av_alpha`, `av_beta`, `av_eta2`, flag [`COMPRESSION_ONLY_FLAG`]).
 
-use super::{BufferDef, EnergySlot, Key, Model, Value, ON};
-use crate::gpu::config::{Features, PhysicsConfig};
-use crate::gpu::layout::{GpuParams, PARAM_AV_COMPRESSION_ONLY};
-use crate::gpu::passes::PassDef;
-use crate::gpu::stages::{Dispatch, Size, Stage};
-use crate::scene::validate::{non_negative, positive};
-use crate::scene::{Mechanics, Scene, SceneError};
+use super::hooks::{Dispatch, PassDef, Size, Stage};
+use super::{BufferDef, EnergySlot, Key, Model, Rule, Uniform, UniformValue, Value, Values, ON};
 
 /// Bit of the model's switch: the Balsara (1995) switch scales the force (WGSL `AV_SWITCH`).
 pub const BALSARA: u32 = 2;
+
+/// Bit of the uniform block's `flags`: the force acts on approaching pairs only (WGSL
+/// `PARAM_AV_COMPRESSION_ONLY`, `shaders/common/common.wgsl`).
+pub const COMPRESSION_ONLY_FLAG: u32 = 1;
 
 /// Its keys under `[mechanics]`.
 pub const ALPHA: &str = "av_alpha";
@@ -24,38 +23,35 @@ pub const COMPRESSION_ONLY: &str = "av_compression_only";
 pub const SWITCH: &str = "av_switch";
 pub const ETA2: &str = "av_eta2";
 
-/// Coefficient alpha (`mechanics.av_alpha`).
-pub fn alpha(m: &Mechanics) -> f64 {
-    m.models.f64(&MODEL, ALPHA)
+/// Coefficient alpha (`mechanics.av_alpha`), from the values of `[mechanics]`.
+pub fn alpha(v: &Values) -> f64 {
+    v.f64(&MODEL, ALPHA)
 }
 
 /// Coefficient beta (`mechanics.av_beta`).
-pub fn beta(m: &Mechanics) -> f64 {
-    m.models.f64(&MODEL, BETA)
+pub fn beta(v: &Values) -> f64 {
+    v.f64(&MODEL, BETA)
 }
 
 /// Only approaching pairs (`mechanics.av_compression_only`).
-pub fn compression_only(m: &Mechanics) -> bool {
-    m.models.bool(&MODEL, COMPRESSION_ONLY)
+pub fn compression_only(v: &Values) -> bool {
+    v.bool(&MODEL, COMPRESSION_ONLY)
 }
 
 /// The Balsara switch (`mechanics.av_switch`).
-pub fn balsara(m: &Mechanics) -> bool {
-    m.models.bool(&MODEL, SWITCH)
+pub fn balsara(v: &Values) -> bool {
+    v.bool(&MODEL, SWITCH)
 }
 
 /// The singularity guard eta^2 (`mechanics.av_eta2`).
-pub fn eta2(m: &Mechanics) -> f64 {
-    m.models.f64(&MODEL, ETA2)
+pub fn eta2(v: &Values) -> f64 {
+    v.f64(&MODEL, ETA2)
 }
 
-/// `m` with coefficients `alpha` and `beta`.
-pub fn with_coefficients(m: Mechanics, alpha: f64, beta: f64) -> Mechanics {
-    let models =
-        m.models
-            .with(&MODEL, ALPHA, Value::F64(alpha))
-            .with(&MODEL, BETA, Value::F64(beta));
-    Mechanics { models, ..m }
+/// `v` with coefficients `alpha` and `beta`.
+pub fn with_coefficients(v: Values, alpha: f64, beta: f64) -> Values {
+    v.with(&MODEL, ALPHA, Value::F64(alpha))
+        .with(&MODEL, BETA, Value::F64(beta))
 }
 
 /// The registry's entry.
@@ -67,31 +63,35 @@ pub const MODEL: Model = Model {
             name: ALPHA,
             doc: "coefficient alpha (linear term), dimensionless, >= 0; default 0 (off)",
             default: Value::F64(0.0),
+            rule: Rule::NonNegative,
         },
         Key {
             name: BETA,
             doc: "coefficient beta (quadratic term), dimensionless, >= 0; default 0",
             default: Value::F64(0.0),
+            rule: Rule::NonNegative,
         },
         Key {
             name: COMPRESSION_ONLY,
             doc: "only approaching pairs (v_ij . x_ij < 0); default true",
             default: Value::Bool(true),
+            rule: Rule::Any,
         },
         Key {
             name: SWITCH,
             doc: "the Balsara (1995) switch: scale the force by |div v| / (|div v| + |curl v|), so it acts in \
                   compression and fades in shear; default false",
             default: Value::Bool(false),
+            rule: Rule::Any,
         },
         Key {
             name: ETA2,
             doc: "singularity guard eta^2 of mu_ij = h v_ij.x_ij / (r^2 + eta^2 h^2), dimensionless, > 0; \
                   default 0.01 (Monaghan 1992)",
             default: Value::F64(0.01),
+            rule: Rule::Positive,
         },
     ],
-    validate,
     switch,
     passes: &[PassDef {
         name: "viscosity_av",
@@ -110,7 +110,7 @@ pub const MODEL: Model = Model {
     dispatches,
     reason_values,
     energy: &[EnergySlot {
-        slot: crate::gpu::plan::totals_slot::ARTIFICIAL_VISCOSITY,
+        slot: "ARTIFICIAL_VISCOSITY",
         name: "artificial_viscosity",
         column: "artificial_viscosity_J",
         fraction_column: "dissipation_av_frac",
@@ -127,50 +127,50 @@ pub const fn on(balsara: bool) -> u32 {
     }
 }
 
-fn validate(scene: &Scene) -> Result<(), SceneError> {
-    let m = &scene.mechanics;
-    non_negative("mechanics.av_alpha", alpha(m))?;
-    non_negative("mechanics.av_beta", beta(m))?;
-    positive("mechanics.av_eta2", eta2(m))
-}
-
-fn switch(scene: &Scene, _: &Features) -> u32 {
-    let m = &scene.mechanics;
-    if alpha(m) > 0.0 || beta(m) > 0.0 {
-        on(balsara(m))
+fn switch(v: &Values) -> u32 {
+    if alpha(v) > 0.0 || beta(v) > 0.0 {
+        on(balsara(v))
     } else {
         0
     }
 }
 
-fn constants(name: &str, f: &Features) -> Vec<(&'static str, f64)> {
+fn constants(name: &str, switch: u32) -> Vec<(&'static str, f64)> {
     let b = |v: bool| if v { 1.0 } else { 0.0 };
-    let s = f.models.get(&MODEL);
     match name {
-        "viscosity_av" => vec![("AV_SWITCH", b(s & BALSARA != 0))],
-        "integrate" => vec![("HAS_AV", b(s & ON != 0))],
+        "viscosity_av" => vec![("AV_SWITCH", b(switch & BALSARA != 0))],
+        "integrate" => vec![("HAS_AV", b(switch & ON != 0))],
         _ => vec![],
     }
 }
 
-fn uniforms(ph: &PhysicsConfig, p: &mut GpuParams) {
-    let m = &ph.mechanics;
-    if compression_only(m) {
-        p.flags |= PARAM_AV_COMPRESSION_ONLY;
+fn uniforms(v: &Values) -> Vec<Uniform> {
+    let f32 = |member, value: f64| Uniform {
+        member,
+        value: UniformValue::F32(value as f32),
+    };
+    let mut u = vec![
+        f32("av_alpha", alpha(v)),
+        f32("av_beta", beta(v)),
+        f32("av_eta2", eta2(v)),
+    ];
+    if compression_only(v) {
+        u.push(Uniform {
+            member: "flags",
+            value: UniformValue::Bits(COMPRESSION_ONLY_FLAG),
+        });
     }
-    p.av_alpha = alpha(m) as f32;
-    p.av_beta = beta(m) as f32;
-    p.av_eta2 = eta2(m) as f32;
+    u
 }
 
-fn dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
+fn dispatches(stage: Stage, switch: u32) -> Vec<Dispatch> {
     match stage {
         Stage::Force => vec![Dispatch {
             pass: "viscosity_av",
             entry: "viscosity_av",
             group: "viscosity_av",
             size: Size::Particles,
-            reason: if f.models.get(&MODEL) & BALSARA != 0 {
+            reason: if switch & BALSARA != 0 {
                 "m a += F_av (alpha {av_alpha}, Balsara switch)"
             } else {
                 "m a += F_av (alpha {av_alpha})"
@@ -180,6 +180,6 @@ fn dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
     }
 }
 
-fn reason_values(scene: &Scene) -> Vec<(&'static str, String)> {
-    vec![("av_alpha", alpha(&scene.mechanics).to_string())]
+fn reason_values(v: &Values) -> Vec<(&'static str, String)> {
+    vec![("av_alpha", alpha(v).to_string())]
 }

@@ -1,20 +1,20 @@
 //! The physics models that the engine runs when a scene asks for them, one module per model, and their registry
 //! [`REGISTRY`].
 //!
-//! A model is a plain [`Model`]: data and function pointers that say everything the engine, the schedule, the
-//! scene validation and the run records need from it. The engine ([`crate::gpu::stages`], [`crate::gpu::plan`],
-//! [`crate::gpu::config`], [`crate::gpu::passes`], the bind groups), the schedule ([`crate::gpu::schedule`]) and the
-//! validation ([`crate::scene::validate`]) iterate the registry instead of naming the models.
+//! A model is a plain [`Model`]: data, and functions of its own keys' values, that say everything the scene, the
+//! engine, the schedule and the run records need from it. The module stands below both the scene
+//! ([`crate::scene`]) and the engine ([`crate::gpu`]): it names neither, and both iterate the registry instead of
+//! naming the models. What a model hands the engine is written in the engine's own words, [`hooks`].
 //!
 //! - scene keys: [`Model::keys`] names the model's keys under its TOML section (a user contract: the paths do
-//!   not change when a model moves), with their defaults; the section's (de)serialisation keeps their values in
-//!   a [`Values`] (for `[mechanics]`: [`crate::scene::Mechanics::models`]) that the model reads through its own
-//!   accessors; [`Model::validate`] checks them;
-//! - feature switch: [`Model::switch`] reads the scene into the model's entry of [`Switches`] (0: off; other bits
-//!   are the model's own options), which [`crate::gpu::config::Features`] carries and the pipelines are keyed by;
+//!   not change when a model moves), with their defaults and the [`Rule`] the scene validation holds each to; the
+//!   section's (de)serialisation keeps their values in a [`Values`] (for `[mechanics]`:
+//!   `scene::Mechanics::models`) that the model reads through its own accessors;
+//! - feature switch: [`Model::switch`] reads the values into the model's entry of [`Switches`] (0: off; other bits
+//!   are the model's own options), which the engine's `Features` carries and the pipelines are keyed by;
 //! - GPU: [`Model::passes`] (its WGSL files), [`Model::groups`] (their bind groups), [`Model::buffers`] (the
 //!   buffers a mechanics step needs while the model is on, bytes per particle), [`Model::constants`] (override
-//!   constants it adds to any pass, its own and others'), [`Model::uniforms`] (its fields of the uniform block),
+//!   constants it adds to any pass, its own and others'), [`Model::uniforms`] (its members of the uniform block),
 //!   [`Model::dispatches`] (what it runs in each stage, with the reason `splat check` prints) and
 //!   [`Model::reason_values`] (the `{name}`s of its reasons);
 //! - records: [`Model::energy`], the totals slots it books its dissipated energy in, with their record names;
@@ -22,18 +22,15 @@
 //!
 //! A new term modelled on one of these takes its module here, its WGSL, its twin and one line in [`REGISTRY`].
 //! Coefficients of a new term go to the GPU as override constants of its pass ([`Model::constants`]): the uniform
-//! block ([`crate::gpu::layout::GpuParams`], WGSL `Params`) holds only the fields of the models that predate it.
+//! block (`gpu::layout::GpuParams`, WGSL `Params`) holds only the members of the models that predate it.
 
 pub mod artificial_viscosity;
+pub mod hooks;
 pub mod keys;
 
 pub use keys::{Value, Values};
 
-use crate::gpu::config::{Features, PhysicsConfig};
-use crate::gpu::layout::GpuParams;
-use crate::gpu::passes::PassDef;
-use crate::gpu::stages::{Dispatch, Stage};
-use crate::scene::{Scene, SceneError};
+use hooks::{Dispatch, PassDef, Stage};
 
 /// A bind group of a model's pass: key, pass, and the bindings that take a buffer of another name (the engine's
 /// `GroupSpec`).
@@ -54,21 +51,51 @@ pub struct BufferDef {
     pub group: &'static str,
 }
 
-/// A scene key of a model: its name under [`Model::section`], what it means and its default (whose type is the
-/// key's). The section's (de)serialisation reads and writes it into the section's [`Values`], from which the model
-/// reads it.
+/// A scene key of a model: its name under [`Model::section`], what it means, its default (whose type is the key's)
+/// and the rule its value keeps. The section's (de)serialisation reads and writes it into the section's
+/// [`Values`], from which the model reads it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Key {
     pub name: &'static str,
     pub doc: &'static str,
     pub default: Value,
+    pub rule: Rule,
+}
+
+/// What the scene validation ([`crate::scene::validate`]) holds a model key's value to; a number must also be
+/// finite. The error names the key as `section.key`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rule {
+    /// Any value of the key's type.
+    Any,
+    /// A number > 0.
+    Positive,
+    /// A number >= 0.
+    NonNegative,
+}
+
+/// A model's value for a member of the uniform block (WGSL `Params`, `gpu::layout::GpuParams`), by the member's
+/// name.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Uniform {
+    pub member: &'static str,
+    pub value: UniformValue,
+}
+
+/// The value of a [`Uniform`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum UniformValue {
+    /// The value of an `f32` member.
+    F32(f32),
+    /// Bits or-ed into a `u32` member (the `flags` word).
+    Bits(u32),
 }
 
 /// A totals slot in which a model books energy, with the names the run records give it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EnergySlot {
-    /// Index into the GPU totals ([`crate::gpu::plan::totals_slot`]).
-    pub slot: usize,
+    /// The totals slot's name (`gpu::plan::totals_slot`, WGSL `SLOT_<name>`).
+    pub slot: &'static str,
     /// Field of [`crate::sim::Totals`] and of the dissipation record.
     pub name: &'static str,
     /// Column of the energy (J) in diagnostics.csv.
@@ -77,7 +104,8 @@ pub struct EnergySlot {
     pub fraction_column: &'static str,
 }
 
-/// One physics model: what the engine, the schedule, the validation and the records need from it.
+/// One physics model: what the scene, the engine, the schedule and the records need from it. Its functions take
+/// the values of its section's keys ([`Values`]) or its own switch.
 pub struct Model {
     /// The model's name (its module's).
     pub name: &'static str,
@@ -85,24 +113,23 @@ pub struct Model {
     pub section: &'static str,
     /// Its keys, in the section's order.
     pub keys: &'static [Key],
-    /// Checks its keys; the error names the offending key (`section.key`).
-    pub validate: fn(&Scene) -> Result<(), SceneError>,
-    /// Its entry of [`Switches`] for a scene (0: off), given the features decided so far.
-    pub switch: fn(&Scene, &Features) -> u32,
+    /// Its entry of [`Switches`] for its section's values (0: off).
+    pub switch: fn(&Values) -> u32,
     /// Its WGSL passes.
     pub passes: &'static [PassDef],
     /// The bind groups of its passes.
     pub groups: &'static [GroupDef],
     /// The buffers a mechanics step needs while it is on.
     pub buffers: &'static [BufferDef],
-    /// The override constants it adds to pass `name` for features `f`.
-    pub constants: fn(name: &str, f: &Features) -> Vec<(&'static str, f64)>,
-    /// Writes its fields of the uniform block.
-    pub uniforms: fn(&PhysicsConfig, &mut GpuParams),
-    /// Its dispatches in stage `stage` (after the stage's own), each with its reason.
-    pub dispatches: fn(Stage, &Features) -> Vec<Dispatch>,
-    /// The scene's values its reasons name as `{name}`.
-    pub reason_values: fn(&Scene) -> Vec<(&'static str, String)>,
+    /// The override constants it adds to pass `name`, given its switch.
+    pub constants: fn(name: &str, switch: u32) -> Vec<(&'static str, f64)>,
+    /// Its members of the uniform block, whether it is on or not.
+    pub uniforms: fn(&Values) -> Vec<Uniform>,
+    /// Its dispatches in stage `stage` (after the stage's own) while it is on, given its switch, each with its
+    /// reason.
+    pub dispatches: fn(Stage, switch: u32) -> Vec<Dispatch>,
+    /// The values its reasons name as `{name}`.
+    pub reason_values: fn(&Values) -> Vec<(&'static str, String)>,
     /// The totals slots it books its energy in.
     pub energy: &'static [EnergySlot],
     /// Its f64 CPU twin, as a path from the repository root.
@@ -123,11 +150,11 @@ pub struct Switches(pub [u32; COUNT]);
 pub const ON: u32 = 1;
 
 impl Switches {
-    /// The switches of a scene, given the features decided so far.
-    pub fn of(scene: &Scene, f: &Features) -> Self {
+    /// The switches for the values of the models' sections (`values(section)`).
+    pub fn of<'a>(values: impl Fn(&'static str) -> &'a Values) -> Self {
         let mut s = [0; COUNT];
         for (k, m) in REGISTRY.iter().enumerate() {
-            s[k] = (m.switch)(scene, f);
+            s[k] = (m.switch)(values(m.section));
         }
         Switches(s)
     }
@@ -157,11 +184,11 @@ pub fn index(m: &Model) -> usize {
         .unwrap_or_else(|| panic!("model `{}` is not in the registry", m.name))
 }
 
-/// The models that `f` switches on, with their switches.
-pub fn active(f: &Features) -> impl Iterator<Item = (&'static Model, u32)> + '_ {
+/// The models that `s` switches on, with their switches.
+pub fn active(s: &Switches) -> impl Iterator<Item = (&'static Model, u32)> + '_ {
     REGISTRY
         .iter()
-        .zip(f.models.0)
+        .zip(s.0)
         .filter(|(_, s)| s & ON != 0)
         .map(|(m, s)| (*m, s))
 }
@@ -181,24 +208,38 @@ pub fn buffers() -> impl Iterator<Item = &'static BufferDef> {
     REGISTRY.iter().flat_map(|m| m.buffers.iter())
 }
 
-/// The override constants that the models add to pass `name` for features `f`.
-pub fn constants(name: &str, f: &Features) -> Vec<(&'static str, f64)> {
+/// The override constants that the models add to pass `name` for switches `s`.
+pub fn constants(name: &str, s: &Switches) -> Vec<(&'static str, f64)> {
     REGISTRY
         .iter()
-        .flat_map(|m| (m.constants)(name, f))
+        .zip(s.0)
+        .flat_map(|(m, switch)| (m.constants)(name, switch))
         .collect()
 }
 
-/// The dispatches the active models add to stage `stage`, in registry order.
-pub fn dispatches(stage: Stage, f: &Features) -> Vec<Dispatch> {
-    active(f)
-        .flat_map(|(m, _)| (m.dispatches)(stage, f))
+/// The dispatches the models that `s` switches on add to stage `stage`, in registry order.
+pub fn dispatches(stage: Stage, s: &Switches) -> Vec<Dispatch> {
+    active(s)
+        .flat_map(|(m, switch)| (m.dispatches)(stage, switch))
         .collect()
 }
 
-/// Checks every model's keys, in registry order.
-pub fn validate(scene: &Scene) -> Result<(), SceneError> {
-    REGISTRY.iter().try_for_each(|m| (m.validate)(scene))
+/// Every model's members of the uniform block, for the values of the models' sections (`values(section)`).
+pub fn uniforms<'a>(values: impl Fn(&'static str) -> &'a Values) -> Vec<Uniform> {
+    REGISTRY
+        .iter()
+        .flat_map(|m| (m.uniforms)(values(m.section)))
+        .collect()
+}
+
+/// The values that the models' reasons name, for the values of the models' sections (`values(section)`).
+pub fn reason_values<'a>(
+    values: impl Fn(&'static str) -> &'a Values,
+) -> Vec<(&'static str, String)> {
+    REGISTRY
+        .iter()
+        .flat_map(|m| (m.reason_values)(values(m.section)))
+        .collect()
 }
 
 #[cfg(test)]
@@ -224,7 +265,7 @@ mod tests {
                 assert!(
                     crate::gpu::plan::totals_slot::NAMED
                         .iter()
-                        .any(|(_, s)| *s == e.slot),
+                        .any(|(name, _)| *name == e.slot),
                     "{}: energy slot {} is not a totals slot",
                     m.name,
                     e.slot

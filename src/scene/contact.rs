@@ -3,7 +3,7 @@
 //! layout of the mechanics table, and the pair conductance law, are here, below both the tables and their CPU
 //! twins (`crate::reference`).
 
-use crate::scene::{Body, SceneError};
+use crate::scene::SceneError;
 use serde::{Deserialize, Serialize};
 
 /// Contact entries (`[[contacts]]`).
@@ -60,19 +60,22 @@ pub enum ContactMechanics {
     Friction,
 }
 
-/// Checks the `[[contacts]]` entries against the bodies; `heat` says whether the scene conducts heat.
-pub fn validate(contacts: &[Contact], bodies: &[Body], heat: bool) -> Result<(), SceneError> {
+/// Checks the `[[contacts]]` entries against the bodies' names, in the scene's order; `heat` says whether the
+/// scene conducts heat.
+pub fn validate(contacts: &[Contact], bodies: &[&str], heat: bool) -> Result<(), SceneError> {
     let mut seen: Vec<(usize, usize, usize)> = Vec::new();
     for (k, c) in contacts.iter().enumerate() {
         let key = |field: &str| format!("contacts[{k}].{field}");
         let index = |name: &String| -> Result<usize, SceneError> {
-            bodies.iter().position(|b| &b.name == name).ok_or_else(|| {
-                let known: Vec<&str> = bodies.iter().map(|b| b.name.as_str()).collect();
-                SceneError::invalid(
-                    key("bodies"),
-                    format!("no body named {name:?} (bodies: {known:?})"),
-                )
-            })
+            bodies
+                .iter()
+                .position(|b| *b == name.as_str())
+                .ok_or_else(|| {
+                    SceneError::invalid(
+                        key("bodies"),
+                        format!("no body named {name:?} (bodies: {bodies:?})"),
+                    )
+                })
         };
         let (a, b) = (index(&c.bodies[0])?, index(&c.bodies[1])?);
         if a == b {

@@ -280,6 +280,11 @@ fn apply_override(root: &mut Value, spec: &str) -> Result<(), SceneError> {
 }
 
 impl Scene {
+    /// The values of the models' keys of section `section` ([`crate::physics::Model::section`]).
+    pub fn models(&self, section: &str) -> &crate::physics::Values {
+        self.mechanics.models_of(section)
+    }
+
     /// Parses and validates a scene from TOML text.
     pub fn from_toml_str(text: &str) -> Result<Scene, SceneError> {
         Self::from_toml_str_with_overrides(text, &[])

@@ -325,6 +325,16 @@ pub struct Mechanics {
     pub shifting: f64,
 }
 
+impl Mechanics {
+    /// The values of the models' keys of section `section` (all of them live in `[mechanics]`).
+    pub fn models_of(&self, section: &str) -> &crate::physics::Values {
+        match section {
+            MECHANICS => &self.models,
+            other => panic!("no model keys in section [{other}]"),
+        }
+    }
+}
+
 impl Default for Mechanics {
     fn default() -> Self {
         Mechanics {
@@ -649,6 +659,26 @@ pub enum Shape {
 }
 
 impl Shape {
+    /// Axis-aligned bounds (lowest and highest corner), m.
+    pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        match self {
+            Shape::Sphere { center, radius } => (
+                center.map(|c| c - radius),
+                [center[0] + radius, center[1] + radius, center[2] + radius],
+            ),
+            Shape::Box { min, max } => (*min, *max),
+            Shape::Cylinder {
+                center,
+                radius,
+                length,
+                ..
+            } => {
+                let r = radius.hypot(0.5 * length);
+                (center.map(|c| c - r), center.map(|c| c + r))
+            }
+        }
+    }
+
     /// Centre of the shape, m.
     pub fn centre(&self) -> [f64; 3] {
         match self {

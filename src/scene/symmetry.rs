@@ -1,9 +1,8 @@
-//! Symmetry planes (`[[symmetry]]`) in the scene: the schema entry ([`SymmetryPlane`]), its checks ([`validate`]),
-//! and the resolved planes ([`Planes`]) that the fill cuts the bodies with and the simulation reflects through.
+//! Symmetry planes (`[[symmetry]]`) in the scene: the schema entry ([`SymmetryPlane`]) and the resolved planes
+//! ([`Planes`]) that the fill cuts the bodies with and the simulation reflects through. Their rules are checked
+//! with the rest of the scene ([`crate::scene::validate`]).
 //! What the planes do is described in [`crate::symmetry`].
 use serde::{Deserialize, Serialize};
-
-use super::SceneError;
 
 /// Axis of a symmetry plane's normal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -42,7 +41,7 @@ pub struct SymmetryPlane {
 /// Relative distance (in dx) below which a lattice point counts as lying on a plane: such a particle would be its
 /// own image, so the plane must lie between lattice planes. A lattice point is a sum of a few multiples of dx, so
 /// any genuine offset is a fraction of dx far above this rounding bound.
-const ON_PLANE_DX: f64 = 1e-6;
+pub(crate) const ON_PLANE_DX: f64 = 1e-6;
 
 /// The resolved planes of a scene: bit a of `mask` set for a plane with normal axis a, at `at[a]`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
@@ -173,147 +172,6 @@ impl Planes {
     pub fn on_plane(&self, p: [f64; 3], dx: f64) -> Option<usize> {
         (0..3).find(|&a| self.mask & (1 << a) != 0 && (p[a] - self.at[a]).abs() < ON_PLANE_DX * dx)
     }
-}
-
-/// The rules of `[[symmetry]]` that need only the scene's keys: at most one plane per axis, finite positions, no
-/// gravity across a plane, and bodies that a reflection maps onto a valid whole: a body
-/// that crosses a plane must not move or spin across it. Lattice points on a plane are refused by the fill
-/// ([`crate::scene::fill`]), which knows them.
-pub fn validate(scene: &crate::scene::Scene) -> Result<(), SceneError> {
-    let planes = &scene.symmetry;
-    if planes.is_empty() {
-        return Ok(());
-    }
-    let key = |k: usize, f: &str| format!("symmetry[{k}].{f}");
-    let mut seen = 0u32;
-    for (k, s) in planes.iter().enumerate() {
-        let bit = 1 << s.normal.index();
-        if seen & bit != 0 {
-            return Err(SceneError::invalid(
-                key(k, "normal"),
-                format!(
-                    "a second plane with normal {}: at most one plane per axis",
-                    s.normal.name()
-                ),
-            ));
-        }
-        seen |= bit;
-        if !s.at.is_finite() {
-            return Err(SceneError::invalid(
-                key(k, "at"),
-                format!("must be finite (got {})", s.at),
-            ));
-        }
-        let a = s.normal.index();
-        if scene.mechanics.gravity[a] != 0.0 {
-            return Err(SceneError::invalid(
-                key(k, "normal"),
-                format!(
-                    "gravity has a component along the plane's normal ({} m/s^2): the mirrored whole would not \
-                     be symmetric",
-                    scene.mechanics.gravity[a]
-                ),
-            ));
-        }
-    }
-    for (b, body) in scene.bodies.iter().enumerate() {
-        let (lo, hi) = body_extent(&body.shape);
-        for s in planes {
-            let a = s.normal.index();
-            if hi[a] <= s.at {
-                return Err(SceneError::invalid(
-                    format!("bodies[{b}]"),
-                    format!(
-                        "body `{}` lies wholly behind the symmetry plane {} = {}: nothing of it is computed",
-                        body.name,
-                        s.normal.name(),
-                        s.at
-                    ),
-                ));
-            }
-            if lo[a] < s.at {
-                // The body is cut: the part kept and its mirror make the whole, which must move as one body.
-                if body.velocity[a] != 0.0 {
-                    return Err(SceneError::invalid(
-                        format!("bodies[{b}].velocity"),
-                        format!(
-                            "body `{}` crosses the symmetry plane {} = {} but moves across it ({} m/s): its \
-                             mirror image would move the other way",
-                            body.name,
-                            s.normal.name(),
-                            s.at,
-                            body.velocity[a]
-                        ),
-                    ));
-                }
-                let w = body.angular_velocity;
-                if (0..3).any(|c| c != a && w[c] != 0.0) {
-                    return Err(SceneError::invalid(
-                        format!("bodies[{b}].angular_velocity"),
-                        format!(
-                            "body `{}` crosses the symmetry plane {} = {}: only a spin about the plane's normal \
-                             is symmetric",
-                            body.name,
-                            s.normal.name(),
-                            s.at
-                        ),
-                    ));
-                }
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Axis-aligned bounds of a shape, m.
-fn body_extent(shape: &crate::scene::Shape) -> ([f64; 3], [f64; 3]) {
-    use crate::scene::Shape;
-    match shape {
-        Shape::Sphere { center, radius } => (
-            center.map(|c| c - radius),
-            [center[0] + radius, center[1] + radius, center[2] + radius],
-        ),
-        Shape::Box { min, max } => (*min, *max),
-        Shape::Cylinder {
-            center,
-            radius,
-            length,
-            ..
-        } => {
-            let r = radius.hypot(0.5 * length);
-            (center.map(|c| c - r), center.map(|c| c + r))
-        }
-    }
-}
-
-/// What the planes do to the bodies, a line each, for the scene summary of `run` and `check`: which bodies a plane
-/// cuts, and whether the cut body is its own mirror image (if not, the mirrored whole is not the body as written:
-/// the computed part and its image are).
-pub fn cut_notes(scene: &crate::scene::Scene) -> Vec<String> {
-    let mut out = Vec::new();
-    for s in &scene.symmetry {
-        let a = s.normal.index();
-        for body in &scene.bodies {
-            let (lo, hi) = body_extent(&body.shape);
-            if lo[a] < s.at && hi[a] > s.at {
-                let symmetric =
-                    ((lo[a] + hi[a]) - 2.0 * s.at).abs() < ON_PLANE_DX * scene.discretisation.dx;
-                out.push(format!(
-                    "body `{}` is cut by the symmetry plane {} = {}: {}",
-                    body.name,
-                    s.normal.name(),
-                    s.at,
-                    if symmetric {
-                        "it is its own mirror image there, so the whole is the body as written"
-                    } else {
-                        "it is NOT symmetric about the plane; the whole is its part on the computed side and that \
-                         part's mirror image"
-                    }
-                ));
-            }
-        }
-    }
-    out
 }
 
 #[cfg(test)]

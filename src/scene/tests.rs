@@ -178,13 +178,13 @@ fn mechanics_keys_include_the_models() {
     );
     let text = format!("{MINIMAL}[mechanics]\nav_alpha = 0.5\nav_switch = true\nhourglass = 0.1\n");
     let scene = Scene::from_toml_str(&text).unwrap();
-    let m = &scene.mechanics;
+    let m = &scene.mechanics.models;
     use crate::physics::artificial_viscosity as av;
     assert_eq!(
         (av::alpha(m), av::beta(m), av::balsara(m)),
         (0.5, 0.0, true)
     );
-    assert_eq!(m.hourglass, 0.1);
+    assert_eq!(scene.mechanics.hourglass, 0.1);
     let out = scene.to_toml_string();
     let keys: Vec<&str> = out
         .split("[mechanics]\n")

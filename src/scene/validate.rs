@@ -133,8 +133,9 @@ pub(crate) fn validate(scene: &Scene) -> Check {
         validate_material(&join_key("materials", name), material)?;
     }
     validate_bodies(&scene.bodies, &scene.materials, dx)?;
-    super::contact::validate(&scene.contacts, &scene.bodies, scene.heat_enabled())?;
-    super::symmetry::validate(scene)?;
+    let names: Vec<&str> = scene.bodies.iter().map(|b| b.name.as_str()).collect();
+    super::contact::validate(&scene.contacts, &names, scene.heat_enabled())?;
+    validate_symmetry(scene)?;
     if n.mode == super::NeighbourMode::Mask
         && scene
             .contacts
@@ -151,10 +152,118 @@ pub(crate) fn validate(scene: &Scene) -> Check {
     validate_mechanics(scene)
 }
 
+/// The rules of `[[symmetry]]` that need only the scene's keys: at most one plane per axis, finite positions, no
+/// gravity across a plane, and bodies that a reflection maps onto a valid whole: a body
+/// that crosses a plane must not move or spin across it. Lattice points on a plane are refused by the fill
+/// ([`crate::scene::fill`]), which knows them.
+fn validate_symmetry(scene: &Scene) -> Check {
+    let planes = &scene.symmetry;
+    if planes.is_empty() {
+        return Ok(());
+    }
+    let key = |k: usize, f: &str| format!("symmetry[{k}].{f}");
+    let mut seen = 0u32;
+    for (k, s) in planes.iter().enumerate() {
+        let bit = 1 << s.normal.index();
+        if seen & bit != 0 {
+            return Err(SceneError::invalid(
+                key(k, "normal"),
+                format!(
+                    "a second plane with normal {}: at most one plane per axis",
+                    s.normal.name()
+                ),
+            ));
+        }
+        seen |= bit;
+        if !s.at.is_finite() {
+            return Err(SceneError::invalid(
+                key(k, "at"),
+                format!("must be finite (got {})", s.at),
+            ));
+        }
+        let a = s.normal.index();
+        if scene.mechanics.gravity[a] != 0.0 {
+            return Err(SceneError::invalid(
+                key(k, "normal"),
+                format!(
+                    "gravity has a component along the plane's normal ({} m/s^2): the mirrored whole would not \
+                     be symmetric",
+                    scene.mechanics.gravity[a]
+                ),
+            ));
+        }
+    }
+    for (b, body) in scene.bodies.iter().enumerate() {
+        let (lo, hi) = body.shape.bounds();
+        for s in planes {
+            let a = s.normal.index();
+            if hi[a] <= s.at {
+                return Err(SceneError::invalid(
+                    format!("bodies[{b}]"),
+                    format!(
+                        "body `{}` lies wholly behind the symmetry plane {} = {}: nothing of it is computed",
+                        body.name,
+                        s.normal.name(),
+                        s.at
+                    ),
+                ));
+            }
+            if lo[a] < s.at {
+                // The body is cut: the part kept and its mirror make the whole, which must move as one body.
+                if body.velocity[a] != 0.0 {
+                    return Err(SceneError::invalid(
+                        format!("bodies[{b}].velocity"),
+                        format!(
+                            "body `{}` crosses the symmetry plane {} = {} but moves across it ({} m/s): its \
+                             mirror image would move the other way",
+                            body.name,
+                            s.normal.name(),
+                            s.at,
+                            body.velocity[a]
+                        ),
+                    ));
+                }
+                let w = body.angular_velocity;
+                if (0..3).any(|c| c != a && w[c] != 0.0) {
+                    return Err(SceneError::invalid(
+                        format!("bodies[{b}].angular_velocity"),
+                        format!(
+                            "body `{}` crosses the symmetry plane {} = {}: only a spin about the plane's normal \
+                             is symmetric",
+                            body.name,
+                            s.normal.name(),
+                            s.at
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Every model key keeps its [`Rule`](crate::physics::Rule), in registry order.
+fn validate_model_keys(scene: &Scene) -> Check {
+    use crate::physics::{Rule, Value};
+    for m in crate::physics::REGISTRY {
+        let values = scene.models(m.section);
+        for k in m.keys {
+            let path = format!("{}.{}", m.section, k.name);
+            match (k.rule, values.get(m, k.name)) {
+                (Rule::Any, _) => {}
+                (Rule::Positive, Value::F64(v)) => positive(&path, v)?,
+                (Rule::NonNegative, Value::F64(v)) => non_negative(&path, v)?,
+                (rule, value) => panic!("{path}: rule {rule:?} on {value:?}"),
+            }
+        }
+    }
+    Ok(())
+}
+
 fn validate_mechanics(scene: &Scene) -> Check {
     let m = &scene.mechanics;
     finite3("mechanics.gravity", m.gravity)?;
-    crate::physics::validate(scene)?;
+    validate_model_keys(scene)?;
     in_range("mechanics.hourglass", m.hourglass, 0.0, 10.0)?;
     in_range("mechanics.density_diffusion", m.density_diffusion, 0.0, 1.0)?;
     in_range("mechanics.shifting", m.shifting, 0.0, 10.0)?;

@@ -3,6 +3,8 @@
 //! whole GPU state. The configuration, the buffer plan, the stages and the operator API are in the sibling modules,
 //! re-exported here.
 
+mod bind;
+
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -16,7 +18,6 @@ use super::status::Status;
 use crate::scene::stop::stop_step;
 
 pub use super::config::*;
-pub use super::ops::split_entry;
 pub use super::plan::*;
 pub use super::stages::*;
 
