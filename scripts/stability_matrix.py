@@ -34,12 +34,12 @@ LIQUIDS = {
 # runs off the edge, which the analytics count as particles past the substrate's edge).
 WALL_MARGIN = 1.25
 WALL_MAX_D = 2.0
-# label: overrides (the shipped defaults are "none")
+# label: overrides; every option names the density diffusion, whose default is on (0.1, chosen from this matrix)
 OPTIONS = {
-    "none": [],
-    "AV": ["mechanics.av_alpha=0.05"],
+    "none": ["mechanics.density_diffusion=0"],
+    "AV": ["mechanics.av_alpha=0.05", "mechanics.density_diffusion=0"],
     "density diffusion": ["mechanics.density_diffusion=0.1"],
-    "shifting": ["mechanics.shifting=2.0"],
+    "shifting": ["mechanics.shifting=2.0", "mechanics.density_diffusion=0"],
 }
 FIGURES = [
     ("energy error max", "history.energy_error_max_rel_kinetic"),
@@ -107,7 +107,7 @@ def write(liquid, n):
         "",
     ]
     ref_set, ref_scale = case(liquid, n, 50.0)
-    lines += ["[reference]", f'label = "50 m/s none (c/c0 {g(ref_scale)})"', f"set = {toml_list(ref_set)}", ""]
+    lines += ["[reference]", f'label = "50 m/s none (c/c0 {g(ref_scale)})"', f"set = {toml_list(ref_set + OPTIONS['none'])}", ""]
     for v in SPEEDS:
         base, scale = case(liquid, n, v)
         for opt, extra in OPTIONS.items():

@@ -383,12 +383,8 @@ pub fn features(scene: &Scene) -> Features {
     if f.elasticity {
         f.hourglass = scene.mechanics.hourglass as f32;
     }
-    if scene
-        .bodies
-        .iter()
-        .any(|b| b.temperature >= scene.materials[&b.material].melting_temperature)
-    {
-        f.density_diffusion = scene.mechanics.density_diffusion as f32;
+    if scene.molten_bodies().next().is_some() {
+        f.density_diffusion = scene.density_diffusion() as f32;
         f.shifting = scene.mechanics.shifting as f32;
     }
     f.models = crate::physics::Switches::of(|s| scene.models(s));

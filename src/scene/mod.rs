@@ -34,7 +34,7 @@ pub use fill::{
     generate_particles, kept_count, material_index, particle_count, ParticleSet, MAX_PARTICLES,
 };
 pub use schema::{
-    Body, BodyRole, ConductionForm, Conservation, Correction, Discretisation, EosKind, Heat,
+    Auto, Body, BodyRole, ConductionForm, Conservation, Correction, Discretisation, EosKind, Heat,
     KernelKind, Material, MaterialPhase, Mechanics, NeighbourMode, Neighbours, Output, Run, Scene,
     Shape, SurfaceOutput, TimeStepping, ALWAYS_LIQUID_C, CAMERAS, DEFAULT_H_OVER_DX, FRAME_FIELDS,
     FRAME_STYLES, MACH_LIMIT, NEVER_MELTS_C,
@@ -279,6 +279,23 @@ fn apply_override(root: &mut Value, spec: &str) -> Result<(), SceneError> {
     Ok(())
 }
 
+/// The density-diffusion coefficient of `mechanics.density_diffusion = "auto"` for a melt that needs it: delta =
+/// 0.1, the usual value (Antuono et al. 2010). In the stability matrix (docs/stability.md: a 50 um drop on a wall at
+/// 10-1000 m/s, R = 8 dx) it was the one melt option that kept water and the paper's molten steel within 1e-3 of
+/// KE0 at every speed (at most 4.0e-4 and 1.9e-4), where the bare melt reached 4.1e-2 (water, 50 m/s) and 0.18
+/// (steel, 200 m/s), shifting 0.16 and artificial viscosity 0.14 (both steel, 50 m/s). It takes 0.46-0.61 of KE0
+/// as heat over such a spreading, and with heat on it keeps the temperature, (G T) and conduction passes apart
+/// from the correction and the force.
+pub const DENSITY_DIFFUSION_AUTO: f64 = 0.1;
+
+/// The melt cell Reynolds number ([`Scene::melt_cell_reynolds`]) up to which `"auto"` leaves density diffusion
+/// off: the melt's own viscosity damps its particle-scale noise. The stability matrix brackets it: the bare
+/// glycerol-like melt (1 Pa s) stayed within 3.2e-4 of KE0 at every speed, at 0.47 to 9.0 (1000 m/s, c0); the
+/// bare water and steel melts, at 375 (water at 10 m/s, c = 100 m/s) and above, missed 1e-3 at 7 of their 8
+/// speeds (water at 1000 m/s stayed at 7.6e-4). 60 is near the bracket's geometric middle; where in (9, 375) the
+/// edge lies is not measured.
+pub const MELT_CELL_REYNOLDS_STABLE: f64 = 60.0;
+
 impl Scene {
     /// The values of the models' keys of section `section` ([`crate::physics::Model::section`]).
     pub fn models(&self, section: &str) -> &crate::physics::Values {
@@ -518,6 +535,48 @@ impl Scene {
     /// Kernel support radius 2h, m.
     pub fn support_radius(&self) -> f64 {
         2.0 * self.smoothing_length()
+    }
+
+    /// The bodies that start at or above their material's melting point: the melt that density diffusion and
+    /// shifting act on.
+    pub fn molten_bodies(&self) -> impl Iterator<Item = &Body> {
+        self.bodies.iter().filter(|b| {
+            self.materials
+                .get(&b.material)
+                .is_some_and(|m| b.temperature >= m.melting_temperature)
+        })
+    }
+
+    /// The largest cell Reynolds number rho c h / mu of the melt (c the liquid's sound speed sqrt(K / rho) at the
+    /// moduli the solver uses, h the smoothing length): how weakly its own viscosity damps an acoustic mode of
+    /// the particle scale (the damping rate mu / (rho h^2) against its frequency c / h). Infinite for an inviscid
+    /// melt; 0 without one.
+    pub fn melt_cell_reynolds(&self) -> f64 {
+        let h = self.smoothing_length();
+        self.molten_bodies()
+            .map(|b| {
+                let m = &self.materials[&b.material];
+                let c = (m.bulk_modulus() / m.density).sqrt();
+                if m.viscosity > 0.0 {
+                    m.density * c * h / m.viscosity
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The density-diffusion coefficient the scene runs with (`mechanics.density_diffusion`): the number given,
+    /// or for `"auto"` [`DENSITY_DIFFUSION_AUTO`] where [`Scene::melt_cell_reynolds`] exceeds
+    /// [`MELT_CELL_REYNOLDS_STABLE`], else 0.
+    pub fn density_diffusion(&self) -> f64 {
+        match self.mechanics.density_diffusion {
+            Auto::Value(v) => v,
+            Auto::Auto if self.melt_cell_reynolds() > MELT_CELL_REYNOLDS_STABLE => {
+                DENSITY_DIFFUSION_AUTO
+            }
+            Auto::Auto => 0.0,
+        }
     }
 
     /// The resolved scene as TOML; parses back to an equal scene.

@@ -317,12 +317,59 @@ pub struct Mechanics {
     /// every 100 steps took 17.9 % of KE0 in the coarse paper case.
     pub hourglass_reset_steps: u64,
     /// Coefficient delta of the melt's density diffusion (delta-SPH with the corrected-gradient form of
-    /// Antuono's correction), dimensionless, >= 0; default 0 (off). 0.1 is the usual value.
-    pub density_diffusion: f64,
+    /// Antuono's correction), dimensionless, in [0, 1], or `"auto"`; 0: off. It acts only in scenes with a body
+    /// that starts at or above its melting point. Default `"auto"` ([`Scene::density_diffusion`]): 0.1, the usual
+    /// value, for a melt whose grid-scale acoustic modes its own viscosity does not damp, else 0. Chosen from the
+    /// stability matrix (docs/stability.md).
+    pub density_diffusion: Auto,
     /// Coefficient A of the melt's particle shifting (Lind et al. 2012), dr = -A h |v| dt grad C, with the
     /// free-surface treatment (tangential only where the kernel sum < 0.9), dimensionless, >= 0; default 0 (off);
     /// Lind et al. use 1-6.
     pub shifting: f64,
+}
+
+/// A coefficient given as a number, or `"auto"`: chosen from the scene by a rule its key documents.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Auto {
+    Auto,
+    Value(f64),
+}
+
+impl Serialize for Auto {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match *self {
+            Auto::Auto => s.serialize_str("auto"),
+            Auto::Value(v) => s.serialize_f64(v),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Auto {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Auto;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number or \"auto\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Auto, E> {
+                Ok(Auto::Value(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Auto, E> {
+                Ok(Auto::Value(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Auto, E> {
+                Ok(Auto::Value(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Auto, E> {
+                match v {
+                    "auto" => Ok(Auto::Auto),
+                    other => Err(E::invalid_value(serde::de::Unexpected::Str(other), &self)),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 impl Mechanics {
@@ -343,7 +390,7 @@ impl Default for Mechanics {
             models: crate::physics::Values::defaults(MECHANICS),
             hourglass: 0.2,
             hourglass_reset_steps: 0,
-            density_diffusion: 0.0,
+            density_diffusion: Auto::Auto,
             shifting: 0.0,
         }
     }

@@ -513,3 +513,69 @@ fn shipped_configs_parse() {
     assert_eq!((per_body(0), per_body(1)), (28_768, 160 * 160 * 20));
     assert_eq!(p.fixed.iter().filter(|&&f| f).count(), 2 * 160 * 160);
 }
+
+/// `mechanics.density_diffusion` reads a number or "auto" (the default), refuses other words by name, and
+/// writes back what it read.
+#[test]
+fn density_diffusion_is_a_number_or_auto() {
+    let scene = Scene::from_toml_str(MINIMAL).unwrap();
+    assert_eq!(scene.mechanics.density_diffusion, Auto::Auto);
+    for (text, want) in [
+        ("\"auto\"", Auto::Auto),
+        ("0.05", Auto::Value(0.05)),
+        ("0", Auto::Value(0.0)),
+    ] {
+        let s = Scene::from_toml_str(&format!(
+            "{MINIMAL}[mechanics]\ndensity_diffusion = {text}\n"
+        ))
+        .unwrap();
+        assert_eq!(s.mechanics.density_diffusion, want, "{text}");
+        let back = Scene::from_toml_str(&s.to_toml_string()).unwrap();
+        assert_eq!(
+            back.mechanics.density_diffusion, want,
+            "{text} written back"
+        );
+    }
+    let e = parse_err(&format!(
+        "{MINIMAL}[mechanics]\ndensity_diffusion = \"on\"\n"
+    ));
+    assert!(e.contains("density_diffusion") && e.contains("auto"), "{e}");
+    let e = parse_err(&format!("{MINIMAL}[mechanics]\ndensity_diffusion = 2.0\n"));
+    assert!(e.contains("mechanics.density_diffusion"), "{e}");
+}
+
+/// "auto" turns density diffusion on for the melts that the stability matrix saw fail bare (water at 10 m/s,
+/// c = 100 m/s) and off for the one it saw stable bare (the glycerol-like melt at c0), and never without a melt.
+#[test]
+fn auto_density_diffusion_follows_the_melt_cell_reynolds_number() {
+    // The matrix's drop: D = 50 um at R = 8 dx, h = 1.2 dx.
+    let drop = |rho: f64, c0: f64, mu: f64, scale: f64| {
+        let k = rho * c0 * c0;
+        format!(
+            "name = \"drop\"\n[discretisation]\ndx = 3.125e-6\n[materials.liquid]\ndensity = {rho}\n\
+             bulk_modulus = {k}\nviscosity = {mu}\nphase = \"liquid\"\nsound_speed_scale = {scale}\n\
+             [[bodies]]\nname = \"drop\"\nshape = \"sphere\"\ncenter = [0, 0, 0]\nradius = 25e-6\n\
+             material = \"liquid\"\n"
+        )
+    };
+    let water_10 = Scene::from_toml_str(&drop(1000.0, 1480.0, 1e-3, 100.0 / 1480.0)).unwrap();
+    let glycerol_1000 = Scene::from_toml_str(&drop(1260.0, 1900.0, 1.0, 1.0)).unwrap();
+    // rho c h / mu by hand: 1000 * 100 * 3.75e-6 / 1e-3 = 375 and 1260 * 1900 * 3.75e-6 / 1 = 8.98.
+    assert!((water_10.melt_cell_reynolds() - 375.0).abs() < 1e-6 * 375.0);
+    assert!((glycerol_1000.melt_cell_reynolds() - 8.9775).abs() < 1e-6 * 9.0);
+    assert_eq!(water_10.density_diffusion(), DENSITY_DIFFUSION_AUTO);
+    assert_eq!(glycerol_1000.density_diffusion(), 0.0);
+    // A number is taken as given.
+    let text = format!(
+        "{}[mechanics]\ndensity_diffusion = 0.02\n",
+        drop(1260.0, 1900.0, 1.0, 1.0)
+    );
+    assert_eq!(
+        Scene::from_toml_str(&text).unwrap().density_diffusion(),
+        0.02
+    );
+    // A solid below its melting point is no melt: nothing to diffuse.
+    let cold = Scene::from_toml_str(MINIMAL).unwrap();
+    assert_eq!(cold.melt_cell_reynolds(), 0.0);
+    assert_eq!(cold.density_diffusion(), 0.0);
+}

@@ -265,7 +265,9 @@ fn validate_mechanics(scene: &Scene) -> Check {
     finite3("mechanics.gravity", m.gravity)?;
     validate_model_keys(scene)?;
     in_range("mechanics.hourglass", m.hourglass, 0.0, 10.0)?;
-    in_range("mechanics.density_diffusion", m.density_diffusion, 0.0, 1.0)?;
+    if let super::Auto::Value(v) = m.density_diffusion {
+        in_range("mechanics.density_diffusion", v, 0.0, 1.0)?;
+    }
     in_range("mechanics.shifting", m.shifting, 0.0, 10.0)?;
     non_negative("run.analysis_interval", scene.run.analysis_interval)?;
     if let Some(c) = scene.run.checkpoint_interval {

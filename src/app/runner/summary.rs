@@ -46,6 +46,22 @@ pub fn print_scene_summary(scene: &Scene, parts: &ParticleSet) {
         println!("  body {b} `{}`: {n} particles ({fixed} fixed)", body.name);
     }
     println!("  particles {}", parts.len());
+    if scene.mechanics.enabled
+        && scene.mechanics.density_diffusion == crate::scene::Auto::Auto
+        && scene.molten_bodies().next().is_some()
+    {
+        println!(
+            "  density diffusion (auto): {} (melt cell Reynolds number rho c h / mu {:.3}, {} {})",
+            scene.density_diffusion(),
+            scene.melt_cell_reynolds(),
+            if scene.density_diffusion() > 0.0 {
+                "above"
+            } else {
+                "at or below"
+            },
+            crate::scene::MELT_CELL_REYNOLDS_STABLE
+        );
+    }
     if !scene.symmetry.is_empty() {
         let planes = crate::symmetry::Planes::new(&scene.symmetry);
         println!(
