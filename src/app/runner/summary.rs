@@ -50,10 +50,11 @@ pub fn print_scene_summary(scene: &Scene, parts: &ParticleSet) {
         && scene.mechanics.density_diffusion == crate::scene::Auto::Auto
         && scene.molten_bodies().next().is_some()
     {
+        let re = scene.melt_cell_reynolds();
+        let digits = if re < 100.0 { 2 } else { 0 };
         println!(
-            "  density diffusion (auto): {} (melt cell Reynolds number rho c h / mu {:.3}, {} {})",
+            "  density diffusion (auto): {} (melt cell Reynolds number rho c h / mu {re:.digits$}, {} {})",
             scene.density_diffusion(),
-            scene.melt_cell_reynolds(),
             if scene.density_diffusion() > 0.0 {
                 "above"
             } else {
