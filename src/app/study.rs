@@ -54,14 +54,11 @@ pub struct Neumann {
 /// both materials have the same density, heat capacity, conductivity, melting point and latent heat.
 pub fn neumann_of(scene: &Scene) -> Option<Neumann> {
     let mat = |b: &crate::scene::Body| scene.materials.get(&b.material);
-    let hot = scene
-        .bodies
-        .iter()
-        .find(|b| mat(b).is_some_and(|m| b.temperature >= m.melting_temperature))?;
+    let hot = scene.molten_bodies().next()?;
     let cold = scene
         .bodies
         .iter()
-        .find(|b| mat(b).is_some_and(|m| b.temperature < m.melting_temperature))?;
+        .find(|b| mat(b).is_some() && !scene.is_molten(b))?;
     let (mh, mc) = (mat(hot)?, mat(cold)?);
     let same = mh.density == mc.density
         && mh.heat_capacity == mc.heat_capacity

@@ -518,11 +518,7 @@ impl Scene {
                     .iter()
                     .chain(&body.angular_velocity)
                     .any(|v| *v != 0.0);
-                let molten = self
-                    .materials
-                    .get(&body.material)
-                    .is_some_and(|m| body.temperature >= m.melting_temperature);
-                moving || molten
+                moving || self.is_molten(body)
             }
         }
     }
@@ -537,14 +533,17 @@ impl Scene {
         2.0 * self.smoothing_length()
     }
 
+    /// The body starts at or above its material's melting point.
+    pub fn is_molten(&self, body: &Body) -> bool {
+        self.materials
+            .get(&body.material)
+            .is_some_and(|m| body.temperature >= m.melting_temperature)
+    }
+
     /// The bodies that start at or above their material's melting point: the melt that density diffusion and
     /// shifting act on.
     pub fn molten_bodies(&self) -> impl Iterator<Item = &Body> {
-        self.bodies.iter().filter(|b| {
-            self.materials
-                .get(&b.material)
-                .is_some_and(|m| b.temperature >= m.melting_temperature)
-        })
+        self.bodies.iter().filter(|b| self.is_molten(b))
     }
 
     /// The largest cell Reynolds number rho c h / mu of the melt (c the liquid's sound speed sqrt(K / rho) at the
