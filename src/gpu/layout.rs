@@ -104,7 +104,7 @@ pub fn shared_structs_wgsl() -> String {
 
 shared_struct! {
 /// Mirrors WGSL `Params`. Uniform block of every pass.
-#[derive(Debug, Clone, Copy, ShaderType, PartialEq)]
+#[derive(Debug, Clone, Copy, ShaderType, PartialEq, bytemuck::Zeroable)]
 pub struct GpuParams as Params {
     /// Particle count.
     pub n: u32,
@@ -365,3 +365,43 @@ pub mod status_flag {
 
 /// Bytes of one mat4x4<f32> record (the correction matrix B), column-major like WGSL.
 pub const MAT4_BYTES: u64 = 64;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bytemuck::Zeroable;
+
+    /// A model's uniform is written into the member it names: an f32 member takes its value, a u32 member or-s in
+    /// its bits; a value of the wrong kind or an unknown member is a programming error.
+    #[test]
+    fn uniforms_are_set_by_member_name() {
+        let mut p = GpuParams::zeroed();
+        p.flags = 4;
+        p.set(Uniform {
+            member: "av_alpha",
+            value: UniformValue::F32(0.25),
+        });
+        p.set(Uniform {
+            member: "flags",
+            value: UniformValue::Bits(1),
+        });
+        assert_eq!((p.av_alpha, p.flags, p.av_beta), (0.25, 5, 0.0));
+        for u in [
+            Uniform {
+                member: "no_such_member",
+                value: UniformValue::F32(1.0),
+            },
+            Uniform {
+                member: "flags",
+                value: UniformValue::F32(1.0),
+            },
+            Uniform {
+                member: "roi_lo_x",
+                value: UniformValue::Bits(1),
+            },
+        ] {
+            let refused = std::panic::catch_unwind(move || GpuParams::zeroed().set(u));
+            assert!(refused.is_err(), "{u:?} was accepted");
+        }
+    }
+}
