@@ -5,8 +5,8 @@ energy error as an SVG.
 
     python3 scripts/stability_table.py /work/runs docs/stability_map.svg
 
-RUNS holds stability_<liquid>_r<N>/trade.json (a folder that is missing, or a run not yet in its trade.json, is a
-cell marked "not run"). A cell is green when the run completed with its largest energy error within GOAL of KE0,
+RUNS holds stability_<liquid>_r<N>/trade.json (`splat trade --collect` writes it for a folder whose runs are not
+all done; a folder that is missing, or a run marked "not run" there, is a cell marked "not run"). A cell is green when the run completed with its largest energy error within GOAL of KE0,
 orange above it, red above 10 GOAL, grey when the run did not complete; its text is the largest energy error and
 the maximum spread over Pasandideh-Fard's estimate.
 """
@@ -35,6 +35,8 @@ def load(runs, liquid, n):
     for row in t["rows"]:
         m = LABEL.match(row["label"])
         if not m:
+            continue
+        if row.get("status") == "not run":
             continue
         figs = {name: f.get("value") for name, f in zip(names, row.get("figures") or [])}
         out[(float(m["v"]), m["opt"])] = dict(row, c=float(m["c"]), fig=figs)
