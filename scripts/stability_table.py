@@ -6,7 +6,7 @@ energy error as an SVG.
     python3 scripts/stability_table.py /work/runs docs/stability_map.svg
 
 RUNS holds stability_<liquid>_r<N>/trade.json (`splat trade --collect` writes it for a folder whose runs are not
-all done; a folder that is missing, or a run marked "not run" there, is a cell marked "not run"). A cell is green when the run completed with its largest energy error within GOAL of KE0,
+all done; a folder that is missing, or a run there that has not ended, is a cell marked "not run"). A cell is green when the run completed with its largest energy error within GOAL of KE0,
 orange above it, red above 10 GOAL, grey when the run did not complete; its text is the largest energy error and
 the maximum spread over Pasandideh-Fard's estimate.
 """
@@ -36,8 +36,8 @@ def load(runs, liquid, n):
         m = LABEL.match(row["label"])
         if not m:
             continue
-        if row.get("status") == "not run":
-            continue
+        if row.get("status") in ("not run", "running", "interrupted"):
+            continue  # not (yet) an outcome: the run has not ended
         figs = {name: f.get("value") for name, f in zip(names, row.get("figures") or [])}
         out[(float(m["v"]), m["opt"])] = dict(row, c=float(m["c"]), fig=figs)
     return out
