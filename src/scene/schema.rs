@@ -328,50 +328,6 @@ pub struct Mechanics {
     pub shifting: f64,
 }
 
-/// A coefficient given as a number, or `"auto"`: chosen from the scene by a rule its key documents.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Auto {
-    Auto,
-    Value(f64),
-}
-
-impl Serialize for Auto {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        match *self {
-            Auto::Auto => s.serialize_str("auto"),
-            Auto::Value(v) => s.serialize_f64(v),
-        }
-    }
-}
-
-impl<'de> Deserialize<'de> for Auto {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V;
-        impl serde::de::Visitor<'_> for V {
-            type Value = Auto;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a number or \"auto\"")
-            }
-            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Auto, E> {
-                Ok(Auto::Value(v))
-            }
-            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Auto, E> {
-                Ok(Auto::Value(v as f64))
-            }
-            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Auto, E> {
-                Ok(Auto::Value(v as f64))
-            }
-            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Auto, E> {
-                match v {
-                    "auto" => Ok(Auto::Auto),
-                    other => Err(E::invalid_value(serde::de::Unexpected::Str(other), &self)),
-                }
-            }
-        }
-        d.deserialize_any(V)
-    }
-}
-
 impl Mechanics {
     /// The values of the models' keys of section `section` (all of them live in `[mechanics]`).
     pub fn models_of(&self, section: &str) -> &crate::physics::Values {
@@ -1020,7 +976,10 @@ impl RawScene {
     }
 }
 
+mod auto;
 mod mechanics;
+
+pub use auto::Auto;
 use mechanics::MECHANICS;
 
 #[cfg(test)]
